@@ -1,0 +1,61 @@
+"""Basic geometric types and the ROS occupancy cell values.
+
+Frames: x forward, y left, yaw counter-clockwise [rad]; distances [m].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+
+class CellState(IntEnum):
+    """Occupancy cell values as in ``nav_msgs/OccupancyGrid``."""
+
+    UNKNOWN = -1
+    FREE = 0
+    OCCUPIED = 100
+
+
+def wrap_angle(angle_rad: float) -> float:
+    """Wrap an angle to [-pi, pi)."""
+    return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class Pose2:
+    """A planar pose: position [m] and heading [rad]."""
+
+    x: float
+    y: float
+    yaw: float
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.yaw], dtype=np.float64)
+
+    @staticmethod
+    def from_array(a: np.ndarray | tuple[float, float, float] | list[float]) -> Pose2:
+        return Pose2(float(a[0]), float(a[1]), float(a[2]))
+
+    def compose(self, other: Pose2) -> Pose2:
+        """self * other: ``other`` expressed in this pose's frame, mapped to the outer frame."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Pose2(
+            self.x + c * other.x - s * other.y,
+            self.y + s * other.x + c * other.y,
+            wrap_angle(self.yaw + other.yaw),
+        )
+
+    def inverse(self) -> Pose2:
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return Pose2(-c * self.x - s * self.y, s * self.x - c * self.y, wrap_angle(-self.yaw))
+
+    def between(self, other: Pose2) -> Pose2:
+        """The relative pose of ``other`` in this pose's frame (self^-1 * other)."""
+        return self.inverse().compose(other)
+
+    def distance_to(self, other: Pose2) -> float:
+        return math.hypot(other.x - self.x, other.y - self.y)

@@ -1,0 +1,112 @@
+"""Differential-drive (unicycle) base with speed and acceleration limits and collision checking.
+
+Commands are (v [m/s], w [rad/s]); each step first rate-limits the command by the acceleration limits,
+clips it to the speed limits, then integrates the unicycle exactly over ``dt`` (an arc). The footprint
+is a disc: a step that would bring the disc into contact with a solid cell of the ground truth is not
+taken (the robot stops, ``collided`` is set).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorl.core.config import RobotConfig
+from explorl.core.types import Pose2, wrap_angle
+
+
+def integrate_unicycle(pose: Pose2, v: float, w: float, dt: float) -> Pose2:
+    """Exact unicycle motion over ``dt`` at constant (v, w)."""
+    if abs(w) < 1e-9:
+        return Pose2(pose.x + v * dt * math.cos(pose.yaw), pose.y + v * dt * math.sin(pose.yaw), pose.yaw)
+    r = v / w
+    yaw1 = pose.yaw + w * dt
+    return Pose2(
+        pose.x + r * (math.sin(yaw1) - math.sin(pose.yaw)),
+        pose.y - r * (math.cos(yaw1) - math.cos(pose.yaw)),
+        wrap_angle(yaw1),
+    )
+
+
+def _approach(current: float, target: float, max_delta: float) -> float:
+    return current + max(-max_delta, min(max_delta, target - current))
+
+
+@dataclass
+class RobotState:
+    pose: Pose2
+    v: float = 0.0
+    """current linear speed [m/s]"""
+    w: float = 0.0
+    """current angular speed [rad/s]"""
+    collided: bool = False
+    odometer_m: float = 0.0
+    """distance driven so far [m]"""
+
+
+class DiffDriveRobot:
+    """A disc robot on the ground truth. ``clearance`` [H, W]: distance of each cell centre to solid [m]."""
+
+    def __init__(self, config: RobotConfig, clearance: np.ndarray, grid_to_cell: GridLookup, start: Pose2):
+        self.config = config
+        self.clearance = clearance
+        self.lookup = grid_to_cell
+        self.state = RobotState(pose=start)
+
+    @property
+    def pose(self) -> Pose2:
+        return self.state.pose
+
+    def limit_command(self, v_cmd: float, w_cmd: float, dt: float) -> tuple[float, float]:
+        cfg = self.config
+        v_min = -cfg.max_linear_speed_mps if cfg.allow_reverse else 0.0
+        v_target = min(max(v_cmd, v_min), cfg.max_linear_speed_mps)
+        w_target = min(max(w_cmd, -cfg.max_angular_speed_rps), cfg.max_angular_speed_rps)
+        v = _approach(self.state.v, v_target, cfg.max_linear_accel_mps2 * dt)
+        w = _approach(self.state.w, w_target, cfg.max_angular_accel_rps2 * dt)
+        return v, w
+
+    def is_free(self, pose: Pose2) -> bool:
+        """Whether the footprint at ``pose`` touches no solid cell."""
+        return self.lookup.clearance_at(self.clearance, pose.x, pose.y) >= self.config.radius_m
+
+    def step(self, v_cmd: float, w_cmd: float, dt: float) -> RobotState:
+        v, w = self.limit_command(v_cmd, w_cmd, dt)
+        new_pose = integrate_unicycle(self.state.pose, v, w, dt)
+        # check the end pose and the midpoint (a step is <= 0.02 m at the default limits)
+        mid = integrate_unicycle(self.state.pose, v, w, dt / 2)
+        if v != 0.0 and not (self.is_free(new_pose) and self.is_free(mid)):
+            # blocked: turning in place is still allowed, translation stops
+            self.state.collided = True
+            turned = integrate_unicycle(self.state.pose, 0.0, w, dt)
+            self.state.pose = turned
+            self.state.v = 0.0
+            self.state.w = w
+            return self.state
+        self.state.odometer_m += abs(v) * dt
+        self.state.pose = new_pose
+        self.state.v = v
+        self.state.w = w
+        self.state.collided = False
+        return self.state
+
+
+class GridLookup:
+    """World point -> cell lookup for an axis-aligned grid (origin yaw 0) or any GridMap."""
+
+    def __init__(self, origin: tuple[float, float, float], resolution: float, shape: tuple[int, int]):
+        self.ox, self.oy, self.oyaw = origin
+        self.res = resolution
+        self.h, self.w = shape
+        self.c, self.s = math.cos(self.oyaw), math.sin(self.oyaw)
+
+    def clearance_at(self, clearance: np.ndarray, x: float, y: float) -> float:
+        dx, dy = x - self.ox, y - self.oy
+        gx = (self.c * dx + self.s * dy) / self.res
+        gy = (-self.s * dx + self.c * dy) / self.res
+        ix, iy = math.floor(gx), math.floor(gy)
+        if ix < 0 or iy < 0 or ix >= self.w or iy >= self.h:
+            return 0.0
+        return float(clearance[iy, ix])

@@ -1,0 +1,65 @@
+"""Wheel odometry with per-motion noise (the odometry motion model of Thrun et al., ch. 5.4).
+
+Each true motion increment is decomposed into (rot1, trans, rot2); each part is perturbed with a
+Gaussian whose *variance* grows linearly with the rotation and translation of that motion (so the drift
+over a path does not depend on the simulation step), and the noisy increment is composed onto the
+odometry pose. Odometry therefore drifts without bound, as real wheel
+odometry does; ``perfect=True`` reproduces the true motion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from explorl.core.config import OdometryNoiseConfig
+from explorl.core.types import Pose2, wrap_angle
+
+
+def decompose_motion(a: Pose2, b: Pose2) -> tuple[float, float, float]:
+    """(rot1, trans, rot2) taking pose ``a`` to pose ``b``."""
+    dx, dy = b.x - a.x, b.y - a.y
+    trans = math.hypot(dx, dy)
+    rot1 = wrap_angle(math.atan2(dy, dx) - a.yaw) if trans > 1e-9 else 0.0
+    # driving backwards: express as a backward translation rather than two half-turns
+    if abs(rot1) > math.pi / 2:
+        rot1 = wrap_angle(rot1 - math.pi)
+        trans = -trans
+    rot2 = wrap_angle(b.yaw - a.yaw - rot1)
+    return rot1, trans, rot2
+
+
+def compose_motion(a: Pose2, rot1: float, trans: float, rot2: float) -> Pose2:
+    yaw = a.yaw + rot1
+    return Pose2(a.x + trans * math.cos(yaw), a.y + trans * math.sin(yaw), wrap_angle(yaw + rot2))
+
+
+class Odometry:
+    """Accumulates noisy odometry from true pose increments; starts at the true start pose."""
+
+    def __init__(self, config: OdometryNoiseConfig, start: Pose2, rng: np.random.Generator):
+        self.config = config
+        self.rng = rng
+        self.pose = start
+        self._last_true = start
+
+    def sample_increment(self, rot1: float, trans: float, rot2: float) -> tuple[float, float, float]:
+        c = self.config
+        if c.perfect:
+            return rot1, trans, rot2
+        at = abs(trans)
+        s_rot1 = math.sqrt(c.rot_per_rot**2 * abs(rot1) + c.rot_per_trans**2 * at / 2)
+        s_trans = math.sqrt(c.trans_per_trans**2 * at + c.trans_per_rot**2 * (abs(rot1) + abs(rot2)))
+        s_rot2 = math.sqrt(c.rot_per_rot**2 * abs(rot2) + c.rot_per_trans**2 * at / 2)
+        n = self.rng.standard_normal(3)
+        return rot1 + s_rot1 * n[0], trans + s_trans * n[1], rot2 + s_rot2 * n[2]
+
+    def update(self, true_pose: Pose2) -> Pose2:
+        """Advance with the true motion since the last call; returns the odometry pose."""
+        rot1, trans, rot2 = decompose_motion(self._last_true, true_pose)
+        self._last_true = true_pose
+        if trans == 0.0 and rot1 == 0.0 and rot2 == 0.0:
+            return self.pose
+        self.pose = compose_motion(self.pose, *self.sample_increment(rot1, trans, rot2))
+        return self.pose

@@ -1,0 +1,112 @@
+"""The landmark camera: the visual front end that ORB-SLAM's feature tracking plays in the original.
+
+A landmark is visible when it lies in front of the camera (0 < depth <= ``frustum_distance_m``, depth
+along the optical axis), inside the horizontal field of view, and the straight line to it crosses no
+solid cell. Each visible landmark is detected with a probability that falls with the turn rate (motion
+blur), and measured as (range, bearing) with Gaussian noise.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorl.core.config import LandmarkCameraConfig
+from explorl.core.types import Pose2
+from explorl.sensors.raycast import segments_clear
+from explorl.world.gridmap import GridMap
+
+
+@dataclass(frozen=True, eq=False)
+class LandmarkObservation:
+    """Detected landmark ``ids`` with measured ``ranges`` [m] and ``bearings`` [rad] (robot frame)."""
+
+    pose: Pose2
+    ids: np.ndarray
+    ranges: np.ndarray
+    bearings: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.ids.shape[0])
+
+    def points_robot_frame(self) -> np.ndarray:
+        return np.column_stack([self.ranges * np.cos(self.bearings), self.ranges * np.sin(self.bearings)])
+
+
+class LandmarkCamera:
+    def __init__(
+        self, grid: GridMap, solid: np.ndarray, landmarks_xy: np.ndarray, config: LandmarkCameraConfig | None = None
+    ):
+        self.config = config or LandmarkCameraConfig()
+        self.grid = grid
+        self.solid = np.ascontiguousarray(solid, dtype=np.uint8)
+        self.xy = np.ascontiguousarray(landmarks_xy, dtype=np.float64)
+        gx, gy = grid.world_to_grid(self.xy[:, 0], self.xy[:, 1])
+        self._gxy = np.ascontiguousarray(np.column_stack([gx, gy]))
+        self._half_fov = self.config.hfov_rad / 2
+
+    def in_frustum(self, pose: Pose2) -> np.ndarray:
+        """Indices of landmarks inside the frustum (depth and field of view, no occlusion test)."""
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        dx = self.xy[:, 0] - pose.x
+        dy = self.xy[:, 1] - pose.y
+        depth = c * dx + s * dy
+        lateral = -s * dx + c * dy
+        ok = (depth > 0.0) & (depth <= self.config.frustum_distance_m)
+        ok &= np.abs(lateral) <= depth * math.tan(self._half_fov)
+        return np.nonzero(ok)[0]
+
+    def visible(self, pose: Pose2) -> np.ndarray:
+        """Indices of landmarks in the frustum with line of sight (noise-free, always detected)."""
+        idx = self.in_frustum(pose)
+        if idx.size == 0:
+            return idx
+        gx, gy = self.grid.world_to_grid(pose.x, pose.y)
+        clear = np.empty(idx.size, dtype=np.uint8)
+        segments_clear(self.solid, float(gx), float(gy), np.ascontiguousarray(self._gxy[idx]), clear)
+        return idx[clear.astype(bool)]
+
+    def observe(self, pose: Pose2, angular_speed_rps: float, rng: np.random.Generator) -> LandmarkObservation:
+        """Detections with motion-blur drop-out and range/bearing noise."""
+        idx = self.visible(pose)
+        p = self.config.detection_probability(angular_speed_rps)
+        idx = idx[rng.random(idx.size) < p]
+        dx = self.xy[idx, 0] - pose.x
+        dy = self.xy[idx, 1] - pose.y
+        rng_true = np.hypot(dx, dy)
+        bearing = np.arctan2(dy, dx) - pose.yaw
+        sigma_r = self.config.range_noise_m + self.config.range_noise_per_m * rng_true
+        ranges = np.maximum(rng_true + sigma_r * rng.standard_normal(idx.size), 0.0)
+        bearings = bearing + self.config.bearing_noise_rad * rng.standard_normal(idx.size)
+        bearings = (bearings + math.pi) % (2 * math.pi) - math.pi
+        return LandmarkObservation(pose, idx.astype(np.int64), ranges, bearings)
+
+
+def visible_bruteforce(
+    grid: GridMap, solid: np.ndarray, xy: np.ndarray, pose: Pose2, config: LandmarkCameraConfig
+) -> np.ndarray:
+    """Reference for :meth:`LandmarkCamera.visible` (tests only): per landmark, Python frustum check and
+    brute-force occlusion against every solid cell."""
+    from explorl.sensors.raycast import cast_ray_bruteforce
+
+    out = []
+    gx, gy = grid.world_to_grid(pose.x, pose.y)
+    for i, (lx, ly) in enumerate(xy):
+        dx, dy = lx - pose.x, ly - pose.y
+        depth = math.cos(pose.yaw) * dx + math.sin(pose.yaw) * dy
+        lateral = -math.sin(pose.yaw) * dx + math.cos(pose.yaw) * dy
+        if not (0.0 < depth <= config.frustum_distance_m and abs(lateral) <= depth * math.tan(config.hfov_rad / 2)):
+            continue
+        tgx, tgy = grid.world_to_grid(lx, ly)
+        d = math.hypot(float(tgx) - float(gx), float(tgy) - float(gy))
+        if d == 0.0:
+            out.append(i)
+            continue
+        t = cast_ray_bruteforce(
+            solid, float(gx), float(gy), (float(tgx) - float(gx)) / d, (float(tgy) - float(gy)) / d, d
+        )
+        if t >= d:
+            out.append(i)
+    return np.array(out, dtype=np.int64)

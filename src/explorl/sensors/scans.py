@@ -1,0 +1,92 @@
+"""Range sensors: the RGB-D camera used as a depth fan (mapping) and the 360° lidar (costmaps).
+
+Ranges are along each beam [m]; a beam that hits nothing within ``max_range_m`` reads ``max_range_m``
+and is flagged ``hit = False``. Range noise is Gaussian on hits, drawn from the caller's seeded rng.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorl.core.config import DepthCameraConfig, LidarConfig
+from explorl.core.types import Pose2
+from explorl.sensors.raycast import cast_fan, cast_fans
+from explorl.world.gridmap import GridMap
+
+
+@dataclass(frozen=True, eq=False)
+class Scan:
+    """One scan: beam ``angles`` relative to the robot heading [rad], ``ranges`` [m], ``hit`` flags."""
+
+    pose: Pose2
+    angles: np.ndarray
+    ranges: np.ndarray
+    hit: np.ndarray
+    max_range_m: float
+
+    def endpoints(self) -> np.ndarray:
+        """World coordinates [B, 2] of the beam end points."""
+        a = self.pose.yaw + self.angles
+        return np.column_stack([self.pose.x + self.ranges * np.cos(a), self.pose.y + self.ranges * np.sin(a)])
+
+
+class RangeSensor:
+    """A fan of beams cast on a solid mask (ground truth)."""
+
+    def __init__(self, grid: GridMap, solid: np.ndarray, angles: np.ndarray, max_range_m: float, noise_m: float):
+        self.grid = grid
+        self.solid = np.ascontiguousarray(solid, dtype=np.uint8)
+        self.angles = np.ascontiguousarray(angles, dtype=np.float64)
+        self.max_range_m = float(max_range_m)
+        self.noise_m = float(noise_m)
+        self._max_t = self.max_range_m / grid.resolution
+        self._buf = np.empty(len(self.angles), dtype=np.float64)
+
+    def _grid_pose(self, pose: Pose2) -> tuple[float, float, float]:
+        gx, gy = self.grid.world_to_grid(pose.x, pose.y)
+        return float(gx), float(gy), pose.yaw - self.grid.origin[2]
+
+    def ranges_exact(self, pose: Pose2) -> np.ndarray:
+        """Noise-free ranges [m] (a new array)."""
+        gx, gy, heading = self._grid_pose(pose)
+        cast_fan(self.solid, gx, gy, heading, self.angles, self._max_t, self._buf)
+        return self._buf * self.grid.resolution
+
+    def scan(self, pose: Pose2, rng: np.random.Generator | None = None) -> Scan:
+        ranges = self.ranges_exact(pose)
+        hit = ranges < self.max_range_m
+        if rng is not None and self.noise_m > 0:
+            noisy = ranges + self.noise_m * rng.standard_normal(len(ranges))
+            ranges = np.where(hit, np.clip(noisy, 0.0, self.max_range_m), ranges)
+        return Scan(pose, self.angles, ranges, hit, self.max_range_m)
+
+    def ranges_batch(self, poses: np.ndarray) -> np.ndarray:
+        """Noise-free ranges [N, B] [m] for world poses [N, 3] (parallel over poses)."""
+        gx, gy = self.grid.world_to_grid(poses[:, 0], poses[:, 1])
+        gposes = np.ascontiguousarray(np.column_stack([gx, gy, poses[:, 2] - self.grid.origin[2]]))
+        out = np.empty((len(poses), len(self.angles)), dtype=np.float64)
+        cast_fans(self.solid, gposes, self.angles, self._max_t, out)
+        return out * self.grid.resolution
+
+
+class DepthCamera(RangeSensor):
+    """Depth fan across the camera's horizontal field of view (beam angles centred on the heading)."""
+
+    def __init__(self, grid: GridMap, solid: np.ndarray, config: DepthCameraConfig | None = None):
+        self.config = config or DepthCameraConfig()
+        half = self.config.hfov_rad / 2
+        angles = np.linspace(-half, half, self.config.n_beams)
+        super().__init__(grid, solid, angles, self.config.max_range_m, self.config.range_noise_m)
+
+
+class Lidar(RangeSensor):
+    """360° lidar, beam 0 straight ahead, counter-clockwise."""
+
+    def __init__(self, grid: GridMap, solid: np.ndarray, config: LidarConfig | None = None):
+        self.config = config or LidarConfig()
+        angles = np.arange(self.config.n_beams) * (2 * math.pi / self.config.n_beams)
+        angles = np.where(angles >= math.pi, angles - 2 * math.pi, angles)
+        super().__init__(grid, solid, angles, self.config.max_range_m, self.config.range_noise_m)

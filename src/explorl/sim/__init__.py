@@ -1,0 +1,1 @@
+"""Simulation: scripted drives now; the exploration episode loop builds on these pieces."""
