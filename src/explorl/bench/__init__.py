@@ -1,0 +1,1 @@
+"""Benchmarks: functions that measure and return figures; ``explorl bench ...`` prints them."""

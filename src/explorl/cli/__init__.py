@@ -1,0 +1,1 @@
+"""The ``explorl`` command line (Typer)."""

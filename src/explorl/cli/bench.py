@@ -1,0 +1,33 @@
+"""``explorl bench``: benchmark commands that print figures (and write them with --json)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict
+from typing import Annotated
+
+import typer
+
+from explorl.cli.common import DEFAULT_WORKSPACE, JsonOpt, SeedOpt, WorkspaceOpt, print_table, user_errors, write_json
+
+app = typer.Typer(help="Benchmarks: print a table of figures; --json FILE writes them.", no_args_is_help=True)
+
+
+@app.command("sensors")
+def sensors(
+    world: Annotated[str, typer.Option("--world", help="world to cast in")] = "aws_house",
+    seconds: Annotated[float, typer.Option(help="time per measurement [s]", min=0.1)] = 1.0,
+    json_out: JsonOpt = None,
+    seed: SeedOpt = 0,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Depth-fan, lidar and landmark-camera throughput on one core, after JIT warm-up."""
+    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    with user_errors():
+        from explorl.bench.sensors import bench_sensors
+        from explorl.world.registry import load_world
+
+        result = bench_sensors(load_world(world, seed=seed, workspace=workspace), seconds=seconds, seed=seed)
+        print_table(f"sensors on {result.world} (one core)", ["sensor", "setup", "throughput"], result.rows())
+        if json_out is not None:
+            write_json(json_out, {"benchmark": "sensors", **asdict(result)})

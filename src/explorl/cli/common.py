@@ -1,0 +1,70 @@
+"""Options shared by every command, and the one place errors become one-line messages."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import sys
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any, TypeVar
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from explorl.core.errors import ExplorlError
+
+console = Console()
+err_console = Console(stderr=True)
+
+WorkspaceOpt = Annotated[
+    Path, typer.Option("--workspace", "-w", help="folder holding the database and artifacts of every command")
+]
+SeedOpt = Annotated[int, typer.Option("--seed", help="seed of every random stream of the run", min=0)]
+JsonOpt = Annotated[Path | None, typer.Option("--json", help="also write the figures to this JSON file")]
+DEFAULT_WORKSPACE = Path("explorl-runs")
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def setup_logging(verbose: int, quiet: bool) -> None:
+    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+
+
+@contextmanager
+def user_errors() -> Iterator[None]:
+    """Turn explorl's input errors into one line on stderr and exit code 2."""
+    try:
+        yield
+    except ExplorlError as exc:
+        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        raise typer.Exit(code=2) from None
+
+
+def print_table(title: str, columns: list[str], rows: list[tuple[str, ...]] | list[list[str]]) -> None:
+    table = Table(title=title, title_justify="left")
+    for c in columns:
+        table.add_column(c)
+    for r in rows:
+        table.add_row(*[str(v) for v in r])
+    console.print(table)
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    """Atomic JSON write."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        json.dump(payload, fh, indent=2)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def is_tty() -> bool:
+    return sys.stderr.isatty()

@@ -1,0 +1,75 @@
+"""The ``explorl`` command."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from explorl import __version__
+from explorl.cli import bench as bench_cmd
+from explorl.cli import maps as maps_cmd
+from explorl.cli.common import DEFAULT_WORKSPACE, SeedOpt, WorkspaceOpt, console, print_table, setup_logging, user_errors
+from explorl.cli.drive import drive, run_drive
+
+app = typer.Typer(
+    help="explorl: active visual-graph SLAM exploration with deep-RL frontier selection.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(maps_cmd.app, name="maps")
+app.add_typer(bench_cmd.app, name="bench")
+app.command("drive")(drive)
+
+
+def _version(value: bool) -> None:
+    if value:
+        console.print(f"explorl {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    verbose: Annotated[int, typer.Option("--verbose", "-v", count=True, help="more log output (-vv: debug)")] = 0,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="only warnings and errors")] = False,
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="print the version")] = False,
+) -> None:
+    """Common options; see each command's --help."""
+    setup_logging(verbose, quiet)
+
+
+@app.command()
+def demo(
+    seconds: Annotated[float, typer.Option(help="simulated seconds of the scripted drive", min=1)] = 400.0,
+    seed: SeedOpt = 0,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Render the built-in worlds and a generated one, then drive aws_house's route with every sensor."""
+    from explorl.viz.render import render_world, save_png
+    from explorl.world.registry import builtin_names, load_world
+
+    with user_errors():
+        out = Path(workspace) / "demo"
+        rows = []
+        for name in [*builtin_names(), "house:1", "office:1", "bookstore:1", "maze:1"]:
+            world = load_world(name, seed=seed)
+            path = save_png(render_world(world, scale=3), out / f"{name.replace(':', '_')}.png")
+            rows.append((name, f"{world.free_area_m2():.0f} m^2 free", f"{len(world.landmarks)} landmarks", str(path)))
+        print_table("worlds", ["world", "free space", "landmarks", "picture"], rows)
+        world = load_world("aws_house", seed=seed)
+        result = run_drive(world, seconds, seed, out / "drive_aws_house", gif=True)
+        print_table(
+            "scripted drive on aws_house",
+            ["", ""],
+            [
+                ("simulated", f"{result.times[-1]:.0f} s, {result.distance_m:.1f} m, route finished: {result.finished}"),
+                ("landmarks seen per step", f"mean {result.landmarks_seen.mean():.1f}"),
+                ("animation", str(out / "drive_aws_house" / "drive.gif")),
+            ],
+        )
+        console.print(f"demo output in {out}")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app()

@@ -1,0 +1,111 @@
+"""Render occupancy grids and overlays as RGB images, in the look of RViz (north up).
+
+Pixel (0, 0) is the top-left corner: image row r shows grid row ``H - 1 - r // scale``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from explorl.core.types import Pose2
+from explorl.sensors.scans import Scan
+from explorl.world.gridmap import GridMap
+from explorl.world.world import World
+
+FREE_RGB = (254, 254, 254)
+OCCUPIED_RGB = (20, 20, 20)
+UNKNOWN_RGB = (150, 150, 160)
+
+
+class Canvas:
+    """An image of a grid with a world -> pixel transform."""
+
+    def __init__(self, grid: GridMap, scale: int = 4):
+        self.grid = grid
+        self.scale = scale
+        rgb = np.empty(grid.data.shape + (3,), dtype=np.uint8)
+        rgb[:] = UNKNOWN_RGB
+        rgb[grid.data == 0] = FREE_RGB
+        rgb[grid.data == 100] = OCCUPIED_RGB
+        band = (grid.data > 0) & (grid.data < 100)
+        if band.any():
+            shade = (254 - grid.data[band].astype(np.int32) * 2.3).clip(0, 254).astype(np.uint8)
+            rgb[band] = shade[:, None]
+        img = np.flipud(rgb).repeat(scale, axis=0).repeat(scale, axis=1)
+        self.image = Image.fromarray(np.ascontiguousarray(img), mode="RGB")
+        self.draw = ImageDraw.Draw(self.image)
+
+    def to_px(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        gx, gy = self.grid.world_to_grid(x, y)
+        return gx * self.scale, (self.grid.height - gy) * self.scale
+
+
+def render_grid(grid: GridMap, scale: int = 4) -> Canvas:
+    return Canvas(grid, scale)
+
+
+def draw_points(canvas: Canvas, xy: np.ndarray, color: tuple[int, int, int], r: float = 1.5) -> None:
+    if len(xy) == 0:
+        return
+    px, py = canvas.to_px(xy[:, 0], xy[:, 1])
+    for u, v in zip(px.tolist(), py.tolist(), strict=True):
+        canvas.draw.ellipse([u - r, v - r, u + r, v + r], fill=color)
+
+
+def draw_robot(canvas: Canvas, pose: Pose2, radius_m: float = 0.15, color: tuple[int, int, int] = (30, 90, 230)) -> None:
+    u, v = canvas.to_px(pose.x, pose.y)
+    r = radius_m / canvas.grid.resolution * canvas.scale
+    canvas.draw.ellipse([float(u) - r, float(v) - r, float(u) + r, float(v) + r], outline=color, width=2)
+    hx, hy = canvas.to_px(pose.x + 2 * radius_m * np.cos(pose.yaw), pose.y + 2 * radius_m * np.sin(pose.yaw))
+    canvas.draw.line([float(u), float(v), float(hx), float(hy)], fill=color, width=2)
+
+
+def draw_scan(canvas: Canvas, scan: Scan, color: tuple[int, int, int] = (230, 60, 40), rays: bool = False) -> None:
+    ends = scan.endpoints()
+    if rays:
+        u, v = canvas.to_px(scan.pose.x, scan.pose.y)
+        pu, pv = canvas.to_px(ends[:, 0], ends[:, 1])
+        faint = tuple(int(0.4 * c + 0.6 * 255) for c in color)
+        for a, b in zip(pu.tolist(), pv.tolist(), strict=True):
+            canvas.draw.line([float(u), float(v), a, b], fill=faint, width=1)
+    draw_points(canvas, ends[scan.hit], color, r=1.2)
+
+
+def draw_path(canvas: Canvas, xy: np.ndarray, color: tuple[int, int, int] = (40, 170, 60), width: int = 2) -> None:
+    if len(xy) < 2:
+        return
+    pu, pv = canvas.to_px(xy[:, 0], xy[:, 1])
+    canvas.draw.line(list(zip(pu.tolist(), pv.tolist(), strict=True)), fill=color, width=width)
+
+
+def render_world(world: World, scale: int = 4, landmarks: bool = True) -> Image.Image:
+    """The ground truth with its landmarks (coloured by surface texture density) and the spawn pose."""
+    canvas = Canvas(world.truth, scale)
+    if landmarks and len(world.landmarks):
+        dens = world.landmarks.surface_density[world.landmarks.surface]
+        rich = dens >= np.median(world.landmarks.surface_density)
+        draw_points(canvas, world.landmarks.xy[rich], (240, 150, 20), r=1.0)
+        draw_points(canvas, world.landmarks.xy[~rich], (200, 60, 200), r=1.0)
+    draw_robot(canvas, world.spawn)
+    return canvas.image
+
+
+def save_png(image: Image.Image, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    image.save(tmp, format="PNG")
+    tmp.replace(path)
+    return path
+
+
+def save_gif(frames: list[Image.Image], path: str | Path, frame_ms: int = 100) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
+    tmp.replace(path)
+    return path
