@@ -35,7 +35,11 @@ class SensorBenchResult:
         return [
             ("depth fan", f"{self.depth_beams} beams, 90°, 4 m", f"{self.depth_scans_per_s:,.0f} scans/s"),
             ("lidar", f"{self.lidar_beams} beams, 360°, 3.5 m", f"{self.lidar_scans_per_s:,.0f} scans/s"),
-            ("landmark camera", f"{self.landmarks} landmarks, 3 m frustum", f"{self.camera_obs_per_s:,.0f} obs/s"),
+            (
+                "landmark camera",
+                f"{self.landmarks} landmarks, 3 m frustum",
+                f"{self.camera_obs_per_s:,.0f} obs/s",
+            ),
         ]
 
 
@@ -60,7 +64,9 @@ def _rate(fn: Callable[[Pose2], object], poses: list[Pose2], min_seconds: float)
             return n / dt
 
 
-def bench_sensors(world: World, seconds: float = 1.0, seed: int = 0, config: SensorsConfig | None = None) -> SensorBenchResult:
+def bench_sensors(
+    world: World, seconds: float = 1.0, seed: int = 0, config: SensorsConfig | None = None
+) -> SensorBenchResult:
     suite = SensorSuite(world, config)
     poses = random_free_poses(world, 2000, seed)
     rng = make_rng(seed, "bench", "noise")

@@ -8,7 +8,15 @@ from typing import Annotated
 
 import typer
 
-from explorl.cli.common import DEFAULT_WORKSPACE, JsonOpt, SeedOpt, WorkspaceOpt, print_table, user_errors, write_json
+from explorl.cli.common import (
+    DEFAULT_WORKSPACE,
+    JsonOpt,
+    SeedOpt,
+    WorkspaceOpt,
+    print_table,
+    user_errors,
+    write_json,
+)
 
 app = typer.Typer(help="Benchmarks: print a table of figures; --json FILE writes them.", no_args_is_help=True)
 

@@ -7,7 +7,7 @@ import logging
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -32,7 +32,11 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 
 def setup_logging(verbose: int, quiet: bool) -> None:
-    level = logging.WARNING if quiet else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    level = (
+        logging.WARNING
+        if quiet
+        else (logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING)
+    )
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
 
 
@@ -46,7 +50,7 @@ def user_errors() -> Iterator[None]:
         raise typer.Exit(code=2) from None
 
 
-def print_table(title: str, columns: list[str], rows: list[tuple[str, ...]] | list[list[str]]) -> None:
+def print_table(title: str, columns: list[str], rows: Sequence[Sequence[str]]) -> None:
     table = Table(title=title, title_justify="left")
     for c in columns:
         table.add_column(c)

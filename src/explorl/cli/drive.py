@@ -42,8 +42,13 @@ def run_drive(world: World, seconds: float, seed: int, out: Path, gif: bool, sca
     every = 20  # one GIF frame per 2 s of simulated time
 
     with Progress(
-        TextColumn("[bold]drive[/] {task.description}"), BarColumn(), TextColumn("{task.fields[status]}"),
-        TimeElapsedColumn(), console=console, transient=True, disable=not console.is_terminal,
+        TextColumn("[bold]drive[/] {task.description}"),
+        BarColumn(),
+        TextColumn("{task.fields[status]}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
     ) as progress:
         task = progress.add_task(world.name, total=seconds, status="")
         step = {"k": 0}
@@ -52,11 +57,15 @@ def run_drive(world: World, seconds: float, seed: int, out: Path, gif: bool, sca
             step["k"] += 1
             trail.append((rec.true_pose.x, rec.true_pose.y))
             if step["k"] % 10 == 0:
-                progress.update(task, completed=rec.t, status=f"t={rec.t:5.0f} s  landmarks {len(rec.observation)}")
+                progress.update(
+                    task, completed=rec.t, status=f"t={rec.t:5.0f} s  landmarks {len(rec.observation)}"
+                )
             if gif and step["k"] % every == 1:
                 frames.append(_frame(world, rec, np.array(trail), scale))
 
-        result = scripted_drive(world, seed=seed, duration_s=seconds, on_step=on_step, scan_every=1 if gif else 0)
+        result = scripted_drive(
+            world, seed=seed, duration_s=seconds, on_step=on_step, scan_every=1 if gif else 0
+        )
     out.mkdir(parents=True, exist_ok=True)
     _write_trajectory(result, out / "trajectory.csv")
     canvas = Canvas(world.truth, scale)
@@ -74,7 +83,9 @@ def _write_trajectory(result: DriveResult, path: Path) -> None:
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["t_s", "x_m", "y_m", "yaw_rad", "odom_x_m", "odom_y_m", "odom_yaw_rad", "landmarks_seen"])
-    for t, p, o, n in zip(result.times, result.true_poses, result.odom_poses, result.landmarks_seen, strict=True):
+    for t, p, o, n in zip(
+        result.times, result.true_poses, result.odom_poses, result.landmarks_seen, strict=True
+    ):
         w.writerow([f"{t:.1f}", *(f"{v:.4f}" for v in p), *(f"{v:.4f}" for v in o), int(n)])
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(buf.getvalue(), encoding="utf-8")
@@ -82,9 +93,13 @@ def _write_trajectory(result: DriveResult, path: Path) -> None:
 
 
 def drive(
-    world: Annotated[str, typer.Option("--world", help="a world with a scripted route (aws_house, aws_bookstore)")] = "aws_house",
+    world: Annotated[
+        str, typer.Option("--world", help="a world with a scripted route (aws_house, aws_bookstore)")
+    ] = "aws_house",
     seconds: Annotated[float, typer.Option(help="simulated time budget [s]", min=0.1)] = 600.0,
-    out: Annotated[Path | None, typer.Option("--out", "-o", help="output folder (default: WORKSPACE/drive/WORLD)")] = None,
+    out: Annotated[
+        Path | None, typer.Option("--out", "-o", help="output folder (default: WORKSPACE/drive/WORLD)")
+    ] = None,
     gif: Annotated[bool, typer.Option("--gif", help="also write an animation of the drive")] = False,
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
@@ -98,9 +113,15 @@ def drive(
         result = run_drive(w, seconds, seed, out_dir, gif)
         err = np.hypot(*(result.true_poses[:, :2] - result.odom_poses[:, :2]).T)
         rows = [
-            ("simulated time", f"{result.times[-1]:.1f} s ({'route finished' if result.finished else 'budget ended'})"),
+            (
+                "simulated time",
+                f"{result.times[-1]:.1f} s ({'route finished' if result.finished else 'budget ended'})",
+            ),
             ("distance", f"{result.distance_m:.1f} m, {result.collisions} blocked steps"),
-            ("landmarks seen", f"mean {result.landmarks_seen.mean():.1f}, min {result.landmarks_seen.min()} per step"),
+            (
+                "landmarks seen",
+                f"mean {result.landmarks_seen.mean():.1f}, min {result.landmarks_seen.min()} per step",
+            ),
             ("odometry drift", f"{err[-1]:.2f} m at the end, {err.max():.2f} m at most"),
             ("written", str(out_dir)),
         ]

@@ -10,7 +10,15 @@ import typer
 from explorl import __version__
 from explorl.cli import bench as bench_cmd
 from explorl.cli import maps as maps_cmd
-from explorl.cli.common import DEFAULT_WORKSPACE, SeedOpt, WorkspaceOpt, console, print_table, setup_logging, user_errors
+from explorl.cli.common import (
+    DEFAULT_WORKSPACE,
+    SeedOpt,
+    WorkspaceOpt,
+    console,
+    print_table,
+    setup_logging,
+    user_errors,
+)
 from explorl.cli.drive import drive, run_drive
 
 app = typer.Typer(
@@ -31,9 +39,13 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def main(
-    verbose: Annotated[int, typer.Option("--verbose", "-v", count=True, help="more log output (-vv: debug)")] = 0,
+    verbose: Annotated[
+        int, typer.Option("--verbose", "-v", count=True, help="more log output (-vv: debug)")
+    ] = 0,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="only warnings and errors")] = False,
-    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="print the version")] = False,
+    version: Annotated[
+        bool, typer.Option("--version", callback=_version, is_eager=True, help="print the version")
+    ] = False,
 ) -> None:
     """Common options; see each command's --help."""
     setup_logging(verbose, quiet)
@@ -55,7 +67,9 @@ def demo(
         for name in [*builtin_names(), "house:1", "office:1", "bookstore:1", "maze:1"]:
             world = load_world(name, seed=seed)
             path = save_png(render_world(world, scale=3), out / f"{name.replace(':', '_')}.png")
-            rows.append((name, f"{world.free_area_m2():.0f} m^2 free", f"{len(world.landmarks)} landmarks", str(path)))
+            rows.append(
+                (name, f"{world.free_area_m2():.0f} m^2 free", f"{len(world.landmarks)} landmarks", str(path))
+            )
         print_table("worlds", ["world", "free space", "landmarks", "picture"], rows)
         world = load_world("aws_house", seed=seed)
         result = run_drive(world, seconds, seed, out / "drive_aws_house", gif=True)
@@ -63,7 +77,10 @@ def demo(
             "scripted drive on aws_house",
             ["", ""],
             [
-                ("simulated", f"{result.times[-1]:.0f} s, {result.distance_m:.1f} m, route finished: {result.finished}"),
+                (
+                    "simulated",
+                    f"{result.times[-1]:.0f} s, {result.distance_m:.1f} m, route finished: {result.finished}",
+                ),
                 ("landmarks seen per step", f"mean {result.landmarks_seen.mean():.1f}"),
                 ("animation", str(out / "drive_aws_house" / "drive.gif")),
             ],

@@ -40,7 +40,9 @@ def list_maps(workspace: WorkspaceOpt = DEFAULT_WORKSPACE) -> None:
         rows: list[tuple[str, str, str]] = []
         for name in builtin_names():
             w = load_world(name)
-            rows.append((name, "built-in layout", f"{w.free_area_m2():.0f} m^2 free, {len(w.landmarks)} landmarks"))
+            rows.append(
+                (name, "built-in layout", f"{w.free_area_m2():.0f} m^2 free, {len(w.landmarks)} landmarks")
+            )
         for g in GENERATORS:
             rows.append((f"{g}:SEED", "generator", "seeded procedural world"))
         for name, entry in read_registry(workspace).items():
@@ -50,7 +52,9 @@ def list_maps(workspace: WorkspaceOpt = DEFAULT_WORKSPACE) -> None:
 
 @app.command("show")
 def show(
-    name: Annotated[str, typer.Argument(help="world: built-in name, GENERATOR:SEED, FILE.yaml or imported name")],
+    name: Annotated[
+        str, typer.Argument(help="world: built-in name, GENERATOR:SEED, FILE.yaml or imported name")
+    ],
     out: Annotated[Path, typer.Option("--out", "-o", help="PNG file to write")],
     scale: Annotated[int, typer.Option(help="pixels per cell", min=1, max=16)] = 4,
     landmarks: Annotated[bool, typer.Option(help="draw the landmarks")] = True,
@@ -82,7 +86,9 @@ def export(
 @app.command("import")
 def import_map(
     file: Annotated[Path, typer.Argument(help="map_server YAML file")],
-    name: Annotated[str | None, typer.Option(help="name to register it under (default: the folder name)")] = None,
+    name: Annotated[
+        str | None, typer.Option(help="name to register it under (default: the folder name)")
+    ] = None,
     start: Annotated[
         str, typer.Option(help="start pose x,y,yaw [m, m, rad]; must be in free space")
     ] = "0,0,0",
@@ -102,7 +108,11 @@ def import_map(
         counts = {v: int(np.sum(grid.data == v)) for v in (-1, 0, 100)}
         rows = [
             *_summary(world),
-            ("mode", f"{meta.mode} (negate {int(meta.negate)}, thresholds {meta.free_thresh} / {meta.occupied_thresh})"),
+            (
+                "mode",
+                f"{meta.mode} (negate {int(meta.negate)}, "
+                f"thresholds {meta.free_thresh} / {meta.occupied_thresh})",
+            ),
             ("cells", f"{counts[0]} free, {counts[100]} occupied, {counts[-1]} unknown (solid in the world)"),
             ("registered", f"as {reg_name!r} in {workspace}"),
         ]

@@ -19,8 +19,11 @@ from explorl.core.types import Pose2, wrap_angle
 
 def integrate_unicycle(pose: Pose2, v: float, w: float, dt: float) -> Pose2:
     """Exact unicycle motion over ``dt`` at constant (v, w)."""
-    if abs(w) < 1e-9:
-        return Pose2(pose.x + v * dt * math.cos(pose.yaw), pose.y + v * dt * math.sin(pose.yaw), pose.yaw)
+    if abs(w * dt) < 1e-6:  # straight (r = v / w would cancel catastrophically)
+        mid = pose.yaw + 0.5 * w * dt
+        return Pose2(
+            pose.x + v * dt * math.cos(mid), pose.y + v * dt * math.sin(mid), wrap_angle(pose.yaw + w * dt)
+        )
     r = v / w
     yaw1 = pose.yaw + w * dt
     return Pose2(

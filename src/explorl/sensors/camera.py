@@ -37,7 +37,11 @@ class LandmarkObservation:
 
 class LandmarkCamera:
     def __init__(
-        self, grid: GridMap, solid: np.ndarray, landmarks_xy: np.ndarray, config: LandmarkCameraConfig | None = None
+        self,
+        grid: GridMap,
+        solid: np.ndarray,
+        landmarks_xy: np.ndarray,
+        config: LandmarkCameraConfig | None = None,
     ):
         self.config = config or LandmarkCameraConfig()
         self.grid = grid
@@ -97,7 +101,9 @@ def visible_bruteforce(
         dx, dy = lx - pose.x, ly - pose.y
         depth = math.cos(pose.yaw) * dx + math.sin(pose.yaw) * dy
         lateral = -math.sin(pose.yaw) * dx + math.cos(pose.yaw) * dy
-        if not (0.0 < depth <= config.frustum_distance_m and abs(lateral) <= depth * math.tan(config.hfov_rad / 2)):
+        if not (
+            0.0 < depth <= config.frustum_distance_m and abs(lateral) <= depth * math.tan(config.hfov_rad / 2)
+        ):
             continue
         tgx, tgy = grid.world_to_grid(lx, ly)
         d = math.hypot(float(tgx) - float(gx), float(tgy) - float(gy))

@@ -18,8 +18,8 @@ from numba import njit, prange
 def cast_ray(solid: np.ndarray, gx: float, gy: float, dx: float, dy: float, max_t: float) -> float:
     """Distance in cell units along the unit direction (dx, dy) to the first solid cell (<= max_t)."""
     h, w = solid.shape
-    ix = int(math.floor(gx))
-    iy = int(math.floor(gy))
+    ix = math.floor(gx)
+    iy = math.floor(gy)
     if ix < 0 or iy < 0 or ix >= w or iy >= h or solid[iy, ix]:
         return 0.0
     inf = 1e30
@@ -64,7 +64,12 @@ def cast_ray(solid: np.ndarray, gx: float, gy: float, dx: float, dy: float, max_
 
 @njit(cache=True, nogil=True)
 def cast_fan(
-    solid: np.ndarray, gx: float, gy: float, heading: float, rel_angles: np.ndarray, max_t: float,
+    solid: np.ndarray,
+    gx: float,
+    gy: float,
+    heading: float,
+    rel_angles: np.ndarray,
+    max_t: float,
     out: np.ndarray,
 ) -> None:
     """Ranges (cell units) of rays at ``heading + rel_angles`` from (gx, gy) into ``out``."""
@@ -83,9 +88,7 @@ def cast_fans(
 
 
 @njit(cache=True, nogil=True)
-def segments_clear(
-    solid: np.ndarray, gx: float, gy: float, targets: np.ndarray, out: np.ndarray
-) -> None:
+def segments_clear(solid: np.ndarray, gx: float, gy: float, targets: np.ndarray, out: np.ndarray) -> None:
     """``out[i]`` = 1 when the straight segment from (gx, gy) to ``targets[i]`` crosses no solid cell."""
     for i in range(targets.shape[0]):
         tx = targets[i, 0] - gx
@@ -125,7 +128,7 @@ def _ray_box_entry(gx: float, gy: float, dx: float, dy: float, x0: np.ndarray, y
 def cast_ray_bruteforce(solid: np.ndarray, gx: float, gy: float, dx: float, dy: float, max_t: float) -> float:
     """Reference for :func:`cast_ray`: min entry distance over all solid cells and the grid border."""
     h, w = solid.shape
-    if not (0 <= gx < w and 0 <= gy < h) or solid[int(math.floor(gy)), int(math.floor(gx))]:
+    if not (0 <= gx < w and 0 <= gy < h) or solid[math.floor(gy), math.floor(gx)]:
         return 0.0
     iy, ix = np.nonzero(solid)
     t = _ray_box_entry(gx, gy, dx, dy, ix.astype(np.float64), iy.astype(np.float64))

@@ -36,7 +36,9 @@ class Scan:
 class RangeSensor:
     """A fan of beams cast on a solid mask (ground truth)."""
 
-    def __init__(self, grid: GridMap, solid: np.ndarray, angles: np.ndarray, max_range_m: float, noise_m: float):
+    def __init__(
+        self, grid: GridMap, solid: np.ndarray, angles: np.ndarray, max_range_m: float, noise_m: float
+    ):
         self.grid = grid
         self.solid = np.ascontiguousarray(solid, dtype=np.uint8)
         self.angles = np.ascontiguousarray(angles, dtype=np.float64)

@@ -88,14 +88,21 @@ def scripted_drive(
     robot = DiffDriveRobot(rcfg, world.clearance, lookup, world.spawn)
     odom = Odometry(odometry_config or OdometryNoiseConfig(), world.spawn, make_rng(seed, "odometry"))
     sense_rng = make_rng(seed, "sensors")
-    n_max = int(round(duration_s / sim.dt_s))
+    n_max = round(duration_s / sim.dt_s)
     times, true_p, odom_p, seen = [], [], [], []
     steps: list[StepRecord] = []
     collisions = 0
-    wp = 1 if len(route) > 1 and math.hypot(route[0][0] - world.spawn.x, route[0][1] - world.spawn.y) < 0.2 else 0
+    wp = (
+        1
+        if len(route) > 1 and math.hypot(route[0][0] - world.spawn.x, route[0][1] - world.spawn.y) < 0.2
+        else 0
+    )
     for k in range(n_max):
         pose = robot.pose
-        while wp < len(route) and math.hypot(route[wp][0] - pose.x, route[wp][1] - pose.y) < waypoint_tolerance_m:
+        while (
+            wp < len(route)
+            and math.hypot(route[wp][0] - pose.x, route[wp][1] - pose.y) < waypoint_tolerance_m
+        ):
             wp += 1
         if wp >= len(route):
             break

@@ -26,7 +26,7 @@ class Canvas:
     def __init__(self, grid: GridMap, scale: int = 4):
         self.grid = grid
         self.scale = scale
-        rgb = np.empty(grid.data.shape + (3,), dtype=np.uint8)
+        rgb = np.empty((*grid.data.shape, 3), dtype=np.uint8)
         rgb[:] = UNKNOWN_RGB
         rgb[grid.data == 0] = FREE_RGB
         rgb[grid.data == 100] = OCCUPIED_RGB
@@ -55,7 +55,9 @@ def draw_points(canvas: Canvas, xy: np.ndarray, color: tuple[int, int, int], r: 
         canvas.draw.ellipse([u - r, v - r, u + r, v + r], fill=color)
 
 
-def draw_robot(canvas: Canvas, pose: Pose2, radius_m: float = 0.15, color: tuple[int, int, int] = (30, 90, 230)) -> None:
+def draw_robot(
+    canvas: Canvas, pose: Pose2, radius_m: float = 0.15, color: tuple[int, int, int] = (30, 90, 230)
+) -> None:
     u, v = canvas.to_px(pose.x, pose.y)
     r = radius_m / canvas.grid.resolution * canvas.scale
     canvas.draw.ellipse([float(u) - r, float(v) - r, float(u) + r, float(v) + r], outline=color, width=2)
@@ -63,7 +65,9 @@ def draw_robot(canvas: Canvas, pose: Pose2, radius_m: float = 0.15, color: tuple
     canvas.draw.line([float(u), float(v), float(hx), float(hy)], fill=color, width=2)
 
 
-def draw_scan(canvas: Canvas, scan: Scan, color: tuple[int, int, int] = (230, 60, 40), rays: bool = False) -> None:
+def draw_scan(
+    canvas: Canvas, scan: Scan, color: tuple[int, int, int] = (230, 60, 40), rays: bool = False
+) -> None:
     ends = scan.endpoints()
     if rays:
         u, v = canvas.to_px(scan.pose.x, scan.pose.y)
@@ -74,7 +78,9 @@ def draw_scan(canvas: Canvas, scan: Scan, color: tuple[int, int, int] = (230, 60
     draw_points(canvas, ends[scan.hit], color, r=1.2)
 
 
-def draw_path(canvas: Canvas, xy: np.ndarray, color: tuple[int, int, int] = (40, 170, 60), width: int = 2) -> None:
+def draw_path(
+    canvas: Canvas, xy: np.ndarray, color: tuple[int, int, int] = (40, 170, 60), width: int = 2
+) -> None:
     if len(xy) < 2:
         return
     pu, pv = canvas.to_px(xy[:, 0], xy[:, 1])

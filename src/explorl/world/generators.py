@@ -7,6 +7,7 @@ and contains the spawn: furniture that would cut a room off is dropped. Sizes ar
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -159,9 +160,7 @@ def _spawn_in(room: Rect, items: list[Item], rng: np.random.Generator) -> tuple[
         x = rng.uniform(room.xmin + 0.6, room.xmax - 0.6)
         y = rng.uniform(room.ymin + 0.6, room.ymax - 0.6)
         pts = np.array([[x, y]])
-        if not any(
-            bool(_grow(it.shape, 0.5).contains(pts[:, 0], pts[:, 1])[0]) for it in items
-        ):
+        if not any(bool(_grow(it.shape, 0.5).contains(pts[:, 0], pts[:, 1])[0]) for it in items):
             return round(x, 2), round(y, 2)
     return round((room.xmin + room.xmax) / 2, 2), round((room.ymin + room.ymax) / 2, 2)
 
@@ -199,13 +198,21 @@ def house(seed: int, params: GeneratorParams | None = None) -> Layout:
         for _ in range(20):
             if vertical:
                 c = rng.uniform(r.xmin + min_room, r.xmax - min_room)
-                if all(abs(c - dx_) > DOOR_M for dx_, dy_ in doors if r.ymin - 0.1 <= dy_ <= r.ymax + 0.1
-                       and (abs(dy_ - r.ymin) < 0.1 or abs(dy_ - r.ymax) < 0.1)):
+                if all(
+                    abs(c - dx_) > DOOR_M
+                    for dx_, dy_ in doors
+                    if r.ymin - 0.1 <= dy_ <= r.ymax + 0.1
+                    and (abs(dy_ - r.ymin) < 0.1 or abs(dy_ - r.ymax) < 0.1)
+                ):
                     break
             else:
                 c = rng.uniform(r.ymin + min_room, r.ymax - min_room)
-                if all(abs(c - dy_) > DOOR_M for dx_, dy_ in doors if r.xmin - 0.1 <= dx_ <= r.xmax + 0.1
-                       and (abs(dx_ - r.xmin) < 0.1 or abs(dx_ - r.xmax) < 0.1)):
+                if all(
+                    abs(c - dy_) > DOOR_M
+                    for dx_, dy_ in doors
+                    if r.xmin - 0.1 <= dx_ <= r.xmax + 0.1
+                    and (abs(dx_ - r.xmin) < 0.1 or abs(dx_ - r.xmax) < 0.1)
+                ):
                     break
         else:
             rooms.append(r)
@@ -244,7 +251,7 @@ def office(seed: int, params: GeneratorParams | None = None) -> Layout:
     walls: list[Shape] = []
     doors: list[tuple[float, float]] = []
     rooms: list[Rect] = []
-    for (y_wall, y_lo, y_hi) in ((c0, 0.0, c0), (c1, c1, p.height_m)):
+    for y_wall, y_lo, y_hi in ((c0, 0.0, c0), (c1, c1, p.height_m)):
         if y_hi - y_lo < 2.0:
             continue
         xs = [0.0]
@@ -255,7 +262,7 @@ def office(seed: int, params: GeneratorParams | None = None) -> Layout:
         else:
             xs.append(p.width_m)
         wall_doors = []
-        for a, b in zip(xs[:-1], xs[1:], strict=True):
+        for a, b in itertools.pairwise(xs):
             rooms.append(Rect(a, y_lo, b, y_hi))
             d = round(rng.uniform(a + 0.7, b - 0.7), 2)
             wall_doors.append(d)
@@ -309,8 +316,11 @@ def maze(seed: int, params: GeneratorParams | None = None, cell_m: float = 1.4) 
     visited[0, 0] = True
     while stack:
         cx, cy = stack[-1]
-        nbrs = [(cx + dx, cy + dy) for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))
-                if 0 <= cx + dx < nx and 0 <= cy + dy < ny and not visited[cy + dy, cx + dx]]
+        nbrs = [
+            (cx + dx, cy + dy)
+            for dx, dy in ((1, 0), (-1, 0), (0, 1), (0, -1))
+            if 0 <= cx + dx < nx and 0 <= cy + dy < ny and not visited[cy + dy, cx + dx]
+        ]
         if not nbrs:
             stack.pop()
             continue
@@ -353,4 +363,3 @@ def generate(kind: str, seed: int, params: GeneratorParams | None = None) -> Lay
     if kind not in GENERATORS:
         raise ConfigError(f"unknown generator {kind!r}; choose from {', '.join(GENERATORS)}")
     return GENERATORS[kind](seed, params)
-

@@ -40,7 +40,10 @@ class GridMap:
     # -- construction ------------------------------------------------------------------------------
     @staticmethod
     def filled(
-        width: int, height: int, resolution: float, origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        width: int,
+        height: int,
+        resolution: float,
+        origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
         value: int = CellState.UNKNOWN,
     ) -> GridMap:
         return GridMap(np.full((height, width), value, dtype=np.int8), resolution, origin)
@@ -101,7 +104,9 @@ class GridMap:
     def grid_to_world(self, gx: np.ndarray | float, gy: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         gx = np.asarray(gx, dtype=np.float64) * self.resolution
         gy = np.asarray(gy, dtype=np.float64) * self.resolution
-        return self.origin[0] + self._cos * gx - self._sin * gy, self.origin[1] + self._sin * gx + self._cos * gy
+        return self.origin[0] + self._cos * gx - self._sin * gy, self.origin[
+            1
+        ] + self._sin * gx + self._cos * gy
 
     def world_to_cell(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Integer cell indices (ix, iy) containing the world points (may be out of bounds)."""
@@ -110,7 +115,9 @@ class GridMap:
 
     def cell_to_world(self, ix: np.ndarray | int, iy: np.ndarray | int) -> tuple[np.ndarray, np.ndarray]:
         """World coordinates of cell centres."""
-        return self.grid_to_world(np.asarray(ix, dtype=np.float64) + 0.5, np.asarray(iy, dtype=np.float64) + 0.5)
+        return self.grid_to_world(
+            np.asarray(ix, dtype=np.float64) + 0.5, np.asarray(iy, dtype=np.float64) + 0.5
+        )
 
     def in_bounds(self, ix: np.ndarray | int, iy: np.ndarray | int) -> np.ndarray:
         ix = np.asarray(ix)

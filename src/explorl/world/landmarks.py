@@ -35,7 +35,9 @@ class LandmarkConfig:
 
     def __post_init__(self) -> None:
         if self.density_per_m < 0 or self.surface_length_m <= 0 or not 0 <= self.featureless_fraction <= 1:
-            raise ConfigError("LandmarkConfig: densities must be >= 0, surface_length_m > 0, fraction in [0, 1]")
+            raise ConfigError(
+                "LandmarkConfig: densities must be >= 0, surface_length_m > 0, fraction in [0, 1]"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -117,7 +119,9 @@ def place_landmarks(
     gpts = gxy[idx] + tangent * jitter[:, None] + normals[idx] * (cfg.offset_m / res)
     wx, wy = truth.grid_to_world(gpts[:, 0], gpts[:, 1])
     c, s = np.cos(truth.origin[2]), np.sin(truth.origin[2])
-    n_world = np.column_stack([c * normals[idx, 0] - s * normals[idx, 1], s * normals[idx, 0] + c * normals[idx, 1]])
+    n_world = np.column_stack(
+        [c * normals[idx, 0] - s * normals[idx, 1], s * normals[idx, 0] + c * normals[idx, 1]]
+    )
     return Landmarks(
         xy=np.column_stack([wx, wy]),
         normal=n_world,

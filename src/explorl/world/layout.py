@@ -46,11 +46,16 @@ class Layout:
 
     def bbox(self) -> tuple[float, float, float, float]:
         boxes = np.array([s.bbox() for s in self.floor])
-        return float(boxes[:, 0].min()), float(boxes[:, 1].min()), float(boxes[:, 2].max()), float(boxes[:, 3].max())
+        return (
+            float(boxes[:, 0].min()),
+            float(boxes[:, 1].min()),
+            float(boxes[:, 2].max()),
+            float(boxes[:, 3].max()),
+        )
 
 
 def layout_grid_frame(layout: Layout, resolution: float) -> tuple[int, int, tuple[float, float, float]]:
-    """(width, height, origin) of the raster of ``layout``; the origin sits on a multiple of the resolution."""
+    """(width, height, origin) of the raster of ``layout``; the origin is a multiple of the resolution."""
     xmin, ymin, xmax, ymax = layout.bbox()
     ox = math.floor((xmin - layout.margin_m) / resolution + 1e-9) * resolution
     oy = math.floor((ymin - layout.margin_m) / resolution + 1e-9) * resolution

@@ -93,7 +93,9 @@ def parse_map_yaml(path: str | Path) -> MapMetadata:
     occ = _number(path, doc, "occupied_thresh", 0.65)
     free = _number(path, doc, "free_thresh", 0.196)
     if not 0.0 <= free < occ <= 1.0:
-        raise MapFormatError(path, "free_thresh", f"need 0 <= free_thresh ({free}) < occupied_thresh ({occ}) <= 1")
+        raise MapFormatError(
+            path, "free_thresh", f"need 0 <= free_thresh ({free}) < occupied_thresh ({occ}) <= 1"
+        )
     mode = doc.get("mode", "trinary")
     if mode not in MODES:
         raise MapFormatError(path, "mode", f"must be one of {', '.join(MODES)}, got {mode!r}")
@@ -127,7 +129,7 @@ def _gray_to_value_table(meta: MapMetadata) -> np.ndarray:
 
 
 def image_to_grid(pixels: np.ndarray, meta: MapMetadata) -> np.ndarray:
-    """map_server's conversion of image pixels [rows, cols(, channels)] to cell values [H, W] (row 0 = bottom)."""
+    """map_server's conversion of image pixels [rows, cols(, ch)] to cell values [H, W] (row 0 = bottom)."""
     if pixels.ndim == 2:
         avg = pixels.astype(np.int64)
         alpha_ok = np.ones(pixels.shape, dtype=bool)
@@ -153,8 +155,9 @@ def load_map(path: str | Path) -> tuple[GridMap, MapMetadata]:
     if not image_path.is_file():
         raise MapFormatError(path, "image", f"image file not found: {image_path}")
     try:
-        with Image.open(image_path) as im:
-            im.load()
+        with Image.open(image_path) as opened:
+            opened.load()
+            im: Image.Image = opened
             if im.mode not in ("L", "LA", "RGB", "RGBA"):
                 im = im.convert("RGBA" if "A" in im.getbands() else "L")
             pixels = np.asarray(im)
@@ -174,8 +177,14 @@ def as_ground_truth(grid: GridMap) -> GridMap:
 
 # -- saving --------------------------------------------------------------------------------------------
 def _value_to_gray(values: np.ndarray, meta: MapMetadata) -> np.ndarray:
-    """Grey levels that load back to ``values`` under ``meta`` (exact where representable)."""
+    """Grey levels that load back to ``values`` under ``meta`` (exact where representable).
+
+    In scale mode an opaque pixel is never unknown: unknown cells get the grey of the middle band and
+    are made transparent by the caller.
+    """
     table = _gray_to_value_table(meta)
+    if meta.mode == "scale":
+        values = np.where(values == CellState.UNKNOWN, 50, values)
     lookup = np.full(256, -1, dtype=np.int16)  # value + 128 -> grey
     preferred = {int(CellState.FREE): 254, int(CellState.OCCUPIED): 0, int(CellState.UNKNOWN): 205}
     for gray in range(256):
@@ -188,7 +197,12 @@ def _value_to_gray(values: np.ndarray, meta: MapMetadata) -> np.ndarray:
     grays = lookup[values.astype(np.int16) + 128]
     if (grays < 0).any():
         bad = sorted({int(v) for v in np.unique(values[grays < 0])})
-        raise MapFormatError(meta.image, "mode", f"cell values {bad[:8]} cannot be written in mode {meta.mode}")
+        raise MapFormatError(
+            meta.image,
+            "mode",
+            f"cell values {bad[:8]} cannot be written in mode {meta.mode} with thresholds "
+            f"{meta.free_thresh} / {meta.occupied_thresh}",
+        )
     return grays.astype(np.uint8)
 
 
@@ -230,6 +244,9 @@ def save_map(
         raise MapFormatError(yaml_path, "image", f"format must be pgm or png, got {image_format!r}")
     trinary_only = np.isin(grid.data, [CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]).all()
     mode = mode or ("trinary" if trinary_only else "scale")
+    transparent = np.flipud(grid.data == CellState.UNKNOWN) if mode == "scale" else None
+    if transparent is not None and transparent.any():
+        image_format = "png"  # unknown needs an alpha channel in scale mode; PGM has none
     image_name = yaml_path.with_suffix(f".{image_format}").name
     meta = MapMetadata(
         image=image_name,
@@ -247,7 +264,13 @@ def save_map(
         import io
 
         buf = io.BytesIO()
-        Image.fromarray(np.ascontiguousarray(gray), mode="L").save(buf, format="PNG")
+        if transparent is not None and transparent.any():
+            alpha = np.where(transparent, 0, 255).astype(np.uint8)
+            Image.fromarray(np.ascontiguousarray(np.stack([gray, alpha], axis=-1)), mode="LA").save(
+                buf, format="PNG"
+            )
+        else:
+            Image.fromarray(np.ascontiguousarray(gray), mode="L").save(buf, format="PNG")
         payload = buf.getvalue()
     _atomic_write_bytes(yaml_path.parent / image_name, payload)
     text = yaml.safe_dump(meta.to_yaml_dict(), sort_keys=False)

@@ -39,7 +39,9 @@ def read_registry(workspace: str | Path) -> dict[str, RegisteredMap]:
         return {}
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
-        return {k: RegisteredMap(k, v["path"], tuple(v.get("start", (0.0, 0.0, 0.0)))) for k, v in doc.items()}
+        return {
+            k: RegisteredMap(k, v["path"], tuple(v.get("start", (0.0, 0.0, 0.0)))) for k, v in doc.items()
+        }
     except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
         raise ExplorlError(f"{path}: unreadable map registry ({exc})") from None
 
@@ -64,7 +66,10 @@ def builtin_names() -> list[str]:
 
 
 def load_world(
-    spec: str, seed: int = 0, resolution: float = 0.05, workspace: str | Path | None = None,
+    spec: str,
+    seed: int = 0,
+    resolution: float = 0.05,
+    workspace: str | Path | None = None,
     start: Pose2 | None = None,
 ) -> World:
     """The world named by ``spec`` (see the module docstring); landmarks seeded by ``seed``."""

@@ -73,7 +73,10 @@ class Polygon:
     def area(self) -> float:
         pts = self.points
         return 0.5 * abs(
-            sum(pts[i][0] * pts[(i + 1) % len(pts)][1] - pts[(i + 1) % len(pts)][0] * pts[i][1] for i in range(len(pts)))
+            sum(
+                pts[i][0] * pts[(i + 1) % len(pts)][1] - pts[(i + 1) % len(pts)][0] * pts[i][1]
+                for i in range(len(pts))
+            )
         )
 
 
@@ -104,7 +107,10 @@ def rotate_shape(shape: Shape, angle_rad: float, about: tuple[float, float] = (0
         return Circle(cx, cy, shape.r)
     if isinstance(shape, Rect):
         pts: tuple[tuple[float, float], ...] = (
-            (shape.xmin, shape.ymin), (shape.xmax, shape.ymin), (shape.xmax, shape.ymax), (shape.xmin, shape.ymax)
+            (shape.xmin, shape.ymin),
+            (shape.xmax, shape.ymin),
+            (shape.xmax, shape.ymax),
+            (shape.xmin, shape.ymax),
         )
     else:
         pts = shape.points

@@ -1,0 +1,33 @@
+"""Shared fixtures: tiny worlds that build in milliseconds, and the optional ../shared reference maps."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from explorl.core.types import CellState
+from explorl.world.gridmap import GridMap
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("EXPLORL_SHARED", REPO.parent / "shared"))
+REFERENCE_MAPS = SHARED / "reference_maps"
+
+
+@pytest.fixture
+def reference_maps() -> Path:
+    if not REFERENCE_MAPS.is_dir():
+        pytest.skip(f"reference maps not available at {REFERENCE_MAPS}")
+    return REFERENCE_MAPS
+
+
+@pytest.fixture
+def box_grid() -> GridMap:
+    """A 4 m x 3 m room at 0.05 m with a 0.5 m pillar, walls one cell thick."""
+    data = np.full((60, 80), CellState.FREE, dtype=np.int8)
+    data[0, :] = data[-1, :] = CellState.OCCUPIED
+    data[:, 0] = data[:, -1] = CellState.OCCUPIED
+    data[25:35, 50:60] = CellState.OCCUPIED
+    return GridMap(data, 0.05, (-1.0, -1.5, 0.0))

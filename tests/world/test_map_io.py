@@ -1,0 +1,144 @@
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+from explorl.core.errors import MapFormatError
+from explorl.world.gridmap import GridMap
+from explorl.world.map_io import as_ground_truth, image_to_grid, load_map, parse_map_yaml, save_map
+from explorl.world.world import world_from_map_file
+
+
+def _write(tmp_path, pixels, **fields):
+    Image.fromarray(np.asarray(pixels, dtype=np.uint8)).save(tmp_path / "map.png")
+    doc = {
+        "image": "map.png",
+        "resolution": 0.05,
+        "origin": [-1.0, -2.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+    }
+    doc.update(fields)
+    (tmp_path / "map.yaml").write_text(yaml.safe_dump(doc))
+    return tmp_path / "map.yaml"
+
+
+def test_trinary_thresholds_like_map_server(tmp_path):
+    # grey 254 free, 0 occupied, 205 unknown; 100 -> occ 0.61 unknown, 60 -> 0.76 occupied, 220 -> 0.137 free
+    path = _write(tmp_path, [[254, 0, 205], [100, 60, 220]])
+    grid, meta = load_map(path)
+    assert meta.mode == "trinary"
+    # image row 0 is the top: it becomes the last grid row
+    np.testing.assert_array_equal(grid.data, [[-1, 100, 0], [0, 100, -1]])
+    assert grid.origin == (-1.0, -2.0, 0.0)
+
+
+def test_negate_and_scale_mode(tmp_path):
+    path = _write(tmp_path, [[0, 255, 150]], negate=1, mode="scale")
+    grid, _ = load_map(path)
+    # negate: 0 reads as 255 (free), 255 as 0 (occupied); 150 -> 105 -> occ 0.588 -> 1 + 98 * ratio
+    occ = (255 - (255 - 150)) / 255.0
+    expected = int(1 + 98 * (occ - 0.196) / (0.65 - 0.196))
+    np.testing.assert_array_equal(grid.data, [[0, 100, expected]])
+
+
+def test_rgb_and_alpha(tmp_path):
+    rgba = np.zeros((1, 3, 4), dtype=np.uint8)
+    rgba[0, 0] = (254, 254, 254, 255)
+    rgba[0, 1] = (0, 0, 0, 255)
+    rgba[0, 2] = (205, 205, 205, 255)
+    meta = parse_map_yaml(_write(tmp_path, [[0]]))
+    np.testing.assert_array_equal(image_to_grid(rgba, meta), [[0, 100, -1]])
+
+
+@pytest.mark.parametrize("fmt", ["pgm", "png"])
+def test_save_load_exact_trinary(tmp_path, fmt):
+    rng = np.random.default_rng(0)
+    data = rng.choice(np.array([-1, 0, 100], dtype=np.int8), size=(37, 53))
+    g = GridMap(data, 0.05, (-3.2, 1.15, 0.0))
+    path = save_map(g, tmp_path / "out" / "map.yaml", image_format=fmt)
+    back, meta = load_map(path)
+    np.testing.assert_array_equal(back.data, g.data)
+    assert back.resolution == g.resolution and back.origin == g.origin and meta.mode == "trinary"
+    raw = (tmp_path / "out" / f"map.{fmt}").read_bytes()
+    if fmt == "pgm":
+        assert raw.startswith(b"P5\n")
+
+
+def test_save_load_exact_scale(tmp_path):
+    # every value map_server's scale mode can produce with the default thresholds: 1 .. 98, and
+    # unknown through a transparent pixel (the file becomes a grey + alpha PNG)
+    values = np.array([[-1, 0, 100, *range(1, 99)]], dtype=np.int8)
+    g = GridMap(values, 0.1)
+    back, meta = load_map(save_map(g, tmp_path / "m.yaml"))
+    assert meta.mode == "scale" and meta.image == "m.png"
+    np.testing.assert_array_equal(back.data, values)
+    with pytest.raises(MapFormatError, match="99"):
+        save_map(GridMap(np.array([[99]], dtype=np.int8), 0.1), tmp_path / "n.yaml")
+
+
+def test_ground_truth_unknown_is_solid():
+    g = GridMap(np.array([[0, -1, 100, 40]], dtype=np.int8), 0.1)
+    np.testing.assert_array_equal(as_ground_truth(g).data, [[0, 100, 100, 100]])
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        ({"resolution": 0}, "resolution"),
+        ({"resolution": "fine"}, "resolution"),
+        ({"origin": [1, 2]}, "origin"),
+        ({"origin": "zero"}, "origin"),
+        ({"image": "missing.png"}, "image"),
+        ({"mode": "fancy"}, "mode"),
+        ({"negate": 3}, "negate"),
+        ({"free_thresh": 0.9}, "free_thresh"),
+    ],
+)
+def test_bad_yaml_fields_named(tmp_path, edit, field):
+    path = _write(tmp_path, [[254]], **edit)
+    with pytest.raises(MapFormatError) as exc:
+        load_map(path)
+    assert exc.value.field == field
+    assert str(path) in str(exc.value)
+
+
+def test_unreadable_yaml_and_missing_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("image: [unclosed\n")
+    with pytest.raises(MapFormatError, match="yaml"):
+        load_map(bad)
+    with pytest.raises(MapFormatError, match="not found"):
+        load_map(tmp_path / "nope.yaml")
+    junk = tmp_path / "junk.yaml"
+    junk.write_text("image: junk.png\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    (tmp_path / "junk.png").write_bytes(b"not an image")
+    with pytest.raises(MapFormatError, match="cannot read"):
+        load_map(junk)
+
+
+def test_world_needs_free_cell_and_free_start(tmp_path):
+    path = _write(tmp_path, [[0, 0], [0, 0]])
+    with pytest.raises(MapFormatError, match="no free cell"):
+        world_from_map_file(path)
+    path = _write(tmp_path, np.full((40, 40), 254), origin=[-1.0, -1.0, 0.0])
+    world_from_map_file(path)  # (0, 0) lies inside
+    path = _write(tmp_path, np.full((40, 40), 254), origin=[5.0, 5.0, 0.0])
+    with pytest.raises(MapFormatError) as exc:
+        world_from_map_file(path)
+    assert exc.value.field == "start"
+
+
+@pytest.mark.shared
+@pytest.mark.parametrize("name", ["aws_house", "aws_bookstore"])
+def test_reference_maps_import_and_round_trip(reference_maps, tmp_path, name):
+    grid, meta = load_map(reference_maps / name / "map.yaml")
+    assert meta.resolution == 0.05
+    free_m2 = grid.free_area_m2()
+    assert 150 < free_m2 < 165
+    back, _ = load_map(save_map(grid, tmp_path / "map.yaml"))
+    np.testing.assert_array_equal(back.data, grid.data)
+    world = world_from_map_file(reference_maps / name / "map.yaml")
+    assert world.truth.value_at(0.0, 0.0) == 0
+    assert len(world.landmarks) > 500
