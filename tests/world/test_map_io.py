@@ -142,3 +142,11 @@ def test_reference_maps_import_and_round_trip(reference_maps, tmp_path, name):
     world = world_from_map_file(reference_maps / name / "map.yaml")
     assert world.truth.value_at(0.0, 0.0) == 0
     assert len(world.landmarks) > 500
+
+
+def test_empty_image_is_an_error(tmp_path):
+    (tmp_path / "map.pgm").write_bytes(b"P5\n0 0\n255\n")
+    (tmp_path / "map.yaml").write_text("image: map.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    with pytest.raises(MapFormatError) as exc:
+        load_map(tmp_path / "map.yaml")
+    assert exc.value.field == "image"

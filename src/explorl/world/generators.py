@@ -174,6 +174,16 @@ def _grow(shape: Shape, d: float) -> Shape:
     return Rect(x0 - d, y0 - d, x1 + d, y1 + d)
 
 
+def _meets_door(c: float, vertical: bool, r: Rect, doors: list[tuple[float, float]]) -> bool:
+    """Whether a wall at ``c`` across ``r`` would end in a door of one of the two walls it meets."""
+    ends = (r.ymin, r.ymax) if vertical else (r.xmin, r.xmax)
+    for dx, dy in doors:
+        along, across = (dx, dy) if vertical else (dy, dx)
+        if abs(c - along) <= DOOR_M and any(abs(across - e) < 0.1 for e in ends):
+            return True
+    return False
+
+
 # -- house: binary space partition into rooms, one door per partition wall --------------------------------
 def house(seed: int, params: GeneratorParams | None = None) -> Layout:
     p = params or GeneratorParams()
@@ -195,25 +205,11 @@ def house(seed: int, params: GeneratorParams | None = None) -> Layout:
         else:
             vertical = can_v
         # keep the new wall clear of doors already cut into the walls it meets
+        lo, hi = (r.xmin, r.xmax) if vertical else (r.ymin, r.ymax)
         for _ in range(20):
-            if vertical:
-                c = rng.uniform(r.xmin + min_room, r.xmax - min_room)
-                if all(
-                    abs(c - dx_) > DOOR_M
-                    for dx_, dy_ in doors
-                    if r.ymin - 0.1 <= dy_ <= r.ymax + 0.1
-                    and (abs(dy_ - r.ymin) < 0.1 or abs(dy_ - r.ymax) < 0.1)
-                ):
-                    break
-            else:
-                c = rng.uniform(r.ymin + min_room, r.ymax - min_room)
-                if all(
-                    abs(c - dy_) > DOOR_M
-                    for dx_, dy_ in doors
-                    if r.xmin - 0.1 <= dx_ <= r.xmax + 0.1
-                    and (abs(dx_ - r.xmin) < 0.1 or abs(dx_ - r.xmax) < 0.1)
-                ):
-                    break
+            c = rng.uniform(lo + min_room, hi - min_room)
+            if not _meets_door(c, vertical, r, doors):
+                break
         else:
             rooms.append(r)
             return
