@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict
 from typing import Annotated
 
@@ -29,8 +28,10 @@ def sensors(
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Depth-fan, lidar and landmark-camera throughput on one core, after JIT warm-up."""
-    os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    """Depth-fan, lidar and landmark-camera throughput on one core, after JIT warm-up.
+
+    Each scan is one call from Python on the calling thread (no parallel kernels are involved).
+    """
     with user_errors():
         from explorl.bench.sensors import bench_sensors
         from explorl.world.registry import load_world

@@ -103,7 +103,7 @@ def world_from_map_file(
     grid, _ = load_map(path)
     truth = as_ground_truth(grid)
     world = World(
-        name=name or path.stem if path.stem != "map" else (name or path.parent.name or "map"),
+        name=name or (path.parent.name if path.stem == "map" and path.parent.name else path.stem),
         truth=truth,
         landmarks=place_landmarks(truth, seed, landmark_config),
         spawn=spawn or Pose2(0.0, 0.0, 0.0),
