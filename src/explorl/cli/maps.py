@@ -102,8 +102,8 @@ def import_map(
             raise typer.BadParameter("--start must be three numbers x,y,yaw") from None
         path = file.resolve()
         grid, meta = load_map(path)
-        world = world_from_map_file(path, spawn=Pose2(sx, sy, syaw))
         reg_name = name or (path.parent.name if path.stem == "map" else path.stem)
+        world = world_from_map_file(path, spawn=Pose2(sx, sy, syaw), name=reg_name)
         register_map(workspace, RegisteredMap(reg_name, str(path), (sx, sy, syaw)))
         counts = {v: int(np.sum(grid.data == v)) for v in (-1, 0, 100)}
         rows = [
