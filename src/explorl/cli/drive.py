@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import io
-import os
 from pathlib import Path
 from typing import Annotated
 
@@ -15,6 +14,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from explorl.cli.common import DEFAULT_WORKSPACE, SeedOpt, WorkspaceOpt, console, print_table, user_errors
 from explorl.core.errors import ExplorlError
+from explorl.core.fileio import atomic_write_text
 from explorl.core.types import Pose2
 from explorl.sim.drive import DriveResult, StepRecord, scripted_drive
 from explorl.viz.render import Canvas, draw_path, draw_points, draw_robot, draw_scan, save_gif, save_png
@@ -87,9 +87,7 @@ def _write_trajectory(result: DriveResult, path: Path) -> None:
         result.times, result.true_poses, result.odom_poses, result.landmarks_seen, strict=True
     ):
         w.writerow([f"{t:.1f}", *(f"{v:.4f}" for v in p), *(f"{v:.4f}" for v in o), int(n)])
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(buf.getvalue(), encoding="utf-8")
-    os.replace(tmp, path)
+    atomic_write_text(path, buf.getvalue())
 
 
 def drive(

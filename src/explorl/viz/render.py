@@ -5,11 +5,13 @@ Pixel (0, 0) is the top-left corner: image row r shows grid row ``H - 1 - r // s
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, ImageDraw
 
+from explorl.core.fileio import atomic_write_bytes
 from explorl.core.types import Pose2
 from explorl.sensors.scans import Scan
 from explorl.world.gridmap import GridMap
@@ -100,18 +102,12 @@ def render_world(world: World, scale: int = 4, landmarks: bool = True) -> Image.
 
 
 def save_png(image: Image.Image, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    image.save(tmp, format="PNG")
-    tmp.replace(path)
-    return path
+    buf = io.BytesIO()
+    image.save(buf, format="PNG")
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def save_gif(frames: list[Image.Image], path: str | Path, frame_ms: int = 100) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
-    tmp.replace(path)
-    return path
+    buf = io.BytesIO()
+    frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
+    return atomic_write_bytes(path, buf.getvalue())

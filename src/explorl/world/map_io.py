@@ -10,9 +10,9 @@ save -> load is exact.
 
 from __future__ import annotations
 
+import io
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +22,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from explorl.core.errors import MapFormatError
+from explorl.core.fileio import atomic_write_bytes
 from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
 
@@ -206,19 +207,6 @@ def _value_to_gray(values: np.ndarray, meta: MapMetadata) -> np.ndarray:
     return grays.astype(np.uint8)
 
 
-def _atomic_write_bytes(path: Path, payload: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(payload)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def encode_pgm(gray: np.ndarray, resolution: float) -> bytes:
     """A binary PGM (P5) as map_saver writes it."""
     h, w = gray.shape
@@ -261,8 +249,6 @@ def save_map(
     if image_format == "pgm":
         payload = encode_pgm(gray, grid.resolution)
     else:
-        import io
-
         buf = io.BytesIO()
         if transparent is not None and transparent.any():
             alpha = np.where(transparent, 0, 255).astype(np.uint8)
@@ -272,7 +258,7 @@ def save_map(
         else:
             Image.fromarray(np.ascontiguousarray(gray), mode="L").save(buf, format="PNG")
         payload = buf.getvalue()
-    _atomic_write_bytes(yaml_path.parent / image_name, payload)
+    atomic_write_bytes(yaml_path.parent / image_name, payload)
     text = yaml.safe_dump(meta.to_yaml_dict(), sort_keys=False)
-    _atomic_write_bytes(yaml_path, text.encode("utf-8"))
+    atomic_write_bytes(yaml_path, text.encode("utf-8"))
     return yaml_path

@@ -8,12 +8,11 @@ a map registered with ``explorl maps import`` in the workspace (``<workspace>/ma
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from explorl.core.errors import ExplorlError
+from explorl.core.fileio import atomic_write_text
 from explorl.core.types import Pose2
 from explorl.world.generators import GENERATORS, generate
 from explorl.world.layouts import BUILTIN_LAYOUTS
@@ -53,12 +52,8 @@ def register_map(workspace: str | Path, entry: RegisteredMap) -> None:
     if entry.name in BUILTIN_LAYOUTS or entry.name in GENERATORS:
         raise ExplorlError(f"map name {entry.name!r} is reserved for a built-in world or generator")
     reg[entry.name] = entry
-    workspace.mkdir(parents=True, exist_ok=True)
     payload = {k: {"path": v.path, "start": list(v.start)} for k, v in sorted(reg.items())}
-    fd, tmp = tempfile.mkstemp(dir=workspace, prefix=".maps.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as fh:
-        json.dump(payload, fh, indent=2)
-    os.replace(tmp, _registry_path(workspace))
+    atomic_write_text(_registry_path(workspace), json.dumps(payload, indent=2))
 
 
 def builtin_names() -> list[str]:
