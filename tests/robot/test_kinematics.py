@@ -7,7 +7,7 @@ from explorl.core.config import OdometryNoiseConfig, RobotConfig
 from explorl.core.errors import ConfigError
 from explorl.core.rng import make_rng
 from explorl.core.types import Pose2
-from explorl.robot.kinematics import DiffDriveRobot, GridLookup, integrate_unicycle
+from explorl.robot.kinematics import DiffDriveRobot, integrate_unicycle
 from explorl.robot.odometry import Odometry, compose_motion, decompose_motion
 from explorl.world.landmarks import place_landmarks
 from explorl.world.world import World
@@ -15,8 +15,7 @@ from explorl.world.world import World
 
 def _robot(box_grid, start=Pose2(0.0, 0.0, 0.0), cfg=None):
     world = World("box", box_grid, place_landmarks(box_grid, 0), start)
-    lookup = GridLookup(box_grid.origin, box_grid.resolution, box_grid.data.shape)
-    return DiffDriveRobot(cfg or RobotConfig(), world.clearance, lookup, start)
+    return DiffDriveRobot(cfg or RobotConfig(), world.clearance_at, start)
 
 
 def test_speed_and_acceleration_limits(box_grid):

@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from explorl.robot.kinematics import GridLookup
 from explorl.world.layout import rasterise
 from explorl.world.layouts import BUILTIN_LAYOUTS
 from explorl.world.map_io import load_map
@@ -30,13 +29,12 @@ def test_builtin_world_basics(name):
 @pytest.mark.parametrize("name", list(BUILTIN_LAYOUTS))
 def test_scripted_route_is_collision_free(name):
     world = world_from_layout(BUILTIN_LAYOUTS[name]())
-    lookup = GridLookup(world.truth.origin, world.truth.resolution, world.truth.data.shape)
     route = world.layout.route
     assert route[0] == (0.0, 0.0) and route[-1] == (0.0, 0.0)
     for (x0, y0), (x1, y1) in itertools.pairwise(route):
         n = max(2, int(math.hypot(x1 - x0, y1 - y0) / 0.02))
         for t in np.linspace(0, 1, n):
-            assert lookup.clearance_at(world.clearance, x0 + t * (x1 - x0), y0 + t * (y1 - y0)) >= 0.15
+            assert world.clearance_at(x0 + t * (x1 - x0), y0 + t * (y1 - y0)) >= 0.15
 
 
 @pytest.mark.shared

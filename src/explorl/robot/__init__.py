@@ -1,11 +1,10 @@
 """The robot: differential-drive kinematics with limits, collision checking, noisy odometry."""
 
-from explorl.robot.kinematics import DiffDriveRobot, GridLookup, RobotState, integrate_unicycle
+from explorl.robot.kinematics import DiffDriveRobot, RobotState, integrate_unicycle
 from explorl.robot.odometry import Odometry, compose_motion, decompose_motion
 
 __all__ = [
     "DiffDriveRobot",
-    "GridLookup",
     "Odometry",
     "RobotState",
     "compose_motion",

@@ -9,9 +9,8 @@ taken (the robot stops, ``collided`` is set).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-
-import numpy as np
 
 from explorl.core.config import RobotConfig
 from explorl.core.types import Pose2, wrap_angle
@@ -50,12 +49,11 @@ class RobotState:
 
 
 class DiffDriveRobot:
-    """A disc robot on the ground truth. ``clearance`` [H, W]: distance of each cell centre to solid [m]."""
+    """A disc robot on the ground truth; ``clearance_at(x, y)`` gives the distance to solid there [m]."""
 
-    def __init__(self, config: RobotConfig, clearance: np.ndarray, grid_to_cell: GridLookup, start: Pose2):
+    def __init__(self, config: RobotConfig, clearance_at: Callable[[float, float], float], start: Pose2):
         self.config = config
-        self.clearance = clearance
-        self.lookup = grid_to_cell
+        self.clearance_at = clearance_at
         self.state = RobotState(pose=start)
 
     @property
@@ -73,7 +71,7 @@ class DiffDriveRobot:
 
     def is_free(self, pose: Pose2) -> bool:
         """Whether the footprint at ``pose`` touches no solid cell."""
-        return self.lookup.clearance_at(self.clearance, pose.x, pose.y) >= self.config.radius_m
+        return self.clearance_at(pose.x, pose.y) >= self.config.radius_m
 
     def step(self, v_cmd: float, w_cmd: float, dt: float) -> RobotState:
         v, w = self.limit_command(v_cmd, w_cmd, dt)
@@ -94,22 +92,3 @@ class DiffDriveRobot:
         self.state.w = w
         self.state.collided = False
         return self.state
-
-
-class GridLookup:
-    """World point -> cell lookup for an axis-aligned grid (origin yaw 0) or any GridMap."""
-
-    def __init__(self, origin: tuple[float, float, float], resolution: float, shape: tuple[int, int]):
-        self.ox, self.oy, self.oyaw = origin
-        self.res = resolution
-        self.h, self.w = shape
-        self.c, self.s = math.cos(self.oyaw), math.sin(self.oyaw)
-
-    def clearance_at(self, clearance: np.ndarray, x: float, y: float) -> float:
-        dx, dy = x - self.ox, y - self.oy
-        gx = (self.c * dx + self.s * dy) / self.res
-        gy = (-self.s * dx + self.c * dy) / self.res
-        ix, iy = math.floor(gx), math.floor(gy)
-        if ix < 0 or iy < 0 or ix >= self.w or iy >= self.h:
-            return 0.0
-        return float(clearance[iy, ix])

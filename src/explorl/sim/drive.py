@@ -16,7 +16,7 @@ import numpy as np
 from explorl.core.config import OdometryNoiseConfig, RobotConfig, SensorsConfig, SimConfig
 from explorl.core.rng import make_rng
 from explorl.core.types import Pose2, wrap_angle
-from explorl.robot.kinematics import DiffDriveRobot, GridLookup
+from explorl.robot.kinematics import DiffDriveRobot
 from explorl.robot.odometry import Odometry
 from explorl.sensors.camera import LandmarkObservation
 from explorl.sensors.scans import Scan
@@ -84,8 +84,7 @@ def scripted_drive(
     if not route:
         raise ValueError(f"{world.name}: no route to drive (give one or use a world with a scripted route)")
     sensors = SensorSuite(world, sensors_config)
-    lookup = GridLookup(world.truth.origin, world.truth.resolution, world.truth.data.shape)
-    robot = DiffDriveRobot(rcfg, world.clearance, lookup, world.spawn)
+    robot = DiffDriveRobot(rcfg, world.clearance_at, world.spawn)
     odom = Odometry(odometry_config or OdometryNoiseConfig(), world.spawn, make_rng(seed, "odometry"))
     sense_rng = make_rng(seed, "sensors")
     n_max = round(duration_s / sim.dt_s)

@@ -74,8 +74,7 @@ def _cspace_connected(layout: Layout, radius: float, resolution: float) -> bool:
     free = grid.data == CellState.FREE
     if ndimage.label(free)[1] != 1:
         return False
-    edt = ndimage.distance_transform_edt(free) * resolution - 0.5 * resolution
-    cspace = free & (edt >= radius)
+    cspace = grid.clearance_m() >= radius
     labels, n = ndimage.label(cspace)
     ix, iy = grid.world_to_cell(layout.spawn.x, layout.spawn.y)
     if n == 0 or labels[int(iy), int(ix)] == 0:

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from explorl.core.errors import ExplorlError
 from explorl.core.types import CellState
@@ -124,12 +125,25 @@ class GridMap:
         iy = np.asarray(iy)
         return (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
 
+    def cell_index(self, x: float, y: float) -> tuple[int, int] | None:
+        """(ix, iy) of the cell holding one world point, or None outside the grid (scalar fast path)."""
+        dx, dy = x - self.origin[0], y - self.origin[1]
+        ix = math.floor((self._cos * dx + self._sin * dy) / self.resolution)
+        iy = math.floor((-self._sin * dx + self._cos * dy) / self.resolution)
+        if ix < 0 or iy < 0 or ix >= self.data.shape[1] or iy >= self.data.shape[0]:
+            return None
+        return ix, iy
+
     def value_at(self, x: float, y: float) -> int:
         """Cell value at a world point; points outside the grid read as unknown."""
-        ix, iy = self.world_to_cell(x, y)
-        if not bool(self.in_bounds(ix, iy)):
-            return int(CellState.UNKNOWN)
-        return int(self.data[int(iy), int(ix)])
+        cell = self.cell_index(x, y)
+        return int(CellState.UNKNOWN) if cell is None else int(self.data[cell[1], cell[0]])
+
+    def clearance_m(self) -> np.ndarray:
+        """Distance from each free cell's centre to the nearest non-free cell's boundary [m], 0 elsewhere."""
+        free = self.data == CellState.FREE
+        edt = ndimage.distance_transform_edt(free) * self.resolution
+        return np.where(free, np.maximum(edt - 0.5 * self.resolution, 0.0), 0.0)
 
     def cell_centres(self) -> tuple[np.ndarray, np.ndarray]:
         """World coordinates of every cell centre, each [H, W]."""

@@ -36,15 +36,12 @@ class World:
     @cached_property
     def clearance(self) -> np.ndarray:
         """Distance from each cell centre to the nearest solid cell's boundary [m] (0 in solid cells)."""
-        free = self.truth.data == CellState.FREE
-        edt = ndimage.distance_transform_edt(free) * self.truth.resolution
-        return np.where(free, np.maximum(edt - 0.5 * self.truth.resolution, 0.0), 0.0)
+        return self.truth.clearance_m()
 
     def clearance_at(self, x: float, y: float) -> float:
-        ix, iy = self.truth.world_to_cell(x, y)
-        if not bool(self.truth.in_bounds(ix, iy)):
-            return 0.0
-        return float(self.clearance[int(iy), int(ix)])
+        """Clearance of the cell holding (x, y) [m]; 0 outside the map."""
+        cell = self.truth.cell_index(x, y)
+        return 0.0 if cell is None else float(self.clearance[cell[1], cell[0]])
 
     def reachable_free(self, robot_radius_m: float = 0.0) -> np.ndarray:
         """Free cells connected to the spawn (4-connectivity) through cells with clearance >= radius.
