@@ -18,7 +18,7 @@ from explorl.core.errors import ConfigError
 from explorl.core.rng import make_rng
 from explorl.core.types import CellState, Pose2
 from explorl.world.layout import Item, Layout, rasterise
-from explorl.world.shapes import Circle, Polygon, Rect, Shape
+from explorl.world.shapes import Circle, Rect, Shape, translate_shape
 
 WALL_M = 0.12
 DOOR_M = 0.9
@@ -43,14 +43,6 @@ class GeneratorParams:
 
 
 # -- helpers --------------------------------------------------------------------------------------------
-def _translate(shape: Shape, dx: float, dy: float) -> Shape:
-    if isinstance(shape, Rect):
-        return Rect(shape.xmin + dx, shape.ymin + dy, shape.xmax + dx, shape.ymax + dy)
-    if isinstance(shape, Circle):
-        return Circle(shape.cx + dx, shape.cy + dy, shape.r)
-    return Polygon(tuple((x + dx, y + dy) for x, y in shape.points))
-
-
 def _wall_with_doors(x0: float, y0: float, x1: float, y1: float, doors: list[float]) -> list[Rect]:
     """A straight wall from (x0, y0) to (x1, y1) (axis-aligned) with door gaps centred at ``doors``."""
     h = WALL_M / 2
@@ -102,11 +94,11 @@ def _finish(
     dx, dy = -spawn_xy[0], -spawn_xy[1]
     layout = Layout(
         name=name,
-        floor=tuple(_translate(s, dx, dy) for s in floor),
-        walls=tuple(_translate(s, dx, dy) for s in walls),
-        obstacles=tuple(Item(it.name, _translate(it.shape, dx, dy)) for it in furniture),
+        floor=tuple(translate_shape(s, dx, dy) for s in floor),
+        walls=tuple(translate_shape(s, dx, dy) for s in walls),
+        obstacles=tuple(Item(it.name, translate_shape(it.shape, dx, dy)) for it in furniture),
         spawn=Pose2(0.0, 0.0, 0.0),
-        low_texture=tuple(_translate(s, dx, dy) for s in (low_texture or [])),
+        low_texture=tuple(translate_shape(s, dx, dy) for s in (low_texture or [])),
     )
     items = list(layout.obstacles)
     while not _cspace_connected(layout, params.robot_radius_m, params.resolution):

@@ -91,6 +91,15 @@ def rotated_rect(cx: float, cy: float, length: float, width: float, angle_rad: f
     return Polygon(tuple((cx + c * u - s * v, cy + s * u + c * v) for u, v in corners))
 
 
+def translate_shape(shape: Shape, dx: float, dy: float) -> Shape:
+    """Shift a shape by (dx, dy) [m]."""
+    if isinstance(shape, Rect):
+        return Rect(shape.xmin + dx, shape.ymin + dy, shape.xmax + dx, shape.ymax + dy)
+    if isinstance(shape, Circle):
+        return Circle(shape.cx + dx, shape.cy + dy, shape.r)
+    return Polygon(tuple((x + dx, y + dy) for x, y in shape.points))
+
+
 def rotate_shape(shape: Shape, angle_rad: float, about: tuple[float, float] = (0.0, 0.0)) -> Shape:
     """Rotate a shape about a point (rectangles become polygons)."""
     c, s = math.cos(angle_rad), math.sin(angle_rad)
