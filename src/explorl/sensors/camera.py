@@ -67,9 +67,9 @@ class LandmarkCamera:
         idx = self.in_frustum(pose)
         if idx.size == 0:
             return idx
-        gx, gy = self.grid.world_to_grid(pose.x, pose.y)
+        gx, gy = self.grid.grid_point(pose.x, pose.y)
         clear = np.empty(idx.size, dtype=np.uint8)
-        segments_clear(self.solid, float(gx), float(gy), np.ascontiguousarray(self._gxy[idx]), clear)
+        segments_clear(self.solid, gx, gy, np.ascontiguousarray(self._gxy[idx]), clear)
         return idx[clear.astype(bool)]
 
     def observe(self, pose: Pose2, angular_speed_rps: float, rng: np.random.Generator) -> LandmarkObservation:

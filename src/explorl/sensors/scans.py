@@ -48,8 +48,8 @@ class RangeSensor:
         self._buf = np.empty(len(self.angles), dtype=np.float64)
 
     def _grid_pose(self, pose: Pose2) -> tuple[float, float, float]:
-        gx, gy = self.grid.world_to_grid(pose.x, pose.y)
-        return float(gx), float(gy), pose.yaw - self.grid.origin[2]
+        gx, gy = self.grid.grid_point(pose.x, pose.y)
+        return gx, gy, pose.yaw - self.grid.origin[2]
 
     def ranges_exact(self, pose: Pose2) -> np.ndarray:
         """Noise-free ranges [m] (a new array)."""

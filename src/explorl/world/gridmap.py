@@ -125,11 +125,17 @@ class GridMap:
         iy = np.asarray(iy)
         return (ix >= 0) & (ix < self.width) & (iy >= 0) & (iy < self.height)
 
+    def grid_point(self, x: float, y: float) -> tuple[float, float]:
+        """Continuous grid coordinates of one world point (scalar fast path of ``world_to_grid``)."""
+        dx, dy = x - self.origin[0], y - self.origin[1]
+        return (self._cos * dx + self._sin * dy) / self.resolution, (
+            -self._sin * dx + self._cos * dy
+        ) / self.resolution
+
     def cell_index(self, x: float, y: float) -> tuple[int, int] | None:
         """(ix, iy) of the cell holding one world point, or None outside the grid (scalar fast path)."""
-        dx, dy = x - self.origin[0], y - self.origin[1]
-        ix = math.floor((self._cos * dx + self._sin * dy) / self.resolution)
-        iy = math.floor((-self._sin * dx + self._cos * dy) / self.resolution)
+        gx, gy = self.grid_point(x, y)
+        ix, iy = math.floor(gx), math.floor(gy)
         if ix < 0 or iy < 0 or ix >= self.data.shape[1] or iy >= self.data.shape[0]:
             return None
         return ix, iy
