@@ -39,6 +39,7 @@ check: lint typecheck test
 
 bench: setup
 	$(VENV)/bin/explorl bench sensors
+	$(VENV)/bin/explorl bench slam
 
 clean:
 	rm -rf $(VENV) .numba-cache .pytest_cache .mypy_cache .ruff_cache explorl-runs

@@ -107,7 +107,7 @@ def test_landmark_camera_matches_bruteforce(small_world):
         # every visible landmark is within the frustum
         d = small_world.landmarks.xy[fast] - [pose.x, pose.y]
         depth = d @ [math.cos(pose.yaw), math.sin(pose.yaw)]
-        assert ((depth > 0) & (depth <= cfg.frustum_distance_m)).all()
+        assert ((depth > 0) & (depth <= cfg.detection_range_m)).all()
     assert total > 50
 
 

@@ -37,7 +37,7 @@ class SensorBenchResult:
             ("lidar", f"{self.lidar_beams} beams, 360°, 3.5 m", f"{self.lidar_scans_per_s:,.0f} scans/s"),
             (
                 "landmark camera",
-                f"{self.landmarks} landmarks, 3 m frustum",
+                f"{self.landmarks} landmarks, 6 m detection range",
                 f"{self.camera_obs_per_s:,.0f} obs/s",
             ),
         ]

@@ -29,8 +29,8 @@ def _frame(world: World, rec: StepRecord, trail: np.ndarray, scale: int) -> Imag
         draw_scan(canvas, rec.lidar, (230, 60, 40))
     if rec.depth is not None:
         draw_scan(canvas, rec.depth, (40, 170, 60), rays=True)
-    seen = world.landmarks.xy[rec.observation.ids]
-    draw_points(canvas, seen, (250, 160, 0), r=2.0)
+    if rec.observation is not None:
+        draw_points(canvas, world.landmarks.xy[rec.observation.ids], (250, 160, 0), r=2.0)
     draw_robot(canvas, rec.true_pose)
     draw_robot(canvas, rec.odom_pose, color=(200, 80, 200))
     return canvas.image
@@ -58,7 +58,7 @@ def run_drive(world: World, seconds: float, seed: int, out: Path, gif: bool, sca
             trail.append((rec.true_pose.x, rec.true_pose.y))
             if step["k"] % 10 == 0:
                 progress.update(
-                    task, completed=rec.t, status=f"t={rec.t:5.0f} s  landmarks {len(rec.observation)}"
+                    task, completed=rec.t, status=f"t={rec.t:5.0f} s  landmarks {len(rec.observation or ())}"
                 )
             if gif and step["k"] % every == 1:
                 frames.append(_frame(world, rec, np.array(trail), scale))

@@ -20,6 +20,7 @@ from explorl.cli.common import (
     user_errors,
 )
 from explorl.cli.drive import drive, run_drive
+from explorl.cli.slam import slam_command
 
 app = typer.Typer(
     help="explorl: active visual-graph SLAM exploration with deep-RL frontier selection.",
@@ -29,6 +30,7 @@ app = typer.Typer(
 app.add_typer(maps_cmd.app, name="maps")
 app.add_typer(bench_cmd.app, name="bench")
 app.command("drive")(drive)
+app.command("slam")(slam_command)
 
 
 def _version(value: bool) -> None:
@@ -57,7 +59,8 @@ def demo(
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Render the built-in worlds and a generated one, then drive aws_house's route with every sensor."""
+    """Render the built-in worlds and generated ones, drive aws_house's route with every sensor, then run
+    SLAM on that route (600 s) and draw its map and pose graph."""
     from explorl.viz.render import render_world, save_png
     from explorl.world.registry import builtin_names, load_world
 
@@ -84,6 +87,9 @@ def demo(
                 ("landmarks seen per step", f"mean {result.landmarks_seen.mean():.1f}"),
                 ("animation", str(out / "drive_aws_house" / "drive.gif")),
             ],
+        )
+        slam_command(
+            world="aws_house", duration=600.0, out=out / "slam_aws_house", seed=seed, workspace=workspace
         )
         console.print(f"demo output in {out}")
 

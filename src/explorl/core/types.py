@@ -59,3 +59,25 @@ class Pose2:
 
     def distance_to(self, other: Pose2) -> float:
         return math.hypot(other.x - self.x, other.y - self.y)
+
+
+def compose_poses(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise ``a * b`` of pose arrays [N, 3] (either may be a single pose [3])."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    x = a[..., 0] + c * b[..., 0] - s * b[..., 1]
+    y = a[..., 1] + s * b[..., 0] + c * b[..., 1]
+    yaw = (a[..., 2] + b[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    return np.stack([x, y, yaw], axis=-1)
+
+
+def relative_poses(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise ``a^-1 * b`` of pose arrays [N, 3]: ``b`` expressed in the frame of ``a``."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    dx = b[..., 0] - a[..., 0]
+    dy = b[..., 1] - a[..., 1]
+    yaw = (b[..., 2] - a[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    return np.stack([c * dx + s * dy, -s * dx + c * dy, yaw], axis=-1)

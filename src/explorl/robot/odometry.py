@@ -63,3 +63,38 @@ class Odometry:
             return self.pose
         self.pose = compose_motion(self.pose, *self.sample_increment(rot1, trans, rot2))
         return self.pose
+
+
+def motion_covariance(
+    delta: Pose2,
+    path_m: float,
+    turn_rad: float,
+    config: OdometryNoiseConfig,
+    floor: tuple[float, float, float] = (0.0, 0.0, 0.0),
+) -> np.ndarray:
+    """Approximate 3x3 covariance of an odometry displacement ``delta`` (in the start pose's frame).
+
+    ``path_m`` and ``turn_rad`` are the distance driven and the total absolute rotation that produced
+    ``delta``. The heading variance and the along-track variance follow the same linear model as
+    :meth:`Odometry.sample_increment`; a heading error that grows linearly over the path gives the
+    cross-track variance ``var_yaw * d^2 / 3`` and the cross-track/heading covariance ``var_yaw * d / 2``.
+    The along/cross axes point along ``delta``'s translation. ``floor`` is added as a minimum std.
+    """
+    c = config
+    if c.perfect:
+        var_yaw = var_along = var_cross = cov_cross_yaw = 0.0
+    else:
+        var_yaw = c.rot_per_rot**2 * turn_rad + c.rot_per_trans**2 * path_m
+        var_along = c.trans_per_trans**2 * path_m + c.trans_per_rot**2 * turn_rad
+        var_cross = var_yaw * path_m**2 / 3.0
+        cov_cross_yaw = var_yaw * path_m / 2.0
+    heading = math.atan2(delta.y, delta.x) if math.hypot(delta.x, delta.y) > 1e-9 else 0.0
+    ch, sh = math.cos(heading), math.sin(heading)
+    rot = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
+    local = np.array(
+        [[var_along, 0.0, 0.0], [0.0, var_cross, cov_cross_yaw], [0.0, cov_cross_yaw, var_yaw]],
+        dtype=np.float64,
+    )
+    cov = rot @ local @ rot.T
+    cov += np.diag(np.square(np.asarray(floor, dtype=np.float64)))
+    return cov

@@ -1,6 +1,6 @@
 """The landmark camera: the visual front end that ORB-SLAM's feature tracking plays in the original.
 
-A landmark is visible when it lies in front of the camera (0 < depth <= ``frustum_distance_m``, depth
+A landmark is visible when it lies in front of the camera (0 < depth <= ``detection_range_m``, depth
 along the optical axis), inside the horizontal field of view, and the straight line to it crosses no
 solid cell. Each visible landmark is detected with a probability that falls with the turn rate (motion
 blur), and measured as (range, bearing) with Gaussian noise.
@@ -11,12 +11,49 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig
 from explorl.core.types import Pose2
-from explorl.sensors.raycast import segments_clear
+from explorl.sensors.raycast import cast_ray
 from explorl.world.gridmap import GridMap
+
+
+@nb.njit(cache=True, nogil=True)
+def _visible(
+    solid: np.ndarray,
+    lm_gxy: np.ndarray,
+    gx: float,
+    gy: float,
+    c: float,
+    s: float,
+    max_depth: float,
+    tan_half: float,
+    occlusion: bool,
+    out: np.ndarray,
+) -> int:
+    """Indices (into ``out``) of landmarks in the frustum, optionally with line of sight; returns count.
+
+    Grid frame: positions in cell units, (c, s) the heading's cosine and sine, ``max_depth`` in cells.
+    """
+    n = 0
+    for i in range(lm_gxy.shape[0]):
+        dx = lm_gxy[i, 0] - gx
+        dy = lm_gxy[i, 1] - gy
+        depth = c * dx + s * dy
+        if depth <= 0.0 or depth > max_depth:
+            continue
+        lateral = -s * dx + c * dy
+        if abs(lateral) > depth * tan_half:
+            continue
+        if occlusion:
+            d = math.sqrt(dx * dx + dy * dy)
+            if d > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, d) < d:
+                continue
+        out[n] = i
+        n += 1
+    return n
 
 
 @dataclass(frozen=True, eq=False)
@@ -49,43 +86,49 @@ class LandmarkCamera:
         self.xy = np.ascontiguousarray(landmarks_xy, dtype=np.float64)
         gx, gy = grid.world_to_grid(self.xy[:, 0], self.xy[:, 1])
         self._gxy = np.ascontiguousarray(np.column_stack([gx, gy]))
-        self._half_fov = self.config.hfov_rad / 2
+        self._tan_half = math.tan(self.config.hfov_rad / 2)
+        self._buf = np.empty(len(self.xy), dtype=np.int64)
+
+    def _query(self, pose: Pose2, occlusion: bool) -> np.ndarray:
+        gx, gy = self.grid.grid_point(pose.x, pose.y)
+        heading = pose.yaw - self.grid.origin[2]
+        n = _visible(
+            self.solid,
+            self._gxy,
+            gx,
+            gy,
+            math.cos(heading),
+            math.sin(heading),
+            self.config.detection_range_m / self.grid.resolution,
+            self._tan_half,
+            occlusion,
+            self._buf,
+        )
+        return self._buf[:n].copy()
 
     def in_frustum(self, pose: Pose2) -> np.ndarray:
         """Indices of landmarks inside the frustum (depth and field of view, no occlusion test)."""
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        dx = self.xy[:, 0] - pose.x
-        dy = self.xy[:, 1] - pose.y
-        depth = c * dx + s * dy
-        lateral = -s * dx + c * dy
-        ok = (depth > 0.0) & (depth <= self.config.frustum_distance_m)
-        ok &= np.abs(lateral) <= depth * math.tan(self._half_fov)
-        return np.nonzero(ok)[0]
+        return self._query(pose, False)
 
     def visible(self, pose: Pose2) -> np.ndarray:
         """Indices of landmarks in the frustum with line of sight (noise-free, always detected)."""
-        idx = self.in_frustum(pose)
-        if idx.size == 0:
-            return idx
-        gx, gy = self.grid.grid_point(pose.x, pose.y)
-        clear = np.empty(idx.size, dtype=np.uint8)
-        segments_clear(self.solid, gx, gy, np.ascontiguousarray(self._gxy[idx]), clear)
-        return idx[clear.astype(bool)]
+        return self._query(pose, True)
 
     def observe(self, pose: Pose2, angular_speed_rps: float, rng: np.random.Generator) -> LandmarkObservation:
         """Detections with motion-blur drop-out and range/bearing noise."""
         idx = self.visible(pose)
         p = self.config.detection_probability(angular_speed_rps)
         idx = idx[rng.random(idx.size) < p]
+        n = idx.size
         dx = self.xy[idx, 0] - pose.x
         dy = self.xy[idx, 1] - pose.y
         rng_true = np.hypot(dx, dy)
-        bearing = np.arctan2(dy, dx) - pose.yaw
+        noise = rng.standard_normal((2, n))
         sigma_r = self.config.range_noise_m + self.config.range_noise_per_m * rng_true
-        ranges = np.maximum(rng_true + sigma_r * rng.standard_normal(idx.size), 0.0)
-        bearings = bearing + self.config.bearing_noise_rad * rng.standard_normal(idx.size)
-        bearings = (bearings + math.pi) % (2 * math.pi) - math.pi
-        return LandmarkObservation(pose, idx.astype(np.int64), ranges, bearings)
+        ranges = np.maximum(rng_true + sigma_r * noise[0], 0.0)
+        bearings = np.arctan2(dy, dx) + (self.config.bearing_noise_rad * noise[1] - pose.yaw + math.pi)
+        bearings = bearings % (2 * math.pi) - math.pi
+        return LandmarkObservation(pose, idx, ranges, bearings)
 
 
 def visible_bruteforce(
@@ -102,7 +145,7 @@ def visible_bruteforce(
         depth = math.cos(pose.yaw) * dx + math.sin(pose.yaw) * dy
         lateral = -math.sin(pose.yaw) * dx + math.cos(pose.yaw) * dy
         if not (
-            0.0 < depth <= config.frustum_distance_m and abs(lateral) <= depth * math.tan(config.hfov_rad / 2)
+            0.0 < depth <= config.detection_range_m and abs(lateral) <= depth * math.tan(config.hfov_rad / 2)
         ):
             continue
         tgx, tgy = grid.world_to_grid(lx, ly)

@@ -21,6 +21,7 @@ from explorl.robot.odometry import Odometry
 from explorl.sensors.camera import LandmarkObservation
 from explorl.sensors.scans import Scan
 from explorl.sensors.suite import SensorSuite
+from explorl.slam.system import Slam
 from explorl.world.world import World
 
 
@@ -35,13 +36,50 @@ def waypoint_command(pose: Pose2, target: tuple[float, float], cfg: RobotConfig)
     return v, w
 
 
+class LiveSensors:
+    """The robot's sensors at its current true pose, each read at most once per step and only on demand.
+
+    This is the :class:`explorl.slam.SensorFeed` the simulator hands the SLAM, so perfect-localisation
+    runs skip the per-step camera work.
+    """
+
+    def __init__(self, suite: SensorSuite, rng: np.random.Generator):
+        self.suite = suite
+        self.rng = rng
+        self.pose = Pose2(0.0, 0.0, 0.0)
+        self.w = 0.0
+        self.last_observation: LandmarkObservation | None = None
+        self.last_depth: Scan | None = None
+        self.last_lidar: Scan | None = None
+
+    def move(self, pose: Pose2, w: float) -> None:
+        self.pose, self.w = pose, w
+        self.last_observation = self.last_depth = self.last_lidar = None
+
+    def observe(self) -> LandmarkObservation:
+        if self.last_observation is None:
+            self.last_observation = self.suite.camera.observe(self.pose, self.w, self.rng)
+        return self.last_observation
+
+    def depth_scan(self) -> Scan:
+        if self.last_depth is None:
+            self.last_depth = self.suite.depth.scan(self.pose, self.rng)
+        return self.last_depth
+
+    def lidar_scan(self) -> Scan:
+        if self.last_lidar is None:
+            self.last_lidar = self.suite.lidar.scan(self.pose, self.rng)
+        return self.last_lidar
+
+
 @dataclass
 class StepRecord:
     t: float
     true_pose: Pose2
     odom_pose: Pose2
     w: float
-    observation: LandmarkObservation
+    observation: LandmarkObservation | None
+    """None when a SLAM in perfect mode did not need the camera this step"""
     depth: Scan | None = None
     lidar: Scan | None = None
 
@@ -76,8 +114,15 @@ def scripted_drive(
     keep_steps: bool = False,
     scan_every: int = 1,
     on_step: Callable[[StepRecord], None] | None = None,
+    slam: Slam | None = None,
+    repeat_route: bool = False,
 ) -> DriveResult:
-    """Drive ``route`` (default: the layout's route) until its end or ``duration_s`` [sim s]."""
+    """Drive ``route`` (default: the layout's route) until its end or ``duration_s`` [sim s].
+
+    With ``slam``, every step is passed to it and the camera is read only when the SLAM asks (plus
+    ``scan_every`` scans for the records). ``repeat_route`` starts the route again at its end, so a
+    fixed duration can be driven on a closed route.
+    """
     rcfg = robot_config or RobotConfig()
     sim = sim_config or SimConfig()
     route = list(route if route is not None else (world.layout.route if world.layout else ()))
@@ -86,11 +131,14 @@ def scripted_drive(
     sensors = SensorSuite(world, sensors_config)
     robot = DiffDriveRobot(rcfg, world.clearance_at, world.spawn)
     odom = Odometry(odometry_config or OdometryNoiseConfig(), world.spawn, make_rng(seed, "odometry"))
-    sense_rng = make_rng(seed, "sensors")
+    feed = LiveSensors(sensors, make_rng(seed, "sensors"))
     n_max = round(duration_s / sim.dt_s)
+    if slam is not None:
+        slam.start(odom.pose, world.spawn)
     times, true_p, odom_p, seen = [], [], [], []
     steps: list[StepRecord] = []
     collisions = 0
+    laps = 0
     wp = (
         1
         if len(route) > 1 and math.hypot(route[0][0] - world.spawn.x, route[0][1] - world.spawn.y) < 0.2
@@ -103,21 +151,31 @@ def scripted_drive(
             and math.hypot(route[wp][0] - pose.x, route[wp][1] - pose.y) < waypoint_tolerance_m
         ):
             wp += 1
+        if wp >= len(route) and repeat_route and len(route) > 1:
+            wp = 0
+            laps += 1
+            continue
         if wp >= len(route):
             break
         v_cmd, w_cmd = waypoint_command(pose, route[wp], rcfg)
         state = robot.step(v_cmd, w_cmd, sim.dt_s)
         collisions += int(state.collided)
         o = odom.update(state.pose)
-        obs = sensors.camera.observe(state.pose, state.w, sense_rng)
-        rec = StepRecord((k + 1) * sim.dt_s, state.pose, o, state.w, obs)
+        t = (k + 1) * sim.dt_s
+        feed.move(state.pose, state.w)
+        if slam is None:
+            obs: LandmarkObservation | None = feed.observe()
+        else:
+            slam.step(t, o, feed, truth=state.pose)
+            obs = feed.last_observation
+        rec = StepRecord(t, state.pose, o, state.w, obs)
         if scan_every and (k % scan_every == 0):
-            rec.depth = sensors.depth.scan(state.pose, sense_rng)
-            rec.lidar = sensors.lidar.scan(state.pose, sense_rng)
+            rec.depth = feed.depth_scan()
+            rec.lidar = feed.lidar_scan()
         times.append(rec.t)
         true_p.append(state.pose.as_array())
         odom_p.append(o.as_array())
-        seen.append(len(obs))
+        seen.append(len(obs) if obs is not None else 0)
         if keep_steps:
             steps.append(rec)
         if on_step is not None:
@@ -129,7 +187,7 @@ def scripted_drive(
         landmarks_seen=np.array(seen, dtype=np.int64),
         collisions=collisions,
         distance_m=robot.state.odometer_m,
-        waypoints_reached=min(wp, len(route)),
+        waypoints_reached=laps * len(route) + min(wp, len(route)),
         finished=wp >= len(route),
         steps=steps,
     )

@@ -111,3 +111,41 @@ def save_gif(frames: list[Image.Image], path: str | Path, frame_ms: int = 100) -
     buf = io.BytesIO()
     frames[0].save(buf, format="GIF", save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def render_pose_graph(
+    grid: GridMap,
+    keyframes: np.ndarray,
+    edges: list[tuple[int, int, float, str]],
+    truth: np.ndarray | None = None,
+    odometry: np.ndarray | None = None,
+    scale: int = 4,
+) -> Image.Image:
+    """An estimated map with its keyframes and pose-graph edges (map frame).
+
+    ``edges`` = (i, j, weight, kind); covisibility edges are shaded by log D-opt weight (light = weak,
+    dark blue = strong), odometry edges are orange. ``truth``/``odometry``: keyframe poses to overlay
+    as green / magenta paths.
+    """
+    canvas = Canvas(grid, scale)
+    covis = [(i, j, w) for i, j, w, kind in edges if kind == "covisibility" and w > 0]
+    if covis:
+        logw = np.log([w for _, _, w in covis])
+        lo, hi = float(logw.min()), float(logw.max())
+        for (i, j, _), lw in zip(covis, logw.tolist(), strict=True):
+            f = 0.0 if hi <= lo else (lw - lo) / (hi - lo)
+            color = (int(200 - 170 * f), int(210 - 150 * f), int(250 - 60 * f))
+            u, v = canvas.to_px(keyframes[[i, j], 0], keyframes[[i, j], 1])
+            canvas.draw.line([float(u[0]), float(v[0]), float(u[1]), float(v[1])], fill=color, width=1)
+    if truth is not None:
+        draw_path(canvas, truth[:, :2], (40, 170, 60), width=2)
+    if odometry is not None:
+        draw_path(canvas, odometry[:, :2], (200, 80, 200), width=1)
+    for i, j, _, kind in edges:
+        if kind == "odometry":
+            u, v = canvas.to_px(keyframes[[i, j], 0], keyframes[[i, j], 1])
+            canvas.draw.line(
+                [float(u[0]), float(v[0]), float(u[1]), float(v[1])], fill=(240, 140, 20), width=2
+            )
+    draw_points(canvas, keyframes[:, :2], (20, 60, 200), r=1.8)
+    return canvas.image

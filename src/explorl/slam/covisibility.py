@@ -1,0 +1,139 @@
+"""The covisibility pose graph the decision layer reasons on.
+
+Nodes are keyframes. Two keyframes that observe at least ``min_shared`` common landmarks are joined by
+a *covisibility* edge whose 3x3 information matrix is that of the relative pose implied by the shared
+landmarks: the keyframe block of the two-keyframe bearing-range Hessian after marginalising the
+landmarks (a Schur complement), with the first keyframe held fixed (the gauge). This is what ExplORB
+takes from ORB-SLAM's bundle-adjustment Hessian. Consecutive keyframes are also joined by an
+*odometry* edge carrying the inverse of the odometry covariance. Each edge's weight is its D-optimality
+``exp(mean(log(eig(I))))`` (paper eq. 5).
+
+Because the adjoint of SE(2) has determinant 1, the D-opt weight does not depend on which keyframe
+is held fixed or in which frame the relative pose is written.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+def d_optimality(info: np.ndarray) -> float:
+    """``exp(mean(log(eigenvalues)))`` of the symmetric part of ``info``; 0 if it is not positive definite."""
+    sym = 0.5 * (np.asarray(info, dtype=np.float64) + np.asarray(info, dtype=np.float64).T)
+    eig = np.linalg.eigvalsh(sym)
+    if eig[0] <= 0.0 or not np.all(np.isfinite(eig)):
+        return 0.0
+    return float(math.exp(float(np.mean(np.log(eig)))))
+
+
+def bearing_range_jacobians(pose: np.ndarray, lm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Jacobians of (bearing, range) of landmarks ``lm`` [M, 2] seen from ``pose`` (x, y, yaw).
+
+    Returns (J_pose [M, 2, 3], J_landmark [M, 2, 2], range [M]); rows are (bearing, range) and the
+    pose is parametrised in world coordinates.
+    """
+    dx = lm[:, 0] - pose[0]
+    dy = lm[:, 1] - pose[1]
+    q = np.maximum(dx * dx + dy * dy, 1e-12)
+    r = np.sqrt(q)
+    jp = np.zeros((len(lm), 2, 3))
+    jp[:, 0, 0] = dy / q
+    jp[:, 0, 1] = -dx / q
+    jp[:, 0, 2] = -1.0
+    jp[:, 1, 0] = -dx / r
+    jp[:, 1, 1] = -dy / r
+    jl = -jp[:, :, :2].copy()
+    return jp, jl, r
+
+
+def pair_information(
+    pose_i: np.ndarray,
+    pose_j: np.ndarray,
+    landmarks: np.ndarray,
+    bearing_sigma_rad: float,
+    range_sigma_m: float,
+    range_sigma_per_m: float,
+) -> np.ndarray:
+    """Information (3x3) of keyframe j's pose given keyframe i fixed, from the landmarks both observe.
+
+    H = J^T W J over both keyframes' bearing-range measurements of ``landmarks`` [M, 2]; the landmark
+    blocks are eliminated: S = H_jj - sum_l H_jl H_ll^-1 H_lj.
+    """
+    _jp_i, jl_i, r_i = bearing_range_jacobians(pose_i, landmarks)
+    jp_j, jl_j, r_j = bearing_range_jacobians(pose_j, landmarks)
+    wb = 1.0 / bearing_sigma_rad**2
+    w_i = np.stack([np.full_like(r_i, wb), 1.0 / (range_sigma_m + range_sigma_per_m * r_i) ** 2], axis=1)
+    w_j = np.stack([np.full_like(r_j, wb), 1.0 / (range_sigma_m + range_sigma_per_m * r_j) ** 2], axis=1)
+    wjl_j = w_j[:, :, None] * jl_j  # W J_l for keyframe j
+    h_ll = np.einsum("mka,mkb->mab", jl_i, w_i[:, :, None] * jl_i) + np.einsum("mka,mkb->mab", jl_j, wjl_j)
+    h_jj = np.einsum("mka,mkb->ab", jp_j, w_j[:, :, None] * jp_j)
+    h_jl = np.einsum("mka,mkb->mab", jp_j, wjl_j)  # [M, 3, 2]
+    det = h_ll[:, 0, 0] * h_ll[:, 1, 1] - h_ll[:, 0, 1] * h_ll[:, 1, 0]
+    ok = np.abs(det) > 1e-18
+    inv = np.zeros_like(h_ll)
+    inv[ok, 0, 0] = h_ll[ok, 1, 1] / det[ok]
+    inv[ok, 1, 1] = h_ll[ok, 0, 0] / det[ok]
+    inv[ok, 0, 1] = -h_ll[ok, 0, 1] / det[ok]
+    inv[ok, 1, 0] = -h_ll[ok, 1, 0] / det[ok]
+    s = h_jj - np.einsum("mab,mbc,mdc->ad", h_jl, inv, h_jl)
+    return 0.5 * (s + s.T)
+
+
+@dataclass(frozen=True)
+class Edge:
+    i: int
+    j: int
+    kind: str
+    """'covisibility' or 'odometry'"""
+    information: np.ndarray
+    weight: float
+    """D-opt of ``information``"""
+    shared: int = 0
+    """landmarks both keyframes observe (covisibility edges)"""
+
+
+@dataclass
+class CovisibilityGraph:
+    """Keyframe nodes (estimated poses, map frame) and weighted edges."""
+
+    poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    edges: list[Edge] = field(default_factory=list)
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.poses)
+
+    def edges_of(self, kind: str) -> list[Edge]:
+        return [e for e in self.edges if e.kind == kind]
+
+    def neighbours(self, k: int) -> list[int]:
+        return sorted({e.j if e.i == k else e.i for e in self.edges if k in (e.i, e.j)})
+
+    def laplacian(self, kinds: tuple[str, ...] = ("covisibility", "odometry")) -> np.ndarray:
+        """Weighted graph Laplacian (parallel edges add their weights)."""
+        return weighted_laplacian(self.n_nodes, [(e.i, e.j, e.weight) for e in self.edges if e.kind in kinds])
+
+    def log_spanning_trees(self, kinds: tuple[str, ...] = ("covisibility", "odometry")) -> float:
+        """log of the weighted number of spanning trees (matrix-tree theorem)."""
+        return log_spanning_trees(self.laplacian(kinds))
+
+
+def weighted_laplacian(n: int, edges: list[tuple[int, int, float]]) -> np.ndarray:
+    lap = np.zeros((n, n))
+    for i, j, w in edges:
+        lap[i, j] -= w
+        lap[j, i] -= w
+        lap[i, i] += w
+        lap[j, j] += w
+    return lap
+
+
+def log_spanning_trees(laplacian: np.ndarray) -> float:
+    """log det of the Laplacian with its first row and column removed; -inf if the graph is disconnected."""
+    if laplacian.shape[0] <= 1:
+        return 0.0
+    sign, logdet = np.linalg.slogdet(laplacian[1:, 1:])
+    return float(logdet) if sign > 0 else -math.inf

@@ -1,0 +1,110 @@
+"""Trajectory and map accuracy against ground truth (evaluation only; the estimator never calls these).
+
+Frames: estimates are in the map frame (the start pose); ground truth is in the world frame. The
+frames are aligned by the known start pose, as the architecture prescribes, not by a least-squares fit,
+so a wrong initial heading would count as error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorl.core.types import CellState, Pose2, compose_poses, relative_poses
+from explorl.world.gridmap import GridMap
+
+
+def to_world(est_map: np.ndarray, start: Pose2) -> np.ndarray:
+    """Map-frame poses [N, 3] in the world frame."""
+    return compose_poses(start.as_array(), np.asarray(est_map, dtype=np.float64).reshape(-1, 3))
+
+
+def ate(est_map: np.ndarray, truth_world: np.ndarray, start: Pose2) -> float:
+    """Absolute trajectory error: RMSE of the position error [m] after aligning by the start pose."""
+    est = to_world(est_map, start)
+    truth = np.asarray(truth_world, dtype=np.float64).reshape(-1, 3)
+    if len(est) == 0:
+        return float("nan")
+    return float(np.sqrt(np.mean(np.sum((est[:, :2] - truth[:, :2]) ** 2, axis=1))))
+
+
+@dataclass(frozen=True)
+class Rpe:
+    trans_rmse_m: float
+    rot_rmse_rad: float
+    pairs: int
+
+
+def rpe(est: np.ndarray, truth: np.ndarray) -> Rpe:
+    """Relative pose error between consecutive poses (frame-independent)."""
+    est = np.asarray(est, dtype=np.float64).reshape(-1, 3)
+    truth = np.asarray(truth, dtype=np.float64).reshape(-1, 3)
+    if len(est) < 2:
+        return Rpe(float("nan"), float("nan"), 0)
+    d_est = relative_poses(est[:-1], est[1:])
+    d_true = relative_poses(truth[:-1], truth[1:])
+    err = relative_poses(d_true, d_est)
+    return Rpe(
+        float(np.sqrt(np.mean(np.sum(err[:, :2] ** 2, axis=1)))),
+        float(np.sqrt(np.mean(err[:, 2] ** 2))),
+        len(err),
+    )
+
+
+def truth_on_grid(truth: GridMap, grid: GridMap, start: Pose2) -> np.ndarray:
+    """Ground truth resampled onto ``grid`` (map frame): int8 ROS values per cell.
+
+    Each map cell is sampled at k x k points (k = ceil(map resolution / truth resolution)); it is
+    occupied if any sample is solid, free if all are free.
+    """
+    k = max(1, int(np.ceil(grid.resolution / truth.resolution - 1e-9)))
+    offs = (np.arange(k) + 0.5) / k
+    h, w = grid.height, grid.width
+    iy, ix = np.mgrid[0:h, 0:w]
+    solid_any = np.zeros((h, w), dtype=bool)
+    c, s = np.cos(start.yaw), np.sin(start.yaw)
+    for oy in offs:
+        for ox in offs:
+            mx, my = grid.grid_to_world(ix + ox, iy + oy)
+            wx = start.x + c * mx - s * my
+            wy = start.y + s * mx + c * my
+            cx, cy = truth.world_to_cell(wx, wy)
+            ok = truth.in_bounds(cx, cy)
+            vals = np.full((h, w), CellState.OCCUPIED, dtype=np.int8)
+            vals[ok] = truth.data[cy[ok], cx[ok]]
+            solid_any |= vals != CellState.FREE
+    return np.where(solid_any, CellState.OCCUPIED, CellState.FREE).astype(np.int8)
+
+
+@dataclass(frozen=True)
+class MapAccuracy:
+    free_iou: float
+    occupied_iou: float
+    observed_m2: float
+    """area the estimate knows (free or occupied) [m^2]"""
+    agreement: float
+    """fraction of observed cells whose class matches the truth"""
+
+
+def map_accuracy(estimate: GridMap, truth: GridMap, start: Pose2) -> MapAccuracy:
+    """IoU of free and of occupied cells between the estimate and the truth, over the observed cells."""
+    ref = truth_on_grid(truth, estimate, start)
+    observed = estimate.data != CellState.UNKNOWN
+    est_free = estimate.data == CellState.FREE
+    est_occ = estimate.data == CellState.OCCUPIED
+    ref_free = (ref == CellState.FREE) & observed
+    ref_occ = (ref == CellState.OCCUPIED) & observed
+
+    def iou(a: np.ndarray, b: np.ndarray) -> float:
+        union = np.count_nonzero(a | b)
+        return float(np.count_nonzero(a & b) / union) if union else float("nan")
+
+    n_obs = int(np.count_nonzero(observed))
+    agree = np.count_nonzero(est_free & ref_free) + np.count_nonzero(est_occ & ref_occ)
+    return MapAccuracy(
+        iou(est_free, ref_free),
+        iou(est_occ, ref_occ),
+        n_obs * estimate.resolution**2,
+        float(agree / n_obs) if n_obs else float("nan"),
+    )

@@ -1,0 +1,194 @@
+"""Log-odds occupancy grid built from depth scans at estimated poses (numba kernels).
+
+Per scan, every cell is updated once, by a vote of that scan's beams: a beam *hits* the cell it ends
+in (looked up ``hit_offset_m`` beyond the measured range) and *passes* every cell before it; a cell
+with more hits than passes gets ``log_odds_hit``, any other touched cell ``log_odds_miss``. The vote
+keeps the few beams whose noise ends them short of a wall from marking the free cell in front of it
+(with 128 beams, some always do). Beams that return nothing pass their cells up to the maximum range.
+The grid is axis-aligned in the map frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from explorl.core.config import OccupancyConfig
+from explorl.core.types import CellState
+from explorl.world.gridmap import GridMap
+
+
+@nb.njit(cache=True, nogil=True)
+def _integrate(
+    logodds: np.ndarray,
+    stamp: np.ndarray,
+    n_hit: np.ndarray,
+    n_pass: np.ndarray,
+    stamp0: int,
+    inv_res: float,
+    ox: float,
+    oy: float,
+    poses: np.ndarray,
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    hits: np.ndarray,
+    l_hit: float,
+    l_miss: float,
+    l_min: float,
+    l_max: float,
+    hit_offset: float,
+    hit_weight: float,
+) -> int:
+    h, w = logodds.shape
+    n_scans = poses.shape[0]
+    n_beams = angles.shape[0]
+    max_t = 0.0
+    for k in range(n_scans):
+        for b in range(n_beams):
+            if ranges[k, b] > max_t:
+                max_t = ranges[k, b]
+    touched = np.empty(n_beams * (int(2.0 * (max_t + hit_offset) * inv_res) + 4), dtype=np.int64)
+    for k in range(n_scans):
+        st = stamp0 + k
+        n_touched = 0
+        px = (poses[k, 0] - ox) * inv_res
+        py = (poses[k, 1] - oy) * inv_res
+        yaw = poses[k, 2]
+        for b in range(n_beams):
+            a = yaw + angles[b]
+            dx = math.cos(a)
+            dy = math.sin(a)
+            is_hit = hits[k, b]
+            t_end = (ranges[k, b] + (hit_offset if is_hit else 0.0)) * inv_res
+            ix = math.floor(px)
+            iy = math.floor(py)
+            step_x = 1 if dx > 0 else -1
+            step_y = 1 if dy > 0 else -1
+            if dx != 0.0:
+                t_max_x = ((ix + 1.0 - px) if dx > 0 else (px - ix)) / abs(dx)
+                t_dx = 1.0 / abs(dx)
+            else:
+                t_max_x = 1e30
+                t_dx = 1e30
+            if dy != 0.0:
+                t_max_y = ((iy + 1.0 - py) if dy > 0 else (py - iy)) / abs(dy)
+                t_dy = 1.0 / abs(dy)
+            else:
+                t_max_y = 1e30
+                t_dy = 1e30
+            while True:
+                if not (0 <= ix < w and 0 <= iy < h):
+                    break
+                last = min(t_max_x, t_max_y) > t_end
+                if stamp[iy, ix] != st:
+                    stamp[iy, ix] = st
+                    n_hit[iy, ix] = 0
+                    n_pass[iy, ix] = 0
+                    touched[n_touched] = iy * w + ix
+                    n_touched += 1
+                if last and is_hit:
+                    n_hit[iy, ix] += 1
+                else:
+                    n_pass[iy, ix] += 1
+                if last:
+                    break
+                if t_max_x < t_max_y:
+                    ix += step_x
+                    t_max_x += t_dx
+                else:
+                    iy += step_y
+                    t_max_y += t_dy
+        for i in range(n_touched):
+            iy = touched[i] // w
+            ix = touched[i] - iy * w
+            if n_hit[iy, ix] > 0 and hit_weight * n_hit[iy, ix] >= n_pass[iy, ix]:
+                v = logodds[iy, ix] + l_hit
+                logodds[iy, ix] = l_max if v > l_max else v
+            else:
+                v = logodds[iy, ix] + l_miss
+                logodds[iy, ix] = l_min if v < l_min else v
+    return stamp0 + n_scans
+
+
+@nb.njit(cache=True, nogil=True)
+def _classify(logodds: np.ndarray, occ_above: float, free_below: float, out: np.ndarray) -> None:
+    h, w = logodds.shape
+    for iy in range(h):
+        for ix in range(w):
+            v = logodds[iy, ix]
+            if v > occ_above:
+                out[iy, ix] = 100
+            elif v < free_below:
+                out[iy, ix] = 0
+            else:
+                out[iy, ix] = -1
+
+
+class OccupancyGrid:
+    """A log-odds grid over ``bounds`` = (xmin, ymin, xmax, ymax) of the map frame."""
+
+    def __init__(self, bounds: tuple[float, float, float, float], config: OccupancyConfig | None = None):
+        self.config = config or OccupancyConfig()
+        res = self.config.resolution_m
+        x0, y0, x1, y1 = bounds
+        self.resolution = res
+        self.origin = (math.floor(x0 / res) * res, math.floor(y0 / res) * res)
+        self.width = max(1, math.ceil((x1 - self.origin[0]) / res))
+        self.height = max(1, math.ceil((y1 - self.origin[1]) / res))
+        self.logodds = np.zeros((self.height, self.width), dtype=np.float64)
+        self._stamp = np.full((self.height, self.width), -1, dtype=np.int64)
+        self._n_hit = np.zeros((self.height, self.width), dtype=np.int32)
+        self._n_pass = np.zeros((self.height, self.width), dtype=np.int32)
+        self._next_stamp = 0
+        self.version = 0
+        self._cache: GridMap | None = None
+        self._cache_version = -1
+
+    def reset(self) -> None:
+        self.logodds.fill(0.0)
+        self._stamp.fill(-1)
+        self._next_stamp = 0
+        self.version += 1
+
+    def integrate(self, poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray, hits: np.ndarray) -> None:
+        """Integrate scans: ``poses`` [K, 3] (map frame), ``ranges``/``hits`` [K, B], ``angles`` [B]."""
+        c = self.config
+        poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=np.float64)
+        if len(poses) == 0:
+            return
+        self._next_stamp = _integrate(
+            self.logodds,
+            self._stamp,
+            self._n_hit,
+            self._n_pass,
+            self._next_stamp,
+            1.0 / self.resolution,
+            self.origin[0],
+            self.origin[1],
+            poses,
+            np.ascontiguousarray(angles, dtype=np.float64),
+            np.ascontiguousarray(np.atleast_2d(ranges), dtype=np.float64),
+            np.ascontiguousarray(np.atleast_2d(hits), dtype=np.bool_),
+            c.log_odds_hit,
+            c.log_odds_miss,
+            c.log_odds_min,
+            c.log_odds_max,
+            c.hit_offset_m,
+            c.hit_weight,
+        )
+        self.version += 1
+
+    def to_gridmap(self) -> GridMap:
+        """The map as ROS cell values (-1 unknown, 0 free, 100 occupied); cached until the next update."""
+        if self._cache is None or self._cache_version != self.version:
+            out = np.empty((self.height, self.width), dtype=np.int8)
+            _classify(self.logodds, self.config.occupied_above, self.config.free_below, out)
+            self._cache = GridMap(out, self.resolution, (self.origin[0], self.origin[1], 0.0))
+            self._cache_version = self.version
+        return self._cache
+
+    def known_area_m2(self) -> float:
+        g = self.to_gridmap()
+        return float(np.count_nonzero(g.data != CellState.UNKNOWN)) * self.resolution**2

@@ -1,0 +1,532 @@
+"""The SLAM system: keyframes, tracking state, factor-graph back end, covisibility graph, occupancy map.
+
+Call :meth:`Slam.step` once per simulation step with the odometry reading and a sensor feed; the
+system decides itself when it needs a landmark observation or a depth scan (so perfect-localisation
+mode does not pay for per-step camera processing). Everything it estimates lives in the *map frame*,
+the robot's start pose, as in the original.
+
+Between keyframes the estimate is the last keyframe's optimised pose composed with the odometry since
+then. Data association is the landmark id the camera reports (the ORB matching of the original is not
+modelled; see ``docs/slam.md``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from enum import StrEnum
+from typing import Protocol
+
+import numpy as np
+
+from explorl.core.config import LandmarkCameraConfig, OdometryNoiseConfig, SlamConfig
+from explorl.core.types import Pose2, compose_poses, wrap_angle
+from explorl.robot.odometry import motion_covariance
+from explorl.sensors.camera import LandmarkObservation
+from explorl.sensors.scans import Scan
+from explorl.slam.covisibility import CovisibilityGraph, Edge, d_optimality, pair_information
+from explorl.slam.occupancy import OccupancyGrid
+from explorl.slam.tracking import refine_pose
+from explorl.world.gridmap import GridMap
+
+
+class TrackingState(StrEnum):
+    NOT_INITIALISED = "not_initialised"
+    OK = "ok"
+    LOST = "lost"
+
+
+@dataclass(frozen=True)
+class SlamEvent:
+    t: float
+    """simulated time [s]"""
+    kind: str
+    """'initialised' | 'lost' | 'relocalised' | 'loop_closure'"""
+    keyframe: int
+    """the newest keyframe at the time"""
+    value: float = 0.0
+    """loop_closure: the largest shift of an old keyframe [m]; lost/relocalised: mapped landmarks seen"""
+
+
+class SensorFeed(Protocol):
+    """What the SLAM reads at the current step (the simulator or a ROS bridge provides it)."""
+
+    def observe(self) -> LandmarkObservation: ...
+
+    def depth_scan(self) -> Scan: ...
+
+
+class _Growing:
+    """An append-only float array [N, *shape] with amortised growth."""
+
+    def __init__(self, shape: tuple[int, ...], dtype: type = np.float64):
+        self._data: np.ndarray = np.zeros((16, *shape), dtype=dtype)
+        self.n = 0
+
+    def append(self, row: np.ndarray) -> None:
+        if self.n == len(self._data):
+            self._data = np.concatenate([self._data, np.zeros_like(self._data)])
+        self._data[self.n] = row
+        self.n += 1
+
+    def replace(self, rows: np.ndarray) -> None:
+        """Overwrite the contents with ``rows`` (same row shape)."""
+        if len(rows) > len(self._data):
+            self._data = np.zeros((2 * len(rows), *self._data.shape[1:]), dtype=self._data.dtype)
+        self._data[: len(rows)] = rows
+        self.n = len(rows)
+
+    @property
+    def view(self) -> np.ndarray:
+        return self._data[: self.n]
+
+
+class Slam:
+    """Keyframe landmark SLAM with iSAM2 (or perfect localisation) and log-odds occupancy mapping."""
+
+    def __init__(
+        self,
+        map_bounds: tuple[float, float, float, float],
+        config: SlamConfig | None = None,
+        *,
+        odometry_noise: OdometryNoiseConfig | None = None,
+        camera: LandmarkCameraConfig | None = None,
+    ):
+        self.config = config or SlamConfig()
+        self.odometry_noise = odometry_noise or OdometryNoiseConfig()
+        self.camera = camera or LandmarkCameraConfig()
+        self.occupancy = OccupancyGrid(map_bounds, self.config.occupancy)
+        self.backend = None
+        if not self.config.perfect:
+            from explorl.slam.backend import GtsamBackend
+
+            c = self.config
+            self.backend = GtsamBackend(
+                bearing_sigma_rad=self.camera.bearing_noise_rad,
+                range_sigma_m=self.camera.range_noise_m,
+                range_sigma_per_m=self.camera.range_noise_per_m,
+                robust_kernel=c.robust_kernel,
+                robust_k=c.robust_k,
+                relinearize_threshold=c.relinearize_threshold,
+                relinearize_skip=c.relinearize_skip,
+            )
+        self.state = TrackingState.NOT_INITIALISED
+        self.pose = Pose2(0.0, 0.0, 0.0)
+        """current estimate (map frame)"""
+        self.events: list[SlamEvent] = []
+        self.edges: list[Edge] = []
+        # keyframes
+        self._kf_est = _Growing((3,))
+        self._kf_t: list[float] = []
+        self._kf_odom: list[Pose2] = []
+        self._kf_ids: list[np.ndarray] = []
+        self._kf_truth: list[Pose2 | None] = []
+        # landmarks (indexed by the camera's landmark id)
+        self._mapped = np.zeros(256, dtype=bool)
+        self._lm_xy = np.zeros((256, 2))
+        self._lm_kfs: dict[int, list[int]] = {}
+        self._in_last_kf = np.zeros(256, dtype=bool)
+        """mapped landmarks the last keyframe detected (for the tracked-ratio keyframe rule)"""
+        self._n_in_last_kf = 0
+        # odometry bookkeeping
+        self._odom0: Pose2 | None = None
+        self._truth0: Pose2 | None = None
+        self._last_odom: Pose2 | None = None
+        self._path_since_kf = 0.0
+        self._turn_since_kf = 0.0
+        self._last_scan_t = -math.inf
+        self._force_kf = False
+        self._refreshed_at = 0
+        self._weak_since = math.inf
+        self.matched = 0
+        """mapped landmarks detected at the last step"""
+        # stored scans for map rebuilds: keyframe index, pose relative to it, ranges, hits
+        self._angles: np.ndarray | None = None
+        self._scan_kf: list[int] = []
+        self._scan_rel = _Growing((3,))
+        self._scan_ranges: _Growing | None = None
+        self._scan_hits: _Growing | None = None
+        # timing
+        self.step_seconds = 0.0
+        self.covisibility_seconds = 0.0
+        self.mapping_seconds = 0.0
+        self.rebuild_seconds: list[float] = []
+        self.n_steps = 0
+        self.loop_closures = 0
+
+    # -- public views --------------------------------------------------------------------------------
+    @property
+    def n_keyframes(self) -> int:
+        return self._kf_est.n
+
+    def keyframe_poses(self) -> np.ndarray:
+        """[K, 3] keyframe estimates (map frame)."""
+        self.refresh()
+        return self._kf_est.view.copy()
+
+    def keyframe_times(self) -> np.ndarray:
+        return np.array(self._kf_t)
+
+    def keyframe_odometry(self) -> np.ndarray:
+        """[K, 3] odometry readings at the keyframes, as given to :meth:`step`."""
+        return np.array([p.as_array() for p in self._kf_odom]).reshape(-1, 3)
+
+    def keyframe_truth(self) -> np.ndarray | None:
+        """[K, 3] ground-truth poses at the keyframes (evaluation only; None if not supplied)."""
+        if not self._kf_truth or any(p is None for p in self._kf_truth):
+            return None
+        return np.array([p.as_array() for p in self._kf_truth if p is not None])
+
+    def keyframe_landmarks(self, k: int) -> np.ndarray:
+        """Landmark ids keyframe ``k`` holds as measurements."""
+        return self._kf_ids[k].copy()
+
+    def landmark_estimates(self) -> tuple[np.ndarray, np.ndarray]:
+        """(ids [M], xy [M, 2]) of every mapped landmark (map frame)."""
+        self.refresh()
+        ids = np.nonzero(self._mapped)[0]
+        return ids, self._lm_xy[ids].copy()
+
+    def graph(self) -> CovisibilityGraph:
+        return CovisibilityGraph(self.keyframe_poses(), list(self.edges))
+
+    def occupancy_map(self) -> GridMap:
+        """The occupancy grid as ROS cell values (map frame)."""
+        self.refresh()
+        return self.occupancy.to_gridmap()
+
+    def drain_events(self) -> list[SlamEvent]:
+        ev, self.events = self.events, []
+        return ev
+
+    # -- the step --------------------------------------------------------------------------------------
+    def start(self, odom: Pose2, truth: Pose2 | None = None) -> None:
+        """Fix the map frame: the odometry (and, for perfect mode, the true) pose before the first step.
+
+        Without this call the first :meth:`step`'s readings define the map frame.
+        """
+        if self.n_steps:
+            raise RuntimeError("Slam.start must come before the first step")
+        self._odom0 = self._last_odom = odom
+        self._truth0 = truth
+
+    def step(self, t: float, odom: Pose2, feed: SensorFeed, truth: Pose2 | None = None) -> bool:
+        """Process one step; returns True when a keyframe was created.
+
+        ``truth`` (world frame) is used only in perfect mode and, when given, stored at keyframes for
+        evaluation.
+        """
+        t0 = time.perf_counter()
+        try:
+            return self._step(t, odom, feed, truth)
+        finally:
+            self.step_seconds += time.perf_counter() - t0
+            self.n_steps += 1
+
+    def _step(self, t: float, odom: Pose2, feed: SensorFeed, truth: Pose2 | None) -> bool:
+        c = self.config
+        if self._odom0 is None:
+            self._odom0 = odom
+        if self._truth0 is None:
+            self._truth0 = truth
+        if self._last_odom is not None:
+            d = self._last_odom.between(odom)
+            self._path_since_kf += math.hypot(d.x, d.y)
+            self._turn_since_kf += abs(d.yaw)
+        self._last_odom = odom
+
+        if c.perfect:
+            if truth is None or self._truth0 is None:
+                raise ValueError("Slam(perfect=True).step needs the true pose")
+            self.pose = self._truth0.between(truth)
+            made = False
+            if self.n_keyframes == 0 or self._motion_since_kf(self.pose) or self._force_kf:
+                if t - (self._kf_t[-1] if self._kf_t else -math.inf) >= c.keyframe_min_interval_s:
+                    self._make_keyframe(t, odom, feed.observe(), self.pose, truth)
+                    if self.state is TrackingState.NOT_INITIALISED:
+                        self.state = TrackingState.OK
+                        self.events.append(SlamEvent(t, "initialised", 0))
+                    made = True
+            self._maybe_scan(t, feed, made)
+            return made
+
+        obs = feed.observe()
+        if self.state is TrackingState.NOT_INITIALISED:
+            self.pose = self._odom0.between(odom)
+            if len(obs) >= c.init_min_landmarks:
+                self._make_keyframe(t, odom, obs, self.pose, truth)
+                self.state = TrackingState.OK
+                self.events.append(SlamEvent(t, "initialised", 0, float(len(obs))))
+                self._maybe_scan(t, feed, True)
+                return True
+            return False
+
+        last = self.n_keyframes - 1
+        self.pose = Pose2.from_array(self._kf_est.view[last]).compose(self._kf_odom[last].between(odom))
+        ids = obs.ids
+        self._grow(int(ids.max()) + 1 if len(ids) else 0)
+        matched = int(np.count_nonzero(self._mapped[ids]))
+        self.matched = matched
+        if matched >= c.lost_below:
+            self._weak_since = math.inf
+        elif self._weak_since == math.inf:
+            self._weak_since = t
+        if self.state is TrackingState.OK and t - self._weak_since >= c.lost_after_s - 1e-9:
+            self.state = TrackingState.LOST
+            self.events.append(SlamEvent(t, "lost", last, float(matched)))
+        elif self.state is TrackingState.LOST and matched >= c.relocalise_min:
+            self.state = TrackingState.OK
+            self.events.append(SlamEvent(t, "relocalised", last, float(matched)))
+            self._force_kf = True
+
+        made = False
+        if self.state is TrackingState.OK and t - self._kf_t[-1] >= c.keyframe_min_interval_s:
+            n_last = self._n_in_last_kf
+            tracked = int(np.count_nonzero(self._in_last_kf[ids])) if n_last else 0
+            weak = (n_last > 0 and tracked < c.keyframe_tracked_ratio * n_last) or (
+                matched < c.keyframe_min_tracked
+            )
+            if self._force_kf or weak or self._motion_since_kf(self.pose):
+                self._make_keyframe(t, odom, obs, self.pose, truth)
+                made = True
+        self._maybe_scan(t, feed, made)
+        return made
+
+    # -- internals -------------------------------------------------------------------------------------
+    def _motion_since_kf(self, pose: Pose2) -> bool:
+        if self.n_keyframes == 0:
+            return True
+        ref = Pose2.from_array(self._kf_est.view[-1])
+        c = self.config
+        return (
+            ref.distance_to(pose) >= c.keyframe_distance_m
+            or abs(wrap_angle(pose.yaw - ref.yaw)) >= c.keyframe_angle_rad
+        )
+
+    def _grow(self, n: int) -> None:
+        if n <= len(self._mapped):
+            return
+        size = max(n, 2 * len(self._mapped))
+        for name in ("_mapped", "_in_last_kf"):
+            old = getattr(self, name)
+            new = np.zeros(size, dtype=bool)
+            new[: len(old)] = old
+            setattr(self, name, new)
+        xy = np.zeros((size, 2))
+        xy[: len(self._lm_xy)] = self._lm_xy
+        self._lm_xy = xy
+
+    def _select(self, obs: LandmarkObservation) -> np.ndarray:
+        """Indices into ``obs`` used as factors: the ``max_observations`` nearest landmarks.
+
+        Near landmarks are measured best and leave the view soonest, so each one links only a few
+        consecutive keyframes; that keeps iSAM2's updates local (far, long-lived landmarks tie many
+        keyframes together and made each update several times slower).
+        """
+        n = len(obs)
+        cap = self.config.max_observations
+        if n <= cap:
+            return np.arange(n)
+        return np.sort(np.argsort(obs.ranges, kind="stable")[:cap])
+
+    def _make_keyframe(
+        self, t: float, odom: Pose2, obs: LandmarkObservation, guess: Pose2, truth: Pose2 | None
+    ) -> None:
+        c = self.config
+        k = self.n_keyframes
+        self._grow(int(obs.ids.max()) + 1 if len(obs) else 0)
+        sel = self._select(obs)
+        ids = obs.ids[sel]
+        ranges = obs.ranges[sel]
+        bearings = obs.bearings[sel]
+        is_new = ~self._mapped[ids]
+        known = self._mapped[obs.ids]
+        if self.backend is not None and np.count_nonzero(known) >= 3:
+            cam = self.camera
+            refined = refine_pose(
+                guess.as_array(),
+                self._lm_xy[obs.ids[known]],
+                obs.ranges[known],
+                obs.bearings[known],
+                cam.bearing_noise_rad,
+                cam.range_noise_m,
+                cam.range_noise_per_m,
+                c.robust_k,
+            )
+            guess = Pose2.from_array(refined)
+        a = guess.yaw + bearings
+        new_xy = np.column_stack([guess.x + ranges * np.cos(a), guess.y + ranges * np.sin(a)])[is_new]
+        new_ids = ids[is_new]
+        if self.backend is not None:
+            if k == 0:
+                self.backend.add_keyframe(
+                    guess.as_array(),
+                    ids=ids,
+                    ranges=ranges,
+                    bearings=bearings,
+                    new_ids=new_ids,
+                    new_xy=new_xy,
+                )
+            else:
+                rel = self._kf_odom[-1].between(odom)
+                cov = motion_covariance(
+                    rel,
+                    self._path_since_kf,
+                    self._turn_since_kf,
+                    self.odometry_noise,
+                    c.odometry_sigma_floor,
+                )
+                self.backend.add_keyframe(
+                    guess.as_array(),
+                    odometry=(rel.as_array(), cov),
+                    ids=ids,
+                    ranges=ranges,
+                    bearings=bearings,
+                    new_ids=new_ids,
+                    new_xy=new_xy,
+                )
+                self._add_odometry_edge(k, cov)
+            self._mapped[new_ids] = True
+            self._lm_xy[new_ids] = new_xy
+            self._kf_est.append(guess.as_array())
+            if (k + 1) % c.optimise_every == 0:
+                self.backend.optimise()
+        else:
+            if k > 0:
+                rel = Pose2.from_array(self._kf_est.view[-1]).between(guess)
+                cov = motion_covariance(
+                    rel,
+                    self._path_since_kf,
+                    self._turn_since_kf,
+                    self.odometry_noise,
+                    c.odometry_sigma_floor,
+                )
+                self._add_odometry_edge(k, cov)
+            self._mapped[new_ids] = True
+            self._lm_xy[new_ids] = new_xy
+            self._kf_est.append(guess.as_array())
+
+        self._kf_t.append(t)
+        self._kf_odom.append(odom)
+        self._kf_ids.append(ids.copy())
+        self._kf_truth.append(truth)
+        self._in_last_kf[:] = False
+        self._in_last_kf[obs.ids[self._mapped[obs.ids]]] = True
+        self._n_in_last_kf = int(np.count_nonzero(self._in_last_kf))
+        self._path_since_kf = 0.0
+        self._turn_since_kf = 0.0
+        self._force_kf = False
+        self.pose = Pose2.from_array(self._kf_est.view[k])
+
+        t_cov = time.perf_counter()
+        self._add_covisibility_edges(k, ids)
+        self.covisibility_seconds += time.perf_counter() - t_cov
+
+        if self.backend is not None and (k + 1) % c.full_estimate_every == 0:
+            self.refresh(t)
+
+    def refresh(self, t: float | None = None) -> None:
+        """Read the whole solution back from the back end; detect loop closures and rebuild the map.
+
+        A loop closure is an update that moved a keyframe at least ``loop_min_age`` keyframes old by more
+        than ``loop_shift_m`` since the previous read-back. Called every ``full_estimate_every``
+        keyframes and by the public views, so what they return is never stale.
+        """
+        if self.backend is None or self._refreshed_at == self.n_keyframes:
+            return
+        c = self.config
+        prev = self._kf_est.view.copy()
+        poses, points = self.backend.estimate()
+        self._kf_est.replace(poses)
+        self._lm_xy[np.nonzero(self._mapped)[0]] = points
+        self._refreshed_at = k = self.n_keyframes
+        old = k - c.loop_min_age
+        if old > 0:
+            shift = float(np.max(np.hypot(*(poses[:old] - prev[:old])[:, :2].T)))
+            if shift > c.loop_shift_m:
+                self.loop_closures += 1
+                self.events.append(
+                    SlamEvent(self._kf_t[-1] if t is None else t, "loop_closure", k - 1, shift)
+                )
+                self.rebuild_map()
+        assert self._last_odom is not None
+        self.pose = Pose2.from_array(poses[-1]).compose(self._kf_odom[-1].between(self._last_odom))
+
+    def _add_odometry_edge(self, k: int, cov: np.ndarray) -> None:
+        info = np.linalg.inv(cov)
+        info = 0.5 * (info + info.T)
+        self.edges.append(Edge(k - 1, k, "odometry", info, d_optimality(info)))
+
+    def _add_covisibility_edges(self, k: int, ids: np.ndarray) -> None:
+        shared: dict[int, list[int]] = {}
+        for i in ids.tolist():
+            kfs = self._lm_kfs.get(i)
+            if kfs is None:
+                self._lm_kfs[i] = [k]
+                continue
+            for other in kfs:
+                shared.setdefault(other, []).append(i)
+            kfs.append(k)
+        n_min = self.config.covisibility_min_shared
+        est = self._kf_est.view
+        cam = self.camera
+        for other, lms in shared.items():
+            if len(lms) < n_min:
+                continue
+            info = pair_information(
+                est[other],
+                est[k],
+                self._lm_xy[np.array(lms)],
+                cam.bearing_noise_rad,
+                cam.range_noise_m,
+                cam.range_noise_per_m,
+            )
+            self.edges.append(Edge(other, k, "covisibility", info, d_optimality(info), len(lms)))
+
+    def _maybe_scan(self, t: float, feed: SensorFeed, keyframe: bool) -> None:
+        if self.n_keyframes == 0:
+            return
+        if not keyframe and t - self._last_scan_t < self.config.occupancy.interval_s - 1e-9:
+            return
+        t0 = time.perf_counter()
+        scan = feed.depth_scan()
+        if self._angles is None:
+            self._angles = np.ascontiguousarray(scan.angles, dtype=np.float64)
+            self._scan_ranges = _Growing((len(scan.angles),))
+            self._scan_hits = _Growing((len(scan.angles),), dtype=np.bool_)
+        assert self._scan_ranges is not None and self._scan_hits is not None
+        k = self.n_keyframes - 1
+        rel = Pose2.from_array(self._kf_est.view[k]).between(self.pose)
+        self._scan_kf.append(k)
+        self._scan_rel.append(rel.as_array())
+        self._scan_ranges.append(scan.ranges)
+        self._scan_hits.append(scan.hit)
+        self.occupancy.integrate(self.pose.as_array()[None, :], self._angles, scan.ranges, scan.hit)
+        self._last_scan_t = t
+        self.mapping_seconds += time.perf_counter() - t0
+
+    def scan_poses(self) -> np.ndarray:
+        """[S, 3] current estimates of the poses of all stored scans (map frame)."""
+        kf = np.asarray(self._scan_kf, dtype=np.int64)
+        return compose_poses(self._kf_est.view[kf], self._scan_rel.view)
+
+    def rebuild_map(self) -> float:
+        """Re-integrate every stored scan at its keyframe's current estimate; returns the time [s]."""
+        if self._scan_ranges is None or self._scan_hits is None or self._angles is None:
+            return 0.0
+        t0 = time.perf_counter()
+        poses = self.scan_poses()
+        self.occupancy.reset()
+        self.occupancy.integrate(poses, self._angles, self._scan_ranges.view, self._scan_hits.view)
+        dt = time.perf_counter() - t0
+        self.rebuild_seconds.append(dt)
+        return dt
+
+    @property
+    def n_scans(self) -> int:
+        return len(self._scan_kf)
+
+    @property
+    def optimisation_seconds(self) -> list[float]:
+        return [] if self.backend is None else list(self.backend.update_seconds)

@@ -1,0 +1,90 @@
+"""Motion-only pose refinement (the tracking step of ORB-SLAM): one pose against fixed landmarks.
+
+Gauss-Newton on the bearing-range residuals of the landmarks a frame detects, with Huber weights,
+starting from the odometry prediction. Landmarks stay fixed at their current map estimates; the
+factor graph refines both later. A numba kernel: it runs at every keyframe.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True, nogil=True)
+def _refine(
+    pose: np.ndarray,
+    lm: np.ndarray,
+    ranges: np.ndarray,
+    bearings: np.ndarray,
+    sb: float,
+    sr0: float,
+    sr1: float,
+    huber_k: float,
+    iterations: int,
+) -> None:
+    m = lm.shape[0]
+    h = np.zeros((3, 3))
+    g = np.zeros(3)
+    for _ in range(iterations):
+        h[:] = 0.0
+        g[:] = 0.0
+        for i in range(m):
+            dx = lm[i, 0] - pose[0]
+            dy = lm[i, 1] - pose[1]
+            q = max(dx * dx + dy * dy, 1e-12)
+            r = math.sqrt(q)
+            sr = sr0 + sr1 * ranges[i]
+            eb = bearings[i] - (math.atan2(dy, dx) - pose[2])
+            eb = (eb + math.pi) % (2.0 * math.pi) - math.pi
+            rb = eb / sb
+            rr = (ranges[i] - r) / sr
+            norm = math.sqrt(rb * rb + rr * rr)
+            w = 1.0 if norm <= huber_k else huber_k / norm
+            jb0, jb1, jb2 = dy / q / sb, -dx / q / sb, -1.0 / sb
+            jr0, jr1 = -dx / r / sr, -dy / r / sr
+            jb = (jb0, jb1, jb2)
+            jr = (jr0, jr1, 0.0)
+            for a in range(3):
+                g[a] += w * (jb[a] * rb + jr[a] * rr)
+                for b in range(3):
+                    h[a, b] += w * (jb[a] * jb[b] + jr[a] * jr[b])
+        for a in range(3):
+            h[a, a] += 1e-9
+        step = np.linalg.solve(h, g)
+        pose[0] += step[0]
+        pose[1] += step[1]
+        pose[2] = (pose[2] + step[2] + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(step[0]) < 1e-5 and abs(step[1]) < 1e-5 and abs(step[2]) < 1e-6:
+            break
+
+
+def refine_pose(
+    guess: np.ndarray,
+    landmarks: np.ndarray,
+    ranges: np.ndarray,
+    bearings: np.ndarray,
+    bearing_sigma_rad: float,
+    range_sigma_m: float,
+    range_sigma_per_m: float,
+    huber_k: float = 1.345,
+    iterations: int = 5,
+) -> np.ndarray:
+    """The pose (x, y, yaw) that best explains the measurements of ``landmarks`` [M, 2] (M >= 2)."""
+    pose = np.array(guess, dtype=np.float64)
+    if len(landmarks) < 2:
+        return pose
+    _refine(
+        pose,
+        np.ascontiguousarray(landmarks, dtype=np.float64),
+        np.ascontiguousarray(ranges, dtype=np.float64),
+        np.ascontiguousarray(bearings, dtype=np.float64),
+        bearing_sigma_rad,
+        range_sigma_m,
+        range_sigma_per_m,
+        huber_k,
+        iterations,
+    )
+    return pose

@@ -1,0 +1,108 @@
+"""Log-odds occupancy mapping: single scans by hand, the per-scan vote, rebuilds, and map accuracy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from explorl.core.config import OccupancyConfig, SlamConfig
+from explorl.core.types import CellState, Pose2
+from explorl.sensors.scans import DepthCamera
+from explorl.sim.slam_drive import run_slam_drive
+from explorl.slam.metrics import map_accuracy, truth_on_grid
+from explorl.slam.occupancy import OccupancyGrid
+from explorl.world.gridmap import GridMap
+from explorl.world.registry import load_world
+
+
+def _grid(res: float = 0.1) -> OccupancyGrid:
+    return OccupancyGrid((-2.0, -2.0, 2.0, 2.0), OccupancyConfig(resolution_m=res))
+
+
+def test_one_beam_frees_the_cells_it_passes_and_marks_the_cell_it_ends_in() -> None:
+    g = _grid()
+    g.integrate(np.array([[0.05, 0.05, 0.0]]), np.array([0.0]), np.array([[1.0]]), np.array([[True]]))
+    m = g.to_gridmap()
+    ix, iy = m.world_to_cell(np.array([0.05, 0.55, 1.0, 1.05, 1.5]), np.array([0.05] * 5))
+    assert [int(v) for v in m.data[iy, ix]] == [0, 0, 100, 100, -1]
+    # one free observation of a cell is enough to call it free, one hit to call it occupied
+    assert np.count_nonzero(m.data == CellState.FREE) == 10
+    assert np.count_nonzero(m.data == CellState.OCCUPIED) == 1
+
+
+def test_a_beam_without_return_frees_up_to_its_range() -> None:
+    g = _grid()
+    g.integrate(
+        np.array([[0.05, 0.05, math.pi / 2]]), np.array([0.0]), np.array([[1.0]]), np.array([[False]])
+    )
+    m = g.to_gridmap()
+    assert np.count_nonzero(m.data == CellState.OCCUPIED) == 0
+    assert np.count_nonzero(m.data == CellState.FREE) == 11
+
+
+def test_a_few_short_beams_do_not_mark_a_free_cell_the_other_beams_pass() -> None:
+    """Per-scan vote: 1 of 9 parallel-ish beams ends short of the wall; the cell it ends in stays free."""
+    g = _grid()
+    angles = np.linspace(-0.02, 0.02, 9)
+    ranges = np.full((1, 9), 1.0)
+    ranges[0, 4] = 0.92  # ends in the cell before the wall
+    g.integrate(np.array([[0.05, 0.05, 0.0]]), angles, ranges, np.ones((1, 9), dtype=bool))
+    m = g.to_gridmap()
+    ix, iy = m.world_to_cell(np.array([0.95, 1.05]), np.array([0.05, 0.05]))
+    assert [int(v) for v in m.data[iy, ix]] == [0, 100]
+
+
+def test_log_odds_are_clamped() -> None:
+    g = _grid()
+    for _ in range(50):
+        g.integrate(np.array([[0.05, 0.05, 0.0]]), np.array([0.0]), np.array([[1.0]]), np.array([[True]]))
+    assert g.logodds.max() == pytest.approx(g.config.log_odds_max)
+    assert g.logodds.min() == pytest.approx(g.config.log_odds_min)
+
+
+def test_single_scan_in_a_box_room_matches_the_room(box_grid: GridMap) -> None:
+    cam = DepthCamera(box_grid, box_grid.solid_mask())
+    pose = Pose2(0.0, 0.0, 0.0)  # facing the pillar at x = 1.5..2.0
+    scan = cam.scan(pose)
+    g = OccupancyGrid((-1.0, -1.5, 3.0, 1.5), OccupancyConfig(resolution_m=0.05))
+    g.integrate(pose.as_array()[None], scan.angles, scan.ranges[None], scan.hit[None])
+    acc = map_accuracy(g.to_gridmap(), box_grid, Pose2(0.0, 0.0, 0.0))
+    assert acc.free_iou > 0.97 and acc.occupied_iou > 0.9
+    # the pillar face is seen, the cells behind it are not
+    m = g.to_gridmap()
+    assert m.value_at(1.52, 0.0) == CellState.OCCUPIED
+    assert m.value_at(1.8, 0.0) == CellState.UNKNOWN
+    assert m.value_at(1.0, 0.0) == CellState.FREE
+
+
+def test_truth_on_grid_resamples_through_the_start_pose(box_grid: GridMap) -> None:
+    """A map frame rotated by 90° and shifted: the resampled truth is the room seen from there."""
+    start = Pose2(0.5, 0.0, math.pi / 2)
+    grid = GridMap.filled(40, 80, 0.05, (-1.5, -1.5, 0.0))
+    ref = truth_on_grid(box_grid, grid, start)
+    # map point (mx, my) is world (0.5 - my, mx); the pillar spans x 1.5..2.0, y -0.25..0.25
+    ix, iy = grid.world_to_cell(0.0, -1.25)  # world (1.75, 0.0): inside the pillar
+    assert ref[int(iy), int(ix)] == CellState.OCCUPIED
+    ix, iy = grid.world_to_cell(0.0, 0.5)  # world (0.0, 0.0): free
+    assert ref[int(iy), int(ix)] == CellState.FREE
+
+
+def test_rebuild_with_unchanged_poses_reproduces_the_incremental_map() -> None:
+    world = load_world("aws_house")
+    _, slam, _ = run_slam_drive(world, duration_s=60.0, config=SlamConfig(perfect=True))
+    incremental = slam.occupancy.logodds.copy()
+    slam.rebuild_map()
+    np.testing.assert_array_equal(slam.occupancy.logodds, incremental)
+
+
+def test_map_from_perfect_poses_matches_ground_truth() -> None:
+    """The issue's check: IoU of free and of occupied cells over the observed area >= 0.95."""
+    world = load_world("aws_house")
+    report, _, _ = run_slam_drive(
+        world, duration_s=320.0, config=SlamConfig(perfect=True), repeat_route=False
+    )
+    assert report.map.observed_m2 > 100.0
+    assert report.map.free_iou >= 0.95
+    assert report.map.occupied_iou >= 0.95
