@@ -20,6 +20,8 @@ def test_every_command_has_help():
         ["bench", "sensors", "--help"],
         ["drive", "--help"],
         ["demo", "--help"],
+        ["slam", "--help"],
+        ["bench", "slam", "--help"],
     ):
         result = runner.invoke(app, args)
         assert result.exit_code == 0, (args, result.output)
@@ -67,3 +69,31 @@ def test_drive_and_bench(tmp_path):
     assert r.exit_code == 0, r.output
     figures = json.loads((tmp_path / "b.json").read_text())
     assert figures["depth_scans_per_s"] > 0 and figures["lidar_scans_per_s"] > 0
+
+
+def test_slam_command_writes_map_graph_and_scores(tmp_path):
+    out = tmp_path / "slam"
+    r = runner.invoke(app, ["slam", "--world", "aws_house", "--duration", "60", "--out", str(out)])
+    assert r.exit_code == 0, r.output
+    for name in ("map.png", "graph.png", "map.yaml", "map.pgm", "slam.json"):
+        assert (out / name).stat().st_size > 100, name
+    scores = json.loads((out / "slam.json").read_text())
+    assert scores["mode"] == "slam" and scores["keyframes"] > 10
+    assert scores["ate_m"] < scores["odometry_ate_m"]
+    meta = yaml.safe_load((out / "map.yaml").read_text())
+    assert meta["resolution"] == 0.1
+
+
+def test_slam_command_rejects_a_bad_world(tmp_path):
+    r = runner.invoke(app, ["slam", "--world", "no_such_world", "--out", str(tmp_path)])
+    assert r.exit_code == 2
+    assert "no_such_world" in r.output
+
+
+def test_bench_slam_json(tmp_path):
+    r = runner.invoke(app, ["bench", "slam", "--duration", "30", "--json", str(tmp_path / "b.json")])
+    assert r.exit_code == 0, r.output
+    data = json.loads((tmp_path / "b.json").read_text())
+    assert data["benchmark"] == "slam"
+    assert data["slam"]["keyframes"] > 5 and data["perfect"]["mode"] == "perfect"
+    assert data["full_rebuild_ms"] > 0
