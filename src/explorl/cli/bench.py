@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -66,3 +67,113 @@ def slam(
         print_table(f"SLAM on {w.name} (one core)", ["figure", "setup", "value"], result.rows())
         if json_out is not None:
             write_json(json_out, {"benchmark": "slam", **asdict(result)})
+
+
+def _seeds(spec: str) -> list[int]:
+    from explorl.core.errors import ConfigError
+
+    out: list[int] = []
+    try:
+        for part in spec.split(","):
+            if "-" in part:
+                a, b = part.split("-", 1)
+                out.extend(range(int(a), int(b) + 1))
+            elif part.strip():
+                out.append(int(part))
+    except ValueError:
+        raise ConfigError(f"--seeds: expected e.g. 0-19 or 0,3,5, got {spec!r}") from None
+    if not out:
+        raise ConfigError(f"--seeds: no seed in {spec!r}")
+    return out
+
+
+@app.command("explore")
+def explore(
+    worlds: Annotated[str, typer.Option(help="comma-separated world specs")] = "aws_house,aws_bookstore",
+    selectors: Annotated[str, typer.Option(help="comma-separated selectors, or 'all'")] = "all",
+    seeds: Annotated[str, typer.Option(help="seeds, e.g. 0-19 or 0,4,7")] = "0-19",
+    jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
+    perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
+    out: Annotated[
+        Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
+    ] = None,
+    json_out: JsonOpt = None,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Every selector on every world over SEEDS: completions, exploration time (mean and 95 % CI,
+    unfinished runs counted at the budget), coverage, path length, wall time per 600 s simulated."""
+    with user_errors():
+        import json
+
+        import numpy as np
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        from explorl.bench.explore import HEADER, ORIGINAL_TIMES_S, run_many, summarise
+        from explorl.cli.common import console
+        from explorl.core.fileio import atomic_write_text
+        from explorl.decision.heuristics import SELECTORS, make_selector
+        from explorl.sim.episode import EpisodeConfig
+        from explorl.world.registry import load_world
+
+        sel_names = sorted(SELECTORS) if selectors == "all" else [s.strip() for s in selectors.split(",")]
+        for s in sel_names:
+            make_selector(s)
+        world_names = [w.strip() for w in worlds.split(",") if w.strip()]
+        for w in world_names:
+            load_world(w, workspace=workspace)
+        configs = [
+            EpisodeConfig(world=w, selector=s, seed=k, perfect_slam=perfect_slam)
+            for w in world_names
+            for s in sel_names
+            for k in _seeds(seeds)
+        ]
+        folder = out if out is not None else Path(workspace) / "bench" / "explore"
+        lines: list[str] = []
+        with Progress(
+            TextColumn("[bold]episodes"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+            disable=not console.is_terminal,
+        ) as progress:
+            task = progress.add_task("", total=len(configs))
+
+            def done(m: dict) -> None:
+                lines.append(json.dumps({k: v for k, v in m.items() if k != "coverage_curve"}))
+                progress.advance(task)
+
+            results = run_many(configs, jobs=jobs or None, on_done=done)
+        summary = summarise(results)
+        print_table(
+            f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'})",
+            HEADER,
+            [s.row() for s in summary],
+        )
+        console.print(
+            "original on aws_house at 0.2 m/s: "
+            + ", ".join(f"{k} {v:.0f} s" for k, v in ORIGINAL_TIMES_S.items())
+        )
+        atomic_write_text(folder / "results.jsonl", "\n".join(lines) + "\n")
+        write_json(folder / "summary.json", {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+        try:
+            from explorl.viz.plots import plot_coverage
+
+            for w in {m["world"] for m in results}:
+                curves: dict[str, list] = {}
+                for m in results:
+                    if m["world"] == w:
+                        cc = m["coverage_curve"]
+                        curves.setdefault(m["selector"], []).append(
+                            (np.array(cc["t"]), np.array(cc["coverage"]))
+                        )
+                budget = max(m["budget"] for m in results if m["world"] == w)
+                plot_coverage(
+                    curves, folder / f"coverage_{w}.png", title=f"{w}, seeds {seeds}", budget_s=budget
+                )
+        except Exception as exc:  # plots are a bonus; the figures are printed and written above
+            console.print(f"(no coverage plot: {exc})")
+        console.print(f"results in {folder}")
+        if json_out is not None:
+            write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})

@@ -20,6 +20,7 @@ from explorl.cli.common import (
     user_errors,
 )
 from explorl.cli.drive import drive, run_drive
+from explorl.cli.explore import explore_command
 from explorl.cli.slam import slam_command
 
 app = typer.Typer(
@@ -31,6 +32,7 @@ app.add_typer(maps_cmd.app, name="maps")
 app.add_typer(bench_cmd.app, name="bench")
 app.command("drive")(drive)
 app.command("slam")(slam_command)
+app.command("explore")(explore_command)
 
 
 def _version(value: bool) -> None:

@@ -212,6 +212,8 @@ class SlamConfig:
 
     perfect: bool = False
     """perfect localisation: the estimate is the ground truth and no factor graph is built"""
+    tracking_interval_s: float = 0.2
+    """camera frames are tracked this often [s] (5 Hz; odometry predicts the pose in between)"""
     keyframe_distance_m: float = 0.5
     """a new keyframe after driving this far since the last one [m]"""
     keyframe_angle_rad: float = math.radians(30.0)
@@ -244,9 +246,9 @@ class SlamConfig:
     """iSAM2 relinearisation threshold"""
     relinearize_skip: int = 5
     """iSAM2 relinearises every this many updates"""
-    optimise_every: int = 2
+    optimise_every: int = 4
     """iSAM2 runs one update per this many keyframes (ORB-SLAM's local mapping also lags tracking)"""
-    full_estimate_every: int = 10
+    full_estimate_every: int = 12
     """the whole solution (all keyframes and landmarks) is read back every this many keyframes; loop
     closures are detected and the map rebuilt then (the newest keyframe is read at every update)"""
     loop_shift_m: float = 0.03
@@ -272,6 +274,8 @@ class SlamConfig:
             raise ConfigError("SlamConfig: need 0 <= lost_below <= relocalise_min")
         if self.covisibility_min_shared < 2:
             raise ConfigError("SlamConfig.covisibility_min_shared: must be >= 2")
+        if self.tracking_interval_s < 0:
+            raise ConfigError("SlamConfig.tracking_interval_s: must be >= 0")
         if self.lost_after_s < 0 or self.keyframe_min_tracked < 0:
             raise ConfigError("SlamConfig: lost_after_s and keyframe_min_tracked must be >= 0")
         if self.full_estimate_every % max(self.optimise_every, 1):

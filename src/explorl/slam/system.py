@@ -138,6 +138,7 @@ class Slam:
         self._last_scan_t = -math.inf
         self._force_kf = False
         self._refreshed_at = 0
+        self._last_track_t = -math.inf
         self._weak_since = math.inf
         self.matched = 0
         """mapped landmarks detected at the last step"""
@@ -251,6 +252,16 @@ class Slam:
             self._maybe_scan(t, feed, made)
             return made
 
+        if (
+            self.state is not TrackingState.NOT_INITIALISED
+            and t - self._last_track_t < c.tracking_interval_s - 1e-9
+        ):
+            # between tracked frames: odometry prediction only
+            last = self.n_keyframes - 1
+            self.pose = Pose2.from_array(self._kf_est.view[last]).compose(self._kf_odom[last].between(odom))
+            self._maybe_scan(t, feed, False)
+            return False
+        self._last_track_t = t
         obs = feed.observe()
         if self.state is TrackingState.NOT_INITIALISED:
             self.pose = self._odom0.between(odom)

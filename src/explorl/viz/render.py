@@ -149,3 +149,39 @@ def render_pose_graph(
             )
     draw_points(canvas, keyframes[:, :2], (20, 60, 200), r=1.8)
     return canvas.image
+
+
+def render_exploration_frame(
+    grid: GridMap,
+    pose: Pose2,
+    *,
+    frontier_xy: np.ndarray | None = None,
+    centroids: np.ndarray | None = None,
+    goal: np.ndarray | None = None,
+    path: np.ndarray | None = None,
+    keyframes: np.ndarray | None = None,
+    trail: np.ndarray | None = None,
+    scale: int = 3,
+    caption: str = "",
+) -> Image.Image:
+    """One frame in the RViz style of the original: the estimated map, frontier points (red), centroids
+    (green), the chosen goal (magenta) and its global path (blue), keyframes (small dark blue dots), the
+    trail and the robot (all in the map frame)."""
+    canvas = Canvas(grid, scale)
+    if trail is not None:
+        draw_path(canvas, trail[:, :2], (150, 190, 240), width=1)
+    if keyframes is not None and len(keyframes):
+        draw_points(canvas, keyframes[:, :2], (30, 40, 140), r=1.0)
+    if frontier_xy is not None and len(frontier_xy):
+        draw_points(canvas, frontier_xy, (230, 40, 40), r=0.8)
+    if path is not None and len(path) > 1:
+        draw_path(canvas, path, (40, 90, 230), width=2)
+    if centroids is not None and len(centroids):
+        draw_points(canvas, centroids, (20, 180, 40), r=3.0)
+    if goal is not None:
+        draw_points(canvas, np.asarray(goal).reshape(1, 2), (220, 30, 220), r=4.5)
+    draw_robot(canvas, pose)
+    if caption:
+        canvas.draw.rectangle([0, 0, 8 * len(caption) + 8, 14], fill=(255, 255, 255))
+        canvas.draw.text((4, 1), caption, fill=(0, 0, 0))
+    return canvas.image

@@ -1,0 +1,130 @@
+"""Exploration quality and cost: every selector on the study's worlds over many seeds.
+
+Episodes run in a process pool (one process per core by default); each is the full loop with SLAM on
+unless asked otherwise. Exploration time counts unfinished runs at the budget, as the issue asks.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from explorl.sim.episode import EpisodeConfig, run_episode
+
+ORIGINAL_TIMES_S = {"explorb (one run, paper)": 560.0, "greedy (RL study runs)": 720.0}
+"""exploration times the original system reported on aws_house at the same 0.2 m/s limit"""
+
+
+def run_one(cfg: EpisodeConfig) -> dict[str, Any]:
+    """One episode's metrics (top-level so a process pool can pickle it)."""
+    res = run_episode(cfg)
+    m = dict(res.metrics)
+    m.pop("config", None)
+    return m
+
+
+def run_many(
+    configs: list[EpisodeConfig],
+    jobs: int | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run episodes, in parallel when ``jobs`` > 1; results in the order of ``configs``."""
+    jobs = jobs or os.cpu_count() or 1
+    out: list[dict[str, Any] | None] = [None] * len(configs)
+    if jobs <= 1:
+        for i, c in enumerate(configs):
+            out[i] = run_one(c)
+            if on_done:
+                on_done(out[i])  # type: ignore[arg-type]
+        return [m for m in out if m is not None]
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        futs = {pool.submit(run_one, c): i for i, c in enumerate(configs)}
+        for f in as_completed(futs):
+            out[futs[f]] = f.result()
+            if on_done:
+                on_done(out[futs[f]])  # type: ignore[arg-type]
+    return [m for m in out if m is not None]
+
+
+def mean_ci(values: Iterable[float], level: float = 0.95) -> tuple[float, float]:
+    """(mean, half-width of the Student-t confidence interval); half-width 0 for fewer than 2 values."""
+    v = np.asarray(list(values), dtype=np.float64)
+    if len(v) == 0:
+        return math.nan, math.nan
+    if len(v) < 2:
+        return float(v.mean()), 0.0
+    half = float(stats.t.ppf(0.5 + level / 2, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
+    return float(v.mean()), half
+
+
+@dataclass(frozen=True)
+class SelectorSummary:
+    world: str
+    selector: str
+    runs: int
+    completed: int
+    time_mean_s: float
+    time_ci_s: float
+    coverage_mean: float
+    path_mean_m: float
+    t95_mean_s: float | None
+    wall_per_600s: float
+
+    def row(self) -> tuple[str, ...]:
+        return (
+            self.world,
+            self.selector,
+            f"{self.completed}/{self.runs}",
+            f"{self.time_mean_s:.0f} ± {self.time_ci_s:.0f}",
+            f"{100 * self.coverage_mean:.1f}",
+            f"{self.path_mean_m:.0f}",
+            "-" if self.t95_mean_s is None else f"{self.t95_mean_s:.0f}",
+            f"{self.wall_per_600s:.2f}",
+        )
+
+
+HEADER = [
+    "world",
+    "selector",
+    "completed",
+    "time [s] (95% CI)",
+    "coverage %",
+    "path [m]",
+    "t95 [s]",
+    "wall/600 s",
+]
+
+
+def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for m in results:
+        groups.setdefault((m["world"], m["selector"]), []).append(m)
+    out = []
+    for (world, sel), ms in sorted(groups.items()):
+        tm, tci = mean_ci(m["exploration_time"] for m in ms)
+        t95 = [m["t95"] for m in ms if m["t95"] is not None]
+        wall = sum(m["wall_time"] for m in ms) / max(sum(m["exploration_time"] for m in ms), 1e-9) * 600
+        out.append(
+            SelectorSummary(
+                world,
+                sel,
+                len(ms),
+                sum(bool(m["completed"]) for m in ms),
+                tm,
+                tci,
+                float(np.mean([m["coverage"] for m in ms])),
+                float(np.mean([m["path_length"] for m in ms])),
+                float(np.mean(t95)) if len(t95) == len(ms) else None,
+                wall,
+            )
+        )
+    return out

@@ -1,0 +1,154 @@
+"""``explorl explore``: one exploration episode; metrics.json, the final map, the trajectory, a GIF."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+from explorl.cli.common import DEFAULT_WORKSPACE, SeedOpt, WorkspaceOpt, console, print_table, user_errors
+
+
+def explore_command(
+    world: Annotated[
+        str, typer.Option("--world", help="aws_house | aws_bookstore | GENERATOR:SEED | FILE.yaml | name")
+    ] = "aws_house",
+    selector: Annotated[str, typer.Option("--selector", help="frontier selector")] = "nearest",
+    out: Annotated[
+        Path | None, typer.Option(help="output folder (default: WORKSPACE/explore/WORLD_SELECTOR_SEED)")
+    ] = None,
+    budget: Annotated[
+        float | None, typer.Option(help="simulated-time budget [s] (default 900 house, 1800 else)")
+    ] = None,
+    perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
+    decide_every: Annotated[
+        float | None, typer.Option(help="re-decide at this period [s] instead of blocking goals")
+    ] = None,
+    gif: Annotated[bool, typer.Option("--gif", help="write an animation (one frame per 5 s)")] = False,
+    seed: SeedOpt = 0,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Explore WORLD with SELECTOR until no frontier is left or the budget runs out."""
+    with user_errors():
+        from explorl.core.fileio import atomic_write_text
+        from explorl.decision.heuristics import make_selector
+        from explorl.sim.episode import EpisodeConfig, Frame, run_episode
+        from explorl.viz.render import render_exploration_frame, save_gif, save_png
+        from explorl.world.map_io import save_map
+        from explorl.world.registry import load_world
+
+        sel = make_selector(selector)  # bad names fail before any work
+        w = load_world(world, seed=seed, workspace=workspace)
+        cfg = EpisodeConfig(
+            world=world,
+            selector=selector,
+            seed=seed,
+            budget_s=budget,
+            perfect_slam=perfect_slam,
+            decide_every_s=decide_every,
+        )
+        total = cfg.budget_for(w.name)
+        folder = out if out is not None else Path(workspace) / "explore" / f"{w.name}_{selector}_{seed}"
+        frames = []
+        trail: list[tuple[float, float]] = []
+
+        def on_frame(f: Frame) -> None:
+            trail.append((f.pose.x, f.pose.y))
+            if not gif:
+                return
+            import numpy as np
+
+            frames.append(
+                render_exploration_frame(
+                    f.grid,
+                    f.pose,
+                    frontier_xy=f.frontier_xy,
+                    centroids=np.array([c.position for c in f.candidates]).reshape(-1, 2),
+                    goal=f.goal,
+                    path=f.path,
+                    keyframes=f.keyframes,
+                    trail=np.array(trail),
+                    scale=2,
+                    caption=f"t={f.t:4.0f}s  cov={100 * f.coverage:4.1f}%  {f.tracking}",
+                )
+            )
+
+        with Progress(
+            TextColumn(f"[bold]explore[/] {w.name} / {selector}"),
+            BarColumn(),
+            TextColumn("{task.fields[status]}"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+            disable=not console.is_terminal,
+        ) as progress:
+            task = progress.add_task("", total=total, status="")
+
+            def on_progress(t: float, cov: float) -> None:
+                progress.update(task, completed=t, status=f"t={t:5.0f} s  coverage {100 * cov:5.1f} %")
+
+            result = run_episode(cfg, world=w, selector=sel, on_frame=on_frame, on_progress=on_progress)
+        m = result.metrics
+        folder.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(folder / "metrics.json", json.dumps(m, indent=2) + "\n")
+        save_map(result.grid, folder / "map.yaml")
+        save_png(
+            render_exploration_frame(
+                result.grid,
+                result.slam.pose,
+                keyframes=result.slam.keyframe_poses(),
+                trail=result.est_trajectory,
+                scale=3,
+            ),
+            folder / "map.png",
+        )
+        buf = io.StringIO()
+        wr = csv.writer(buf)
+        wr.writerow(["t_s", "coverage", "x_m", "y_m", "yaw_rad", "est_x_m", "est_y_m", "est_yaw_rad"])
+        for t, c, tr, es in zip(
+            result.coverage_t, result.coverage, result.true_trajectory, result.est_trajectory, strict=True
+        ):
+            wr.writerow([f"{t:.1f}", f"{c:.5f}", *(f"{v:.4f}" for v in tr), *(f"{v:.4f}" for v in es)])
+        atomic_write_text(folder / "trajectory.csv", buf.getvalue())
+        if gif and frames:
+            save_gif(frames, folder / "explore.gif", frame_ms=120)
+        iou = m["map_iou"]
+        print_table(
+            f"explore {w.name} with {selector} (seed {seed}, {m['slam']})",
+            ["metric", "value"],
+            [
+                (
+                    "stopped",
+                    f"{m['stop_reason']} at {m['exploration_time']:.0f} s (budget {m['budget']:.0f} s)",
+                ),
+                ("completed", str(m["completed"])),
+                (
+                    "coverage",
+                    f"{100 * m['coverage']:.1f} %  "
+                    f"(t90 {_t(m['t90'])}, t95 {_t(m['t95'])}, t99 {_t(m['t99'])})",
+                ),
+                ("path length", f"{m['path_length']:.1f} m"),
+                (
+                    "decisions",
+                    f"{m['decisions']} ({m['goals_reached']} goals reached, {m['aborts']} aborted), "
+                    f"median {m['decision_ms_median'] or 0:.1f} ms",
+                ),
+                (
+                    "SLAM",
+                    f"ATE {m['ate'] if m['ate'] is not None else float('nan'):.3f} m, "
+                    f"{m['loop_closures']} loop closures, lost {m['tracking_lost']} times",
+                ),
+                ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
+                ("wall time", f"{m['wall_time']:.2f} s ({m['real_time_factor']:.0f}x real time)"),
+                ("written to", str(folder)),
+            ],
+        )
+
+
+def _t(v: float | None) -> str:
+    return "-" if v is None else f"{v:.0f} s"

@@ -1,0 +1,134 @@
+"""From the estimated map to candidate goals: detect, cluster, filter, plan (the original's filter).
+
+Centroids are dropped when closer than 0.25 m to the robot, in inscribed or lethal costmap cells, with
+information gain below 0.5 m^2, or unreachable; each survivor gets its planned path. A centroid that
+falls in an inscribed or lethal cell first moves to the nearest frontier cell of its own cluster that
+does not (a frontier along a wall has its mean-shift centre next to the wall); it is dropped only when
+no such cell exists.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from explorl.core.types import Pose2
+from explorl.decision.base import Candidate
+from explorl.frontiers.detect import (
+    Cluster,
+    connected_frontiers,
+    frontier_points,
+    information_gain,
+    mean_shift,
+    novelty,
+)
+from explorl.navigation.costmap import INSCRIBED, Costmap
+from explorl.navigation.planner import Planner, path_length
+from explorl.world.gridmap import GridMap
+
+
+@dataclass(frozen=True)
+class FrontierConfig:
+    bandwidth_m: float = 1.5
+    """mean-shift bandwidth [m] (the original's)"""
+    min_robot_distance_m: float = 0.25
+    """centroids closer to the robot are dropped [m]"""
+    max_cost: int = INSCRIBED
+    """centroids on cells with this cost or more are dropped (inscribed, lethal)"""
+    min_gain_m2: float = 0.5
+    """centroids with less information gain are dropped [m^2]"""
+    gain_radius_m: float = 1.0
+    """information gain counts unknown cells within this radius [m]"""
+    novelty_radius_m: float = 0.5
+    """novelty: unknown fraction within this radius [m] (code 0.5 m; the paper says 1.5 m)"""
+    min_cluster_cells: int = 5
+    """clusters with fewer frontier cells are dropped (0.5 m at 0.1 m cells): a one- or two-cell gap in a
+    wall the camera has not yet marked leaks 'frontier' into the unknown beyond it; the original's RRT
+    detectors rarely pass such gaps, a grid detector always finds them"""
+
+
+@dataclass
+class CandidateSet:
+    candidates: list[Candidate]
+    clusters: list[Cluster]
+    frontier_xy: np.ndarray
+    dropped: dict[str, int] = field(default_factory=dict)
+
+
+def find_candidates(
+    grid: GridMap,
+    pose: Pose2,
+    costmap: Costmap,
+    planner: Planner,
+    clustering: str = "mean_shift",
+    config: FrontierConfig | None = None,
+    blacklist: list[tuple[float, float, float]] | None = None,
+) -> CandidateSet:
+    """Candidates on ``grid`` for a robot at ``pose``; ``planner`` must hold a Dijkstra from the robot.
+
+    ``blacklist``: (x, y, radius) discs whose centroids are dropped.
+    """
+    c = config or FrontierConfig()
+    pts = frontier_points(grid)
+    if clustering == "components":
+        clusters = connected_frontiers(grid, c.min_cluster_cells)
+    else:
+        clusters = mean_shift(pts, c.bandwidth_m)
+    dropped = {"small": 0, "near_robot": 0, "cost": 0, "gain": 0, "unreachable": 0, "blacklisted": 0}
+    if not clusters:
+        return CandidateSet([], [], pts, dropped)
+    centres = np.array([k.centre for k in clusters])
+    gains = information_gain(grid, centres, c.gain_radius_m)
+    nov = novelty(grid, centres, c.novelty_radius_m)
+    reach = planner.cost_to(centres)
+    out: list[Candidate] = []
+    for k, cl in enumerate(clusters):
+        x, y = float(cl.centre[0]), float(cl.centre[1])
+        if cl.size < c.min_cluster_cells:
+            dropped["small"] += 1
+            continue
+        if np.hypot(x - pose.x, y - pose.y) < c.min_robot_distance_m:
+            dropped["near_robot"] += 1
+            continue
+        if costmap.value_at(x, y) >= c.max_cost:
+            moved = _free_member(cl, costmap, c.max_cost)
+            if moved is None:
+                dropped["cost"] += 1
+                continue
+            x, y = moved
+            centres[k] = moved
+            gains[k] = information_gain(grid, centres[k : k + 1], c.gain_radius_m)[0]
+            nov[k] = novelty(grid, centres[k : k + 1], c.novelty_radius_m)[0]
+            reach[k] = planner.cost_to(centres[k : k + 1])[0]
+        if gains[k] < c.min_gain_m2:
+            dropped["gain"] += 1
+            continue
+        if blacklist and any(np.hypot(x - bx, y - by) <= br for bx, by, br in blacklist):
+            dropped["blacklisted"] += 1
+            continue
+        if not np.isfinite(reach[k]):
+            dropped["unreachable"] += 1
+            continue
+        path = planner.path_to(x, y)
+        if path is None:
+            dropped["unreachable"] += 1
+            continue
+        out.append(
+            Candidate(cl.centre.copy(), float(gains[k]), float(nov[k]), cl.size, path, path_length(path))
+        )
+    return CandidateSet(out, clusters, pts, dropped)
+
+
+def _free_member(cluster: Cluster, costmap: Costmap, max_cost: int) -> tuple[float, float] | None:
+    """The cluster's frontier cell nearest its centre whose cost is below ``max_cost``."""
+    m = cluster.members
+    g = costmap.grid
+    ix, iy = g.world_to_cell(m[:, 0], m[:, 1])
+    ok = g.in_bounds(ix, iy)
+    ok[ok] = costmap.cost[iy[ok], ix[ok]] < max_cost
+    if not ok.any():
+        return None
+    cand = m[ok]
+    j = int(np.argmin(((cand - cluster.centre) ** 2).sum(1)))
+    return float(cand[j, 0]), float(cand[j, 1])

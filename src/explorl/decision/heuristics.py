@@ -1,0 +1,119 @@
+"""Heuristic frontier selectors: the baselines of the study and of explore_lite / rrt_exploration."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorl.core.errors import ConfigError
+from explorl.decision.base import DecisionContext, FrontierSelector
+
+
+class Nearest:
+    """The candidate with the shortest planned path."""
+
+    name = "nearest"
+    clustering = "mean_shift"
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        if not ctx.candidates:
+            return None
+        return int(np.argmin([c.path_length for c in ctx.candidates]))
+
+
+class GreedyGain:
+    """The candidate with the largest information gain (ties: the nearer one)."""
+
+    name = "greedy_gain"
+    clustering = "mean_shift"
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        if not ctx.candidates:
+            return None
+        keys = [(-c.gain, c.path_length) for c in ctx.candidates]
+        return min(range(len(keys)), key=keys.__getitem__)
+
+
+@dataclass
+class ExploreLite:
+    """explore_lite: cost = potential_scale * distance - gain_scale * frontier size (both in metres).
+
+    Launch defaults: potential_scale 3.0, gain_scale 1.0, min_frontier_size 0.75 m; frontiers are
+    8-connected components of frontier cells; the lowest cost wins. (explore_lite's 30 s progress
+    timeout and goal blacklist are the navigation layer's, shared by every selector.)
+    """
+
+    potential_scale: float = 3.0
+    gain_scale: float = 1.0
+    min_frontier_size_m: float = 0.75
+    name: str = "explore_lite"
+    clustering: str = "components"
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        res = ctx.grid.resolution
+        best, best_cost = None, np.inf
+        for i, c in enumerate(ctx.candidates):
+            if c.size * res < self.min_frontier_size_m:
+                continue
+            cost = self.potential_scale * c.path_length - self.gain_scale * c.size * res
+            if cost < best_cost:
+                best, best_cost = i, cost
+        return best
+
+
+@dataclass
+class RrtRevenue:
+    """rrt_exploration's assigner: revenue = info_gain * 3.0 - Euclidean distance; candidates within the
+    3.0 m hysteresis radius of the robot get their gain doubled; the highest revenue wins."""
+
+    info_multiplier: float = 3.0
+    hysteresis_radius_m: float = 3.0
+    hysteresis_gain: float = 2.0
+    name: str = "rrt_revenue"
+    clustering: str = "mean_shift"
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        if not ctx.candidates:
+            return None
+        rev = []
+        for c in ctx.candidates:
+            d = float(np.hypot(c.position[0] - ctx.pose.x, c.position[1] - ctx.pose.y))
+            gain = c.gain * (self.hysteresis_gain if d <= self.hysteresis_radius_m else 1.0)
+            rev.append(gain * self.info_multiplier - d)
+        return int(np.argmax(rev))
+
+
+class RandomFrontier:
+    """A uniformly random candidate (seeded by the episode)."""
+
+    name = "random"
+    clustering = "mean_shift"
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        if not ctx.candidates:
+            return None
+        return int(ctx.rng.integers(len(ctx.candidates)))
+
+
+SELECTORS: dict[str, Callable[[], FrontierSelector]] = {
+    "nearest": Nearest,
+    "greedy_gain": GreedyGain,
+    "explore_lite": ExploreLite,
+    "rrt_revenue": RrtRevenue,
+    "random": RandomFrontier,
+}
+
+
+def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> None:
+    """Make a selector available by name (the ExplORB and learned selectors register themselves)."""
+    SELECTORS[name] = factory
+
+
+def make_selector(name: str) -> FrontierSelector:
+    try:
+        factory = SELECTORS[name]
+    except KeyError:
+        raise ConfigError(f"selector: unknown {name!r}; choose from {', '.join(sorted(SELECTORS))}") from None
+    return factory()

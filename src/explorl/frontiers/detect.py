@@ -1,0 +1,165 @@
+"""Frontier detection, clustering and per-point measures on an occupancy grid (vectorised).
+
+A frontier cell is an unknown cell with a free 4-neighbour. Frontier cells are grouped into centroids
+by mean-shift (flat kernel, bandwidth 1.5 m, as the original's scikit-learn filter) or by 8-connected
+components (as explore_lite). Information gain and novelty are counted in a disc around a point.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+from scipy import ndimage
+
+from explorl.core.types import CellState
+from explorl.world.gridmap import GridMap
+
+
+def frontier_mask(grid: GridMap) -> np.ndarray:
+    """bool [H, W]: unknown cells with at least one free 4-neighbour."""
+    free = grid.data == CellState.FREE
+    near_free = np.zeros_like(free)
+    near_free[1:, :] |= free[:-1, :]
+    near_free[:-1, :] |= free[1:, :]
+    near_free[:, 1:] |= free[:, :-1]
+    near_free[:, :-1] |= free[:, 1:]
+    return (grid.data == CellState.UNKNOWN) & near_free
+
+
+def frontier_points(grid: GridMap) -> np.ndarray:
+    """World (map-frame) coordinates [N, 2] of the frontier cell centres."""
+    iy, ix = np.nonzero(frontier_mask(grid))
+    x, y = grid.cell_to_world(ix, iy)
+    return np.column_stack([x, y])
+
+
+@dataclass(frozen=True)
+class Cluster:
+    centre: np.ndarray
+    """(x, y) [m]"""
+    size: int
+    """frontier cells in the cluster"""
+    members: np.ndarray
+    """(x, y) [M, 2] of its frontier cells"""
+
+
+@nb.njit(cache=True, nogil=True)
+def _shift_seeds(points: np.ndarray, seeds: np.ndarray, bw2: float, max_iter: int, tol: float) -> np.ndarray:
+    """Move each seed to the mean of the points within the bandwidth until it stops; returns counts."""
+    n = points.shape[0]
+    counts = np.zeros(seeds.shape[0], dtype=np.int64)
+    for s in range(seeds.shape[0]):
+        cx = seeds[s, 0]
+        cy = seeds[s, 1]
+        cnt = 0
+        for _ in range(max_iter):
+            sx = 0.0
+            sy = 0.0
+            cnt = 0
+            for i in range(n):
+                dx = points[i, 0] - cx
+                dy = points[i, 1] - cy
+                if dx * dx + dy * dy <= bw2:
+                    sx += points[i, 0]
+                    sy += points[i, 1]
+                    cnt += 1
+            if cnt == 0:
+                break
+            nx = sx / cnt
+            ny = sy / cnt
+            moved = abs(nx - cx) + abs(ny - cy)
+            cx = nx
+            cy = ny
+            if moved < tol:
+                break
+        seeds[s, 0] = cx
+        seeds[s, 1] = cy
+        counts[s] = cnt
+    return counts
+
+
+def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 50) -> list[Cluster]:
+    """Flat-kernel mean-shift with bin seeding (scikit-learn's algorithm; numba).
+
+    Seeds are the centres of occupied ``bandwidth``-sized bins; each seed moves to the mean of the
+    points within ``bandwidth`` until it stops; converged seeds closer than ``bandwidth`` merge (the
+    one with more points wins); every point is assigned to its nearest centre.
+    """
+    if len(points) == 0:
+        return []
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    seeds = np.ascontiguousarray(np.unique(np.round(pts / bandwidth), axis=0) * bandwidth, dtype=np.float64)
+    bw2 = bandwidth * bandwidth
+    counts = _shift_seeds(pts, seeds, bw2, max_iter, 1e-3 * bandwidth)
+    centres: list[np.ndarray] = []
+    for i in np.argsort(-counts, kind="stable"):
+        if counts[i] == 0:
+            continue
+        c = seeds[i]
+        if all(((c - o) ** 2).sum() > bw2 for o in centres):
+            centres.append(c)
+    cs = np.array(centres)
+    owner = np.argmin(((pts[:, None, :] - cs[None, :, :]) ** 2).sum(-1), axis=1)
+    sizes = np.bincount(owner, minlength=len(cs))
+    return [Cluster(cs[k].copy(), int(sizes[k]), pts[owner == k]) for k in range(len(cs)) if sizes[k] > 0]
+
+
+def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
+    """8-connected groups of frontier cells; centre = the group's frontier cell nearest its mean."""
+    mask = frontier_mask(grid)
+    labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return []
+    iy, ix = np.nonzero(labels)
+    lab = labels[iy, ix] - 1
+    x, y = grid.cell_to_world(ix, iy)
+    sizes = np.bincount(lab, minlength=n)
+    mx = np.bincount(lab, weights=x, minlength=n) / sizes
+    my = np.bincount(lab, weights=y, minlength=n) / sizes
+    d2 = (x - mx[lab]) ** 2 + (y - my[lab]) ** 2
+    out = []
+    for k in range(n):
+        if sizes[k] < min_cells:
+            continue
+        sel = np.nonzero(lab == k)[0]
+        j = sel[np.argmin(d2[sel])]
+        out.append(Cluster(np.array([x[j], y[j]]), int(sizes[k]), np.column_stack([x[sel], y[sel]])))
+    return out
+
+
+def _disc_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    r = math.floor(radius_cells)
+    dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
+    keep = dx * dx + dy * dy <= radius_cells * radius_cells
+    return dx[keep], dy[keep]
+
+
+def count_in_disc(
+    mask: np.ndarray, grid: GridMap, points: np.ndarray, radius_m: float
+) -> tuple[np.ndarray, int]:
+    """(cells of ``mask`` within ``radius_m`` of each point [N], cells in the disc); outside counts 0."""
+    dx, dy = _disc_offsets(radius_m / grid.resolution)
+    if len(points) == 0:
+        return np.zeros(0, dtype=np.int64), len(dx)
+    cx, cy = grid.world_to_cell(points[:, 0], points[:, 1])
+    ix = cx[:, None] + dx[None, :]
+    iy = cy[:, None] + dy[None, :]
+    inside = (ix >= 0) & (iy >= 0) & (ix < grid.width) & (iy < grid.height)
+    vals = np.zeros(ix.shape, dtype=bool)
+    vals[inside] = mask[iy[inside], ix[inside]]
+    return vals.sum(1), len(dx)
+
+
+def information_gain(grid: GridMap, points: np.ndarray, radius_m: float = 1.0) -> np.ndarray:
+    """Unknown cells within ``radius_m`` of each point times the cell area [m^2] (the original's gain)."""
+    n, _ = count_in_disc(grid.data == CellState.UNKNOWN, grid, points, radius_m)
+    return n * grid.resolution**2
+
+
+def novelty(grid: GridMap, points: np.ndarray, radius_m: float = 0.5) -> np.ndarray:
+    """Fraction of unknown cells within ``radius_m`` of each point (ExplORB's sigma_f)."""
+    n, total = count_in_disc(grid.data == CellState.UNKNOWN, grid, points, radius_m)
+    return n / max(total, 1)

@@ -1,0 +1,1 @@
+"""Navigation: costmap, global planner, path follower."""

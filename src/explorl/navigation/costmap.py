@@ -1,0 +1,77 @@
+"""A move_base-style global costmap from the estimated occupancy grid and the latest lidar scan.
+
+Values follow costmap_2d: 254 lethal (an obstacle cell), 253 inscribed (within the robot radius plus a
+padding of one), then an exponential decay to 0 at robot radius + inflation radius (0.15 + 0.16 m by
+default). Obstacle points are the lidar's hits and the contact points where the robot got stuck (a
+bumper layer).
+Unknown cells keep their unknown flag: the planner may cross them, as navfn does with
+``allow_unknown``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from explorl.core.types import CellState
+from explorl.world.gridmap import GridMap
+
+LETHAL = 254
+INSCRIBED = 253
+
+
+@dataclass(frozen=True)
+class CostmapConfig:
+    robot_radius_m: float = 0.15
+    """inscribed radius [m]"""
+    inflation_radius_m: float = 0.16
+    """inflation beyond the robot radius [m] (the original's 0.16 m)"""
+    cost_scaling_factor: float = 10.0
+    """costmap_2d's exponential decay rate [1/m]"""
+    footprint_padding_m: float = 0.05
+    """added to the robot radius for the inscribed zone [m]: distances are measured between cell centres,
+    which can overstate the true clearance by up to half a cell diagonal (0.07 m at 0.1 m cells)"""
+
+
+@dataclass(eq=False)
+class Costmap:
+    grid: GridMap
+    """the map the costmap was built on (frame, resolution)"""
+    cost: np.ndarray
+    """uint8 [H, W]"""
+    unknown: np.ndarray
+    """bool [H, W]"""
+    clearance_m: np.ndarray
+    """distance from each cell centre to the nearest obstacle cell centre [m]"""
+
+    def value_at(self, x: float, y: float) -> int:
+        cell = self.grid.cell_index(x, y)
+        return LETHAL if cell is None else int(self.cost[cell[1], cell[0]])
+
+
+def build_costmap(
+    grid: GridMap, obstacles_xy: np.ndarray | None = None, config: CostmapConfig | None = None
+) -> Costmap:
+    """Costmap of ``grid``'s occupied cells plus obstacle points ``obstacles_xy`` [N, 2] (same frame)."""
+    c = config or CostmapConfig()
+    obstacle = grid.data == CellState.OCCUPIED
+    if obstacles_xy is not None and len(obstacles_xy):
+        ix, iy = grid.world_to_cell(obstacles_xy[:, 0], obstacles_xy[:, 1])
+        ok = grid.in_bounds(ix, iy)
+        obstacle = obstacle.copy()
+        obstacle[iy[ok], ix[ok]] = True
+    if obstacle.any():
+        dist = ndimage.distance_transform_edt(~obstacle) * grid.resolution
+    else:
+        dist = np.full(grid.data.shape, np.inf)
+    cost = np.zeros(grid.data.shape, dtype=np.uint8)
+    inscribed = c.robot_radius_m + c.footprint_padding_m
+    band = (dist > inscribed) & (dist <= c.robot_radius_m + c.inflation_radius_m)
+    cost[band] = np.clip(252.0 * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed)), 1, 252).astype(
+        np.uint8
+    )
+    cost[dist <= inscribed] = INSCRIBED
+    cost[obstacle] = LETHAL
+    return Costmap(grid, cost, grid.data == CellState.UNKNOWN, dist)

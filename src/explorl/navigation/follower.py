@@ -1,0 +1,88 @@
+"""Path following within the robot's limits (the role TEB plays in the original).
+
+A carrot on the path ``lookahead_m`` ahead of the closest path point; the robot turns in place when
+the carrot is more than ``turn_in_place_rad`` off its heading, otherwise drives with a proportional
+heading correction and slows down near the goal. The robot itself enforces speed and acceleration
+limits.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from explorl.core.config import RobotConfig
+from explorl.core.types import Pose2, wrap_angle
+
+
+@dataclass(frozen=True)
+class FollowerConfig:
+    lookahead_m: float = 0.4
+    """carrot distance along the path [m]"""
+    turn_in_place_rad: float = 0.6
+    """heading error above which the robot turns in place [rad]"""
+    heading_gain: float = 1.5
+    """angular speed per radian of heading error [1/s]"""
+    goal_tolerance_m: float = 0.28
+    """the goal counts as reached within this distance [m] (the original's xy tolerance)"""
+    slow_down_m: float = 0.5
+    """the forward speed ramps down within this distance of the goal [m]"""
+
+
+class PathFollower:
+    def __init__(self, path: np.ndarray, robot: RobotConfig, config: FollowerConfig | None = None):
+        self.path = np.asarray(path, dtype=np.float64)
+        self.robot = robot
+        self.config = config or FollowerConfig()
+        seg = np.hypot(*np.diff(self.path, axis=0).T) if len(self.path) > 1 else np.zeros(0)
+        self._s = np.concatenate([[0.0], np.cumsum(seg)])
+        self._index = 0
+
+    @property
+    def goal(self) -> np.ndarray:
+        return self.path[-1]
+
+    @property
+    def length_m(self) -> float:
+        return float(self._s[-1])
+
+    def remaining_m(self) -> float:
+        """Path length from the progress point to the goal [m]."""
+        return float(self._s[-1] - self._s[self._index])
+
+    def reached(self, pose: Pose2) -> bool:
+        g = self.goal
+        return math.hypot(g[0] - pose.x, g[1] - pose.y) <= self.config.goal_tolerance_m
+
+    def command(self, pose: Pose2) -> tuple[float, float]:
+        """(v, w) for the current pose estimate."""
+        c = self.config
+        # advance the progress index to the closest path point within the next few metres
+        hi = int(np.searchsorted(self._s, self._s[self._index] + 2.0))
+        window = self.path[self._index : max(hi, self._index + 1) + 1]
+        d2 = (window[:, 0] - pose.x) ** 2 + (window[:, 1] - pose.y) ** 2
+        self._index += int(np.argmin(d2))
+        target_s = self._s[self._index] + c.lookahead_m
+        j = min(int(np.searchsorted(self._s, target_s)), len(self.path) - 1)
+        tx, ty = self.path[j]
+        err = wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.yaw)
+        w_max = self.robot.max_angular_speed_rps
+        w = max(-w_max, min(w_max, c.heading_gain * err))
+        if abs(err) > c.turn_in_place_rad:
+            return 0.0, w
+        dist_goal = math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y)
+        v = self.robot.max_linear_speed_mps * min(1.0, 0.3 + dist_goal / c.slow_down_m) * math.cos(err)
+        return max(0.0, v), w
+
+    def blocked_by(self, points: np.ndarray, clearance_m: float, horizon_m: float = 1.5) -> bool:
+        """Whether any obstacle point [N, 2] lies within ``clearance_m`` of the next ``horizon_m`` of path."""
+        if len(points) == 0:
+            return False
+        hi = int(np.searchsorted(self._s, self._s[self._index] + horizon_m))
+        ahead = self.path[self._index : hi + 1]
+        if len(ahead) == 0:
+            return False
+        d2 = ((ahead[:, None, :] - points[None, :, :]) ** 2).sum(-1)
+        return bool(d2.min() < clearance_m * clearance_m)

@@ -1,0 +1,217 @@
+"""Global planning on a costmap: Dijkstra / A* over 8-connected cells (numba), unknown space allowed.
+
+Step cost = step length x (1 + 3 x cost / 252) for inflated cells; inscribed and lethal cells are
+impassable, as in navfn, except inscribed cells within ``escape_m`` of the start (cost x
+``inscribed_factor``), so a robot whose estimate puts it inside the inflation can still get out.
+One Dijkstra from the robot gives the path length to every candidate at once; A* (Euclidean
+heuristic, admissible) replans a single goal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from explorl.navigation.costmap import INSCRIBED, LETHAL, Costmap
+
+_SQRT2 = math.sqrt(2.0)
+
+
+@nb.njit(cache=True, nogil=True)
+def _heap_push(hk: np.ndarray, hv: np.ndarray, n: int, key: float, val: int) -> int:
+    i = n
+    hk[i] = key
+    hv[i] = val
+    while i > 0:
+        p = (i - 1) // 2
+        if hk[p] <= hk[i]:
+            break
+        hk[p], hk[i] = hk[i], hk[p]
+        hv[p], hv[i] = hv[i], hv[p]
+        i = p
+    return n + 1
+
+
+@nb.njit(cache=True, nogil=True)
+def _heap_pop(hk: np.ndarray, hv: np.ndarray, n: int) -> tuple[float, int, int]:
+    key = hk[0]
+    val = hv[0]
+    n -= 1
+    hk[0] = hk[n]
+    hv[0] = hv[n]
+    i = 0
+    while True:
+        lft = 2 * i + 1
+        if lft >= n:
+            break
+        m = lft
+        if lft + 1 < n and hk[lft + 1] < hk[lft]:
+            m = lft + 1
+        if hk[i] <= hk[m]:
+            break
+        hk[m], hk[i] = hk[i], hk[m]
+        hv[m], hv[i] = hv[i], hv[m]
+        i = m
+    return key, val, n
+
+
+@nb.njit(cache=True, nogil=True)
+def _search(
+    cost: np.ndarray,
+    start: int,
+    goal: int,
+    inscribed_factor: float,
+    escape2: float,
+    dist: np.ndarray,
+    parent: np.ndarray,
+) -> bool:
+    """Dijkstra (goal < 0) or A* to ``goal``; ``dist`` in cells (inf = unreached), ``parent`` flat index."""
+    h, w = cost.shape
+    n_cells = h * w
+    dist.fill(np.inf)
+    parent.fill(-1)
+    closed = np.zeros(n_cells, dtype=np.bool_)
+    cap = 8 * n_cells + 8
+    hk = np.empty(cap, dtype=np.float64)
+    hv = np.empty(cap, dtype=np.int64)
+    gx = goal % w if goal >= 0 else 0
+    gy = goal // w if goal >= 0 else 0
+    sx = start % w
+    sy = start // w
+    dist.flat[start] = 0.0
+    n = _heap_push(hk, hv, 0, 0.0, start)
+    dxs = (1, -1, 0, 0, 1, 1, -1, -1)
+    dys = (0, 0, 1, -1, 1, -1, 1, -1)
+    while n > 0:
+        _, u, n = _heap_pop(hk, hv, n)
+        if closed[u]:
+            continue
+        closed[u] = True
+        if u == goal:
+            return True
+        ux = u % w
+        uy = u // w
+        du = dist.flat[u]
+        for k in range(8):
+            vx = ux + dxs[k]
+            vy = uy + dys[k]
+            if vx < 0 or vy < 0 or vx >= w or vy >= h:
+                continue
+            c = cost[vy, vx]
+            if c >= 254:
+                continue
+            if k >= 4:
+                # no corner cutting between two lethal cells
+                if cost[uy, vx] >= 254 and cost[vy, ux] >= 254:
+                    continue
+                step = 1.4142135623730951
+            else:
+                step = 1.0
+            if c >= 253:
+                if (vx - sx) * (vx - sx) + (vy - sy) * (vy - sy) > escape2:
+                    continue
+                f = inscribed_factor
+            else:
+                f = 1.0 + 3.0 * c / 252.0
+            nd = du + step * f
+            v = vy * w + vx
+            if nd < dist.flat[v]:
+                dist.flat[v] = nd
+                parent.flat[v] = u
+                key = nd
+                if goal >= 0:
+                    ex = vx - gx
+                    ey = vy - gy
+                    key = nd + math.sqrt(ex * ex + ey * ey)
+                n = _heap_push(hk, hv, n, key, v)
+    return goal < 0
+
+
+@nb.njit(cache=True, nogil=True)
+def _trace_cells(parent: np.ndarray, goal: int) -> np.ndarray:
+    n = 1
+    p = parent[goal]
+    while p >= 0:
+        n += 1
+        p = parent[p]
+    out = np.empty(n, dtype=np.int64)
+    k = n - 1
+    c = goal
+    while k >= 0:
+        out[k] = c
+        c = parent[c]
+        k -= 1
+    return out
+
+
+class Planner:
+    """Plans on one costmap; ``from_robot`` keeps the Dijkstra tree for many goals."""
+
+    def __init__(self, costmap: Costmap, inscribed_factor: float = 20.0, escape_m: float = 0.3):
+        self.costmap = costmap
+        self.inscribed_factor = inscribed_factor
+        self._escape2 = (escape_m / costmap.grid.resolution) ** 2
+        h, w = costmap.cost.shape
+        self.dist = np.empty((h, w), dtype=np.float64)
+        self.parent = np.empty((h, w), dtype=np.int64)
+        self._start: int | None = None
+
+    def _cell(self, x: float, y: float) -> int | None:
+        cell = self.costmap.grid.cell_index(x, y)
+        return None if cell is None else cell[1] * self.costmap.grid.width + cell[0]
+
+    def from_robot(self, x: float, y: float) -> bool:
+        """Dijkstra from (x, y) over the whole map; False if the start is off the map."""
+        s = self._cell(x, y)
+        if s is None:
+            return False
+        self._start = s
+        _search(self.costmap.cost, s, -1, self.inscribed_factor, self._escape2, self.dist, self.parent)
+        return True
+
+    def cost_to(self, points: np.ndarray) -> np.ndarray:
+        """Path cost [m-equivalent] from the Dijkstra start to each point [N, 2] (inf = unreachable)."""
+        g = self.costmap.grid
+        ix, iy = g.world_to_cell(points[:, 0], points[:, 1])
+        ok = g.in_bounds(ix, iy)
+        out = np.full(len(points), np.inf)
+        out[ok] = self.dist[iy[ok], ix[ok]] * g.resolution
+        return out
+
+    def path_to(self, x: float, y: float) -> np.ndarray | None:
+        """Cell-centre path [M, 2] from the Dijkstra start to (x, y), or None if unreachable."""
+        goal = self._cell(x, y)
+        if goal is None or self._start is None or not math.isfinite(self.dist.flat[goal]):
+            return None
+        return self._trace(goal)
+
+    def plan(self, start: tuple[float, float], goal: tuple[float, float]) -> np.ndarray | None:
+        """A* from ``start`` to ``goal``; a path [M, 2] or None."""
+        s = self._cell(*start)
+        gcell = self._cell(*goal)
+        if s is None or gcell is None:
+            return None
+        self._start = None
+        if not _search(
+            self.costmap.cost, s, gcell, self.inscribed_factor, self._escape2, self.dist, self.parent
+        ):
+            return None
+        self._start = s
+        return self._trace(gcell)
+
+    def _trace(self, goal: int) -> np.ndarray:
+        arr = _trace_cells(self.parent.ravel(), goal)
+        g = self.costmap.grid
+        x, y = g.cell_to_world(arr % g.width, arr // g.width)
+        return np.column_stack([x, y])
+
+
+def path_length(path: np.ndarray) -> float:
+    if path is None or len(path) < 2:
+        return 0.0
+    return float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
+
+
+__all__ = ["INSCRIBED", "LETHAL", "Planner", "path_length"]

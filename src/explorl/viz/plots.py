@@ -1,0 +1,60 @@
+"""Matplotlib plots (the ``viz`` extra); headless (Agg), written atomically."""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import numpy as np
+
+from explorl.core.errors import ExplorlError
+from explorl.core.fileio import atomic_write_bytes
+
+
+def _pyplot():  # type: ignore[no-untyped-def]
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as exc:  # pragma: no cover - only without the extra
+        raise ExplorlError("plots need matplotlib: pip install 'explorl[viz]'") from exc
+    return plt
+
+
+def plot_coverage(
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]],
+    path: str | Path,
+    title: str = "",
+    budget_s: float | None = None,
+) -> Path:
+    """Coverage against simulated time: each label's runs faint, their mean bold (after the last run of
+    a label ends, it holds its final value)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for k, (label, runs) in enumerate(curves.items()):
+        col = colors[k % len(colors)]
+        t_end = max(float(t[-1]) for t, _ in runs) if runs else 0.0
+        grid_t = np.linspace(0.0, t_end, 400)
+        stack = []
+        for t, c in runs:
+            ax.plot(t, 100 * c, color=col, alpha=0.15, lw=0.8)
+            stack.append(np.interp(grid_t, t, c, left=0.0, right=float(c[-1])))
+        if stack:
+            ax.plot(grid_t, 100 * np.mean(stack, axis=0), color=col, lw=2.0, label=f"{label} (n={len(runs)})")
+    if budget_s:
+        ax.axvline(budget_s, color="0.5", ls=":", lw=1)
+    ax.axhline(95, color="0.6", ls="--", lw=0.8)
+    ax.set_xlabel("simulated time [s]")
+    ax.set_ylabel("coverage of reachable free space [%]")
+    ax.set_ylim(0, 101)
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    ax.legend(loc="lower right", fontsize=8)
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return atomic_write_bytes(path, buf.getvalue())

@@ -1,0 +1,102 @@
+"""Frontier detection, clustering, gain and novelty on hand-made grids."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from explorl.core.types import CellState
+from explorl.frontiers import (
+    connected_frontiers,
+    frontier_mask,
+    frontier_points,
+    information_gain,
+    mean_shift,
+    novelty,
+)
+from explorl.world.gridmap import GridMap
+
+
+def _grid(data: np.ndarray, res: float = 0.1) -> GridMap:
+    return GridMap(data.astype(np.int8), res, (0.0, 0.0, 0.0))
+
+
+def test_frontier_cells_are_unknown_cells_next_to_free_ones() -> None:
+    d = np.full((5, 6), CellState.UNKNOWN)
+    d[1:4, 1:3] = CellState.FREE
+    d[2, 3] = CellState.OCCUPIED
+    mask = frontier_mask(_grid(d))
+    expected = np.zeros_like(mask)
+    expected[0, 1:3] = expected[4, 1:3] = True  # above and below the free block
+    expected[1:4, 0] = True  # left of it
+    expected[1, 3] = expected[3, 3] = True  # right of it, except the occupied cell
+    np.testing.assert_array_equal(mask, expected)
+    # diagonal neighbours do not count
+    assert not mask[0, 0] and not mask[0, 3]
+
+
+def test_frontier_points_are_cell_centres() -> None:
+    d = np.full((3, 3), CellState.UNKNOWN)
+    d[1, 1] = CellState.FREE
+    pts = frontier_points(_grid(d))
+    assert sorted(map(tuple, np.round(pts, 6))) == [(0.05, 0.15), (0.15, 0.05), (0.15, 0.25), (0.25, 0.15)]
+
+
+def test_mean_shift_finds_separated_blobs() -> None:
+    rng = np.random.default_rng(0)
+    a = rng.normal([0.0, 0.0], 0.2, size=(60, 2))
+    b = rng.normal([5.0, 1.0], 0.2, size=(40, 2))
+    clusters = mean_shift(np.vstack([a, b]), bandwidth=1.5)
+    assert len(clusters) == 2
+    by_size = sorted(clusters, key=lambda c: -c.size)
+    assert [c.size for c in by_size] == [60, 40]
+    np.testing.assert_allclose(by_size[0].centre, a.mean(0), atol=0.05)
+    np.testing.assert_allclose(by_size[1].centre, b.mean(0), atol=0.05)
+    assert mean_shift(np.zeros((0, 2)), 1.5) == []
+    one = mean_shift(np.array([[2.0, 3.0]]), 1.5)
+    assert len(one) == 1 and np.allclose(one[0].centre, [2.0, 3.0]) and one[0].size == 1
+
+
+def test_mean_shift_merges_a_line_shorter_than_the_bandwidth() -> None:
+    line = np.column_stack([np.linspace(0, 1.0, 11), np.zeros(11)])
+    clusters = mean_shift(line, bandwidth=1.5)
+    assert len(clusters) == 1
+    np.testing.assert_allclose(clusters[0].centre, [0.5, 0.0], atol=1e-9)
+
+
+def test_connected_components_split_separate_frontiers() -> None:
+    d = np.full((10, 20), CellState.UNKNOWN)
+    d[:, 5] = CellState.FREE  # two free columns: frontiers on both sides of each
+    d[:, 15] = CellState.FREE
+    d[:, 10] = CellState.OCCUPIED
+    clusters = connected_frontiers(_grid(d))
+    assert sorted(c.size for c in clusters) == [10, 10, 10, 10]
+    assert connected_frontiers(_grid(d), min_cells=11) == []
+    for c in clusters:
+        assert d[int(c.centre[1] / 0.1), int(c.centre[0] / 0.1)] == CellState.UNKNOWN
+
+
+def test_information_gain_counts_unknown_area_in_a_disc() -> None:
+    unknown = _grid(np.full((50, 50), CellState.UNKNOWN))
+    free = _grid(np.full((50, 50), CellState.FREE))
+    p = np.array([[2.5, 2.5]])
+    gain = information_gain(unknown, p, radius_m=1.0)[0]
+    assert gain == pytest.approx(math.pi, rel=0.03)  # the disc's area
+    assert information_gain(free, p)[0] == 0.0
+    # half known, half unknown: about half the disc
+    d = np.full((50, 50), CellState.UNKNOWN)
+    d[:, :25] = CellState.FREE
+    assert information_gain(_grid(d), p)[0] == pytest.approx(math.pi / 2, rel=0.1)
+    # a point near the map edge only counts cells on the map
+    assert information_gain(unknown, np.array([[0.05, 0.05]]))[0] < gain / 3
+
+
+def test_novelty_is_the_unknown_fraction() -> None:
+    d = np.full((40, 40), CellState.FREE)
+    d[:, 20:] = CellState.UNKNOWN
+    g = _grid(d)
+    vals = novelty(g, np.array([[1.0, 2.0], [3.0, 2.0], [2.0, 2.0]]), radius_m=0.5)
+    assert vals[0] == 0.0 and vals[1] == 1.0
+    assert 0.4 < vals[2] < 0.6

@@ -1,0 +1,124 @@
+"""Exploration episodes end to end: stop rule, metrics, determinism, and the quality bar."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from explorl.core.types import Pose2
+from explorl.sim.episode import DEFAULT_BUDGETS_S, EpisodeConfig, run_episode
+from explorl.world.layout import Item, Layout
+from explorl.world.shapes import Rect
+from explorl.world.world import World, world_from_layout
+
+METRIC_KEYS = {
+    "exploration_time",
+    "completed",
+    "coverage",
+    "t90",
+    "t95",
+    "t99",
+    "path_length",
+    "map_iou",
+    "ate",
+    "loop_closures",
+    "decisions",
+    "decision_ms_median",
+    "decision_ms_p95",
+    "wall_time",
+    "real_time_factor",
+    "coverage_curve",
+}
+
+
+def two_rooms() -> World:
+    """Two 4 m x 4 m rooms joined by a 1 m door, a table in the second."""
+    layout = Layout(
+        name="two_rooms",
+        floor=(Rect(-1.0, -2.0, 7.0, 2.0),),
+        walls=(Rect(2.9, -2.0, 3.1, -0.5), Rect(2.9, 0.5, 3.1, 2.0)),
+        obstacles=(Item("table", Rect(4.5, -0.5, 5.5, 0.5)),),
+        spawn=Pose2(0.0, 0.0, 0.0),
+    )
+    return world_from_layout(layout, seed=0)
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    world = two_rooms()
+    return world, run_episode(
+        EpisodeConfig(world="two_rooms", selector="nearest", budget_s=400.0), world=world
+    )
+
+
+def test_small_world_is_explored_and_the_episode_stops_by_itself(small_run) -> None:
+    _, res = small_run
+    m = res.metrics
+    assert METRIC_KEYS <= set(m)
+    assert m["stop_reason"] == "no_frontiers"
+    assert m["completed"] and m["coverage"] >= 0.95
+    assert m["t90"] <= m["t95"] <= m["exploration_time"] < 400.0
+    assert m["path_length"] > 4.0  # it went through the door
+    assert m["decisions"] >= 2 and m["decision_ms_median"] > 0
+    assert m["map_iou"]["free"] > 0.9
+    curve = np.array(m["coverage_curve"]["coverage"])
+    assert curve[-1] == pytest.approx(m["coverage"], abs=1e-4)
+    assert np.all(np.diff(curve) > -0.01)  # known space does not shrink (rebuilds may wobble a little)
+
+
+def test_the_robot_really_visited_the_second_room(small_run) -> None:
+    _, res = small_run
+    assert res.true_trajectory[:, 0].max() > 3.5
+
+
+def test_same_seed_same_episode() -> None:
+    world = two_rooms()
+    cfg = EpisodeConfig(world="two_rooms", selector="random", seed=4, budget_s=120.0)
+    a = run_episode(cfg, world=world).metrics
+    b = run_episode(cfg, world=world).metrics
+    for key in ("exploration_time", "coverage", "path_length", "decisions", "ate"):
+        assert a[key] == b[key], key
+    assert a["coverage_curve"] == b["coverage_curve"]
+
+
+def test_budget_ends_the_episode_and_counts_as_unfinished() -> None:
+    world = two_rooms()
+    m = run_episode(EpisodeConfig(world="two_rooms", budget_s=20.0), world=world).metrics
+    assert m["stop_reason"] == "budget" and not m["completed"]
+    assert m["exploration_time"] == 20.0
+    assert m["coverage"] < 0.95
+
+
+def test_perfect_localisation_episode() -> None:
+    world = two_rooms()
+    m = run_episode(EpisodeConfig(world="two_rooms", perfect_slam=True, budget_s=400.0), world=world).metrics
+    assert m["slam"] == "perfect" and m["ate"] == 0.0
+    assert m["completed"]
+
+
+def test_default_budgets() -> None:
+    assert EpisodeConfig().budget_for("aws_house") == DEFAULT_BUDGETS_S["aws_house"] == 900.0
+    assert EpisodeConfig().budget_for("aws_bookstore") == 1800.0
+    assert EpisodeConfig(budget_s=50.0).budget_for("aws_house") == 50.0
+
+
+def test_fixed_rate_redecision_decides_more_often() -> None:
+    world = two_rooms()
+    blocking = run_episode(EpisodeConfig(world="two_rooms", budget_s=60.0), world=world).metrics
+    rate = run_episode(
+        EpisodeConfig(world="two_rooms", budget_s=60.0, decide_every_s=2.0), world=world
+    ).metrics
+    assert rate["decisions"] > blocking["decisions"]
+
+
+@pytest.mark.slow
+def test_nearest_completes_aws_house_in_19_of_20_seeds() -> None:
+    """The issue's quality bar, with SLAM on (runs in parallel on the available cores)."""
+    from explorl.bench.explore import run_many
+
+    results = run_many([EpisodeConfig(world="aws_house", selector="nearest", seed=s) for s in range(20)])
+    done = sum(m["completed"] for m in results)
+    assert done >= 19, [(m["seed"], m["coverage"], m["stop_reason"]) for m in results]
+    assert all(math.isfinite(m["ate"]) for m in results)
