@@ -7,7 +7,7 @@ EXTRAS := dev,viz,slam
 TORCH_PIN := torch==2.13.0
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 
-.PHONY: setup demo test test-fast check lint typecheck bench clean
+.PHONY: setup demo test test-fast check lint typecheck bench bench-full clean
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,10 @@ check: lint typecheck test
 bench: setup
 	$(VENV)/bin/explorl bench sensors
 	$(VENV)/bin/explorl bench slam
+	$(VENV)/bin/explorl bench explore --seeds 0-4
+
+bench-full: setup
+	$(VENV)/bin/explorl bench explore --seeds 0-19
 
 clean:
 	rm -rf $(VENV) .numba-cache .pytest_cache .mypy_cache .ruff_cache explorl-runs

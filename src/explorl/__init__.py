@@ -2,6 +2,29 @@
 
 A fast Python re-implementation of ExplORB-SLAM (Placed et al., 2022) and the ExplORB-SLAM-RL study
 (Leong, 2023). Layers and data flow: ``docs/architecture.md``.
+
+The episode API (imported lazily, so ``import explorl`` stays cheap)::
+
+    import explorl
+    result = explorl.run_episode(explorl.EpisodeConfig(world="aws_house", selector="nearest", seed=3))
+    result.metrics["exploration_time"], result.metrics["completed"]
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
+
+if TYPE_CHECKING:
+    from explorl.sim.episode import EpisodeConfig, EpisodeResult, run_episode
+
+__all__ = ["EpisodeConfig", "EpisodeResult", "__version__", "run_episode"]
+
+
+def __getattr__(name: str) -> Any:
+    if name in ("EpisodeConfig", "EpisodeResult", "run_episode"):
+        from explorl.sim import episode
+
+        return getattr(episode, name)
+    raise AttributeError(f"module 'explorl' has no attribute {name!r}")

@@ -19,6 +19,8 @@ def test_every_command_has_help():
         ["bench", "--help"],
         ["bench", "sensors", "--help"],
         ["drive", "--help"],
+        ["explore", "--help"],
+        ["bench", "explore", "--help"],
         ["demo", "--help"],
         ["slam", "--help"],
         ["bench", "slam", "--help"],
@@ -97,3 +99,55 @@ def test_bench_slam_json(tmp_path):
     assert data["benchmark"] == "slam"
     assert data["slam"]["keyframes"] > 5 and data["perfect"]["mode"] == "perfect"
     assert data["full_rebuild_ms"] > 0
+
+
+def test_explore_writes_metrics_map_trajectory_and_gif(tmp_path):
+    out = tmp_path / "ep"
+    r = runner.invoke(
+        app, ["explore", "--world", "aws_house", "--budget", "40", "--gif", "--out", str(out), "--seed", "2"]
+    )
+    assert r.exit_code == 0, r.output
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exploration_time"] == 40.0 and m["selector"] == "nearest" and m["seed"] == 2
+    assert 0.0 < m["coverage"] < 1.0
+    for name in ("map.png", "map.yaml", "map.pgm", "trajectory.csv", "explore.gif"):
+        assert (out / name).stat().st_size > 100, name
+    rows = (out / "trajectory.csv").read_text().splitlines()
+    assert rows[0].startswith("t_s,coverage") and len(rows) > 30
+
+
+def test_explore_rejects_an_unknown_selector(tmp_path):
+    r = runner.invoke(app, ["explore", "--selector", "oracle", "--out", str(tmp_path)])
+    assert r.exit_code == 2
+    assert "selector: unknown 'oracle'" in r.output
+
+
+def test_bench_explore_small(tmp_path):
+    r = runner.invoke(
+        app,
+        [
+            "bench",
+            "explore",
+            "--worlds",
+            "aws_house",
+            "--selectors",
+            "nearest",
+            "--seeds",
+            "0",
+            "--jobs",
+            "1",
+            "--out",
+            str(tmp_path / "b"),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    lines = (tmp_path / "b" / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["selector"] == "nearest"
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())["summary"]
+    assert summary[0]["runs"] == 1
+    assert (tmp_path / "b" / "coverage_aws_house.png").stat().st_size > 1000
+
+
+def test_bench_explore_rejects_bad_seeds(tmp_path):
+    r = runner.invoke(app, ["bench", "explore", "--seeds", "a-b", "--out", str(tmp_path)])
+    assert r.exit_code == 2 and "--seeds" in r.output

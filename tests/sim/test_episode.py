@@ -122,3 +122,11 @@ def test_nearest_completes_aws_house_in_19_of_20_seeds() -> None:
     done = sum(m["completed"] for m in results)
     assert done >= 19, [(m["seed"], m["coverage"], m["stop_reason"]) for m in results]
     assert all(math.isfinite(m["ate"]) for m in results)
+
+
+def test_the_top_level_api() -> None:
+    import explorl
+
+    res = explorl.run_episode(explorl.EpisodeConfig(world="two_rooms", budget_s=10.0), world=two_rooms())
+    assert isinstance(res, explorl.EpisodeResult)
+    assert res.metrics["exploration_time"] == 10.0

@@ -236,3 +236,20 @@ def test_perfect_mode_needs_the_truth() -> None:
     feed.move(world.spawn, 0.0)
     with pytest.raises(ValueError, match="true pose"):
         slam.step(0.1, world.spawn, feed)
+
+
+def test_whitened_rms_tells_a_right_pose_from_a_wrong_one() -> None:
+    from explorl.slam.tracking import whitened_rms
+
+    rng = np.random.default_rng(2)
+    true = np.array([0.5, 0.2, 0.1])
+    lms = rng.uniform([1, -3], [6, 3], size=(30, 2))
+    d = lms - true[:2]
+    r = np.hypot(d[:, 0], d[:, 1])
+    sr = 0.02 + 0.01 * r
+    ranges = r + sr * rng.standard_normal(30)
+    bearings = np.arctan2(d[:, 1], d[:, 0]) - true[2] + 0.01 * rng.standard_normal(30)
+    good = whitened_rms(true, lms, ranges, bearings, 0.01, 0.02, 0.01)
+    bad = whitened_rms(true + np.array([0.3, 0.0, 0.05]), lms, ranges, bearings, 0.01, 0.02, 0.01)
+    assert 0.6 < good < 1.4
+    assert bad > 5.0

@@ -61,8 +61,9 @@ def demo(
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Render the built-in worlds and generated ones, drive aws_house's route with every sensor, then run
-    SLAM on that route (600 s) and draw its map and pose graph."""
+    """Render the built-in worlds and generated ones, drive aws_house's route with every sensor, run SLAM
+    on that route (600 s) and draw its map and pose graph, then explore aws_house with the nearest
+    frontier selector (metrics.json, map, trajectory, GIF)."""
     from explorl.viz.render import render_world, save_png
     from explorl.world.registry import builtin_names, load_world
 

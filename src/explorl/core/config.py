@@ -227,6 +227,12 @@ class SlamConfig:
     max_observations: int = 15
     """bearing-range factors per keyframe, at most (spread over the image); the rest only count for
     tracking and covisibility"""
+    refine_min_landmarks: int = 5
+    """a keyframe's pose is refined against the map when it sees at least this many mapped landmarks"""
+    refine_max_rms: float = 3.0
+    """... and the refinement is kept only if its whitened residual RMS is below this"""
+    refine_gate_slack: tuple[float, float, float] = (0.1, 0.1, 0.05)
+    """std added to the odometry covariance when gating a refinement (x [m], y [m], yaw [rad])"""
     init_min_landmarks: int = 6
     """the map starts with the first frame that detects at least this many landmarks"""
     lost_below: int = 5

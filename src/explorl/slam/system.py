@@ -27,7 +27,7 @@ from explorl.sensors.camera import LandmarkObservation
 from explorl.sensors.scans import Scan
 from explorl.slam.covisibility import CovisibilityGraph, Edge, d_optimality, pair_information
 from explorl.slam.occupancy import OccupancyGrid
-from explorl.slam.tracking import refine_pose
+from explorl.slam.tracking import refine_pose, whitened_rms
 from explorl.world.gridmap import GridMap
 
 
@@ -155,6 +155,7 @@ class Slam:
         self.rebuild_seconds: list[float] = []
         self.n_steps = 0
         self.loop_closures = 0
+        self.refinements_rejected = 0
 
     # -- public views --------------------------------------------------------------------------------
     @property
@@ -353,19 +354,8 @@ class Slam:
         bearings = obs.bearings[sel]
         is_new = ~self._mapped[ids]
         known = self._mapped[obs.ids]
-        if self.backend is not None and np.count_nonzero(known) >= 3:
-            cam = self.camera
-            refined = refine_pose(
-                guess.as_array(),
-                self._lm_xy[obs.ids[known]],
-                obs.ranges[known],
-                obs.bearings[known],
-                cam.bearing_noise_rad,
-                cam.range_noise_m,
-                cam.range_noise_per_m,
-                c.robust_k,
-            )
-            guess = Pose2.from_array(refined)
+        if self.backend is not None and k > 0 and np.count_nonzero(known) >= c.refine_min_landmarks:
+            guess = self._refined(guess, odom, obs, known)
         a = guess.yaw + bearings
         new_xy = np.column_stack([guess.x + ranges * np.cos(a), guess.y + ranges * np.sin(a)])[is_new]
         new_ids = ids[is_new]
@@ -463,6 +453,37 @@ class Slam:
                 self.rebuild_map()
         assert self._last_odom is not None
         self.pose = Pose2.from_array(poses[-1]).compose(self._kf_odom[-1].between(self._last_odom))
+
+    def _refined(self, guess: Pose2, odom: Pose2, obs: LandmarkObservation, known: np.ndarray) -> Pose2:
+        """Motion-only refinement of the odometry prediction, accepted only if it fits and is plausible.
+
+        Rejected when the whitened residuals stay large (a wrong local minimum) or when the correction
+        is implausible under the odometry covariance since the last keyframe (chi-square gate, 3 dof,
+        99.9 %); a rejected refinement leaves the prediction, which the factor graph then corrects.
+        """
+        c = self.config
+        cam = self.camera
+        lms = self._lm_xy[obs.ids[known]]
+        args = (
+            obs.ranges[known],
+            obs.bearings[known],
+            cam.bearing_noise_rad,
+            cam.range_noise_m,
+            cam.range_noise_per_m,
+        )
+        refined = refine_pose(guess.as_array(), lms, *args, huber_k=c.robust_k)
+        if whitened_rms(refined, lms, *args) > c.refine_max_rms:
+            self.refinements_rejected += 1
+            return guess
+        rel = self._kf_odom[-1].between(odom)
+        cov = motion_covariance(rel, self._path_since_kf, self._turn_since_kf, self.odometry_noise)
+        cov += np.diag(np.square(c.refine_gate_slack))
+        d = refined - guess.as_array()
+        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+        if float(d @ np.linalg.solve(cov, d)) > 16.27:
+            self.refinements_rejected += 1
+            return guess
+        return Pose2.from_array(refined)
 
     def _add_odometry_edge(self, k: int, cov: np.ndarray) -> None:
         info = np.linalg.inv(cov)

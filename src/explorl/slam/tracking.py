@@ -88,3 +88,20 @@ def refine_pose(
         iterations,
     )
     return pose
+
+
+def whitened_rms(
+    pose: np.ndarray,
+    landmarks: np.ndarray,
+    ranges: np.ndarray,
+    bearings: np.ndarray,
+    bearing_sigma_rad: float,
+    range_sigma_m: float,
+    range_sigma_per_m: float,
+) -> float:
+    """RMS of the whitened bearing-range residuals of ``pose`` (about 1 for a right pose)."""
+    d = landmarks - pose[:2]
+    eb = (bearings - (np.arctan2(d[:, 1], d[:, 0]) - pose[2]) + np.pi) % (2 * np.pi) - np.pi
+    er = ranges - np.hypot(d[:, 0], d[:, 1])
+    res = np.concatenate([eb / bearing_sigma_rad, er / (range_sigma_m + range_sigma_per_m * ranges)])
+    return float(np.sqrt(np.mean(res**2))) if len(res) else 0.0
