@@ -54,6 +54,13 @@ class DecisionContext:
     """the previous goal, if any"""
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     """the selector's seeded stream"""
+    keyframe_landmarks: list[np.ndarray] | None = None
+    """landmark ids each keyframe of ``graph`` observes (selectors with ``needs_graph``)"""
+    landmark_ids: np.ndarray | None = None
+    landmark_xy: np.ndarray | None = None
+    """estimated positions of the mapped landmarks (map frame)"""
+    utilities: list[float] | None = None
+    """filled by selectors that score every candidate (recorded with the decision)"""
 
 
 @runtime_checkable

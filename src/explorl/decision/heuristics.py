@@ -106,6 +106,15 @@ SELECTORS: dict[str, Callable[[], FrontierSelector]] = {
 }
 
 
+def _explorb() -> FrontierSelector:
+    from explorl.decision.dopt import ExplorbSelector
+
+    return ExplorbSelector()
+
+
+SELECTORS["explorb"] = _explorb
+
+
 def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> None:
     """Make a selector available by name (the ExplORB and learned selectors register themselves)."""
     SELECTORS[name] = factory

@@ -30,7 +30,7 @@ from explorl.core.config import (
     SlamConfig,
 )
 from explorl.core.rng import make_rng
-from explorl.core.types import Pose2, compose_poses
+from explorl.core.types import Pose2, compose_poses, wrap_angle
 from explorl.decision.base import Candidate, DecisionContext, FrontierSelector
 from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
 from explorl.decision.heuristics import make_selector
@@ -72,6 +72,13 @@ class NavigationConfig:
     blacklist_radius_m: float = 0.75
     block_clearance_m: float = 0.2
     """a lidar hit this close to the next 1.5 m of path blocks it [m]"""
+    recovery_turn_rate_rps: float = 0.3
+    """turn rate of the SLAM-lost recovery (below the camera's 0.35 rad/s blur onset) [rad/s]"""
+    recovery_grace_m: float = 1.5
+    """no new recovery until the robot has driven this far since the last one [m]: a goal beyond a blank
+    wall would otherwise loop (turn to it, get lost, turn back, relocalise, turn to it...)"""
+    recovery_keyframe_radius_m: float = 2.0
+    """the recovery drives to the keyframe within this distance that observed the most landmarks [m]"""
 
 
 @dataclass(frozen=True)
@@ -94,6 +101,9 @@ class EpisodeConfig:
     decide_every_s: float | None = None
     """re-decide at this period even while driving [s]; None = blocking goals, as the original"""
     coverage_every_s: float = 1.0
+    lost_recovery: bool = True
+    """when SLAM is lost: cancel the goal, turn 180°, drive to the nearby keyframe seeing the most
+    landmarks, resume when tracking is back (the original's recovery)"""
     slam: SlamConfig = field(default_factory=SlamConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     odometry: OdometryNoiseConfig = field(default_factory=OdometryNoiseConfig)
@@ -122,6 +132,10 @@ class DecisionRecord:
     selector_ms: float
     kind: str
     """'decide' | 'retry' (next-best after an abort) | 'empty'"""
+    candidate_xy: tuple[tuple[float, float], ...] = ()
+    """every candidate's position"""
+    utilities: tuple[float, ...] | None = None
+    """every candidate's score, when the selector computes them (ExplORB's D-opt utility)"""
 
 
 @dataclass(frozen=True)
@@ -242,6 +256,11 @@ def run_episode(
     last_lidar_t = -math.inf
     decisions: list[DecisionRecord] = []
     aborts = 0
+    recovery: dict[str, Any] | None = None
+    rec_follower: PathFollower | None = None
+    recoveries = 0
+    recovered = 0
+    last_recovery_odo = -math.inf
     next_kind = "decide"
     abort_reasons: dict[str, int] = {}
     reached_goals = 0
@@ -273,15 +292,19 @@ def run_episode(
         )
         exclude = []
         last_cset = cset
+        needs_graph = getattr(selector, "needs_graph", False)
         ctx = DecisionContext(
             t,
             pose,
             cset.candidates,
             grid,
-            slam.graph() if getattr(selector, "needs_graph", False) else None,
+            slam.graph() if needs_graph else None,
             None if follower is None else follower.goal,
             sel_rng,
         )
+        if needs_graph:
+            ctx.keyframe_landmarks = slam.keyframe_landmark_lists()
+            ctx.landmark_ids, ctx.landmark_xy = slam.landmark_estimates()
         t1 = time.perf_counter()
         idx = selector.select(ctx) if cset.candidates else None
         t2 = time.perf_counter()
@@ -312,6 +335,8 @@ def run_episode(
                 (t2 - t0) * 1e3,
                 (t2 - t1) * 1e3,
                 kind,
+                tuple((float(c.position[0]), float(c.position[1])) for c in cset.candidates),
+                None if ctx.utilities is None else tuple(float(u) for u in ctx.utilities),
             )
         )
         timers.add("decisions", t2 - t0)
@@ -351,8 +376,20 @@ def run_episode(
 
     k = 0
     for k in range(n_steps):
+        # -- SLAM-lost recovery (the original's): cancel, turn 180°, go to a strong nearby keyframe --
+        if cfg.lost_recovery:
+            grace = robot.state.odometer_m - last_recovery_odo < nav.recovery_grace_m
+            if recovery is None and slam.state is TrackingState.LOST and not grace:
+                follower = None
+                last_recovery_odo = robot.state.odometer_m
+                recoveries += 1
+                recovery = {"phase": "turn", "yaw": slam.pose.yaw, "turned": 0.0, "t0": t}
+            elif recovery is not None and slam.state is TrackingState.OK:
+                recovery = None
+                rec_follower = None
+                recovered += 1
         # -- decide ----------------------------------------------------------------------------------
-        if slam.state is not TrackingState.NOT_INITIALISED:
+        if slam.state is not TrackingState.NOT_INITIALISED and recovery is None:
             if follower is None and t >= turn_until:
                 if empty_cycles >= cfg.stop_after_empty:
                     stop_reason = "no_frontiers"
@@ -372,6 +409,25 @@ def run_episode(
         pose = slam.pose
         if slam.state is TrackingState.NOT_INITIALISED:
             v, w = 0.0, 0.3  # look around until the map starts
+        elif recovery is not None:
+            v, w = 0.0, 0.0
+            if recovery["phase"] == "turn":
+                recovery["turned"] += abs(wrap_angle(pose.yaw - recovery["yaw"]))
+                recovery["yaw"] = pose.yaw
+                if recovery["turned"] < math.pi:
+                    v, w = 0.0, nav.recovery_turn_rate_rps
+                else:
+                    recovery["phase"] = "goto"
+                    rec_follower = _keyframe_goal(slam, obstacles(), cfg, nav)
+                    recovery["t0"] = t
+                    if rec_follower is None:
+                        recovery = None  # nothing to go back to: explore on, on odometry
+            if recovery is not None and recovery["phase"] == "goto":
+                if rec_follower is None or rec_follower.reached(pose) or t - recovery["t0"] > 30.0:
+                    recovery = None
+                    rec_follower = None
+                else:
+                    v, w = rec_follower.command(pose)
         elif follower is not None:
             if follower.reached(pose):
                 # a reached goal counts towards blacklisting its region too: a frontier that survives
@@ -502,6 +558,8 @@ def run_episode(
         "decisions": len(decisions),
         "goals_reached": reached_goals,
         "aborts": aborts,
+        "recoveries": recoveries,
+        "recovered": recovered,
         "abort_reasons": abort_reasons,
         "decision_ms_median": float(np.median(dms)) if len(dms) else None,
         "decision_ms_p95": float(np.percentile(dms, 95)) if len(dms) else None,
@@ -523,6 +581,24 @@ def run_episode(
         slam,
         cfg,
     )
+
+
+def _keyframe_goal(
+    slam: Slam, obstacles: np.ndarray, cfg: EpisodeConfig, nav: NavigationConfig
+) -> PathFollower | None:
+    """A path to the keyframe within ``recovery_keyframe_radius_m`` that observed the most landmarks."""
+    poses = slam._kf_est.view
+    if len(poses) == 0:
+        return None
+    p = slam.pose
+    near = np.nonzero(np.hypot(poses[:, 0] - p.x, poses[:, 1] - p.y) <= nav.recovery_keyframe_radius_m)[0]
+    if len(near) == 0:
+        return None
+    counts = [len(slam.keyframe_landmarks(int(k))) for k in near]
+    best = int(near[int(np.argmax(counts))])
+    planner = Planner(build_costmap(slam.occupancy.to_gridmap(), obstacles, cfg.costmap))
+    path = planner.plan((p.x, p.y), (float(poses[best, 0]), float(poses[best, 1])))
+    return None if path is None else PathFollower(path, cfg.robot, cfg.follower)
 
 
 @nb.njit(cache=True, nogil=True)

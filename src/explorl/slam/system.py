@@ -180,6 +180,10 @@ class Slam:
             return None
         return np.array([p.as_array() for p in self._kf_truth if p is not None])
 
+    def keyframe_landmark_lists(self) -> list[np.ndarray]:
+        """Landmark ids of every keyframe (read-only views; do not modify)."""
+        return list(self._kf_ids)
+
     def keyframe_landmarks(self, k: int) -> np.ndarray:
         """Landmark ids keyframe ``k`` holds as measurements."""
         return self._kf_ids[k].copy()

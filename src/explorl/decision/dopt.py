@@ -1,0 +1,376 @@
+"""ExplORB's utility: D-optimality of the pose graph hallucinated along the path to each candidate.
+
+For a candidate (paper section III, reference section 4):
+
+1. hallucinated keyframes: k = ceil(path points / 60) points of the planned path (evenly spaced, or
+   seeded-random), plus the candidate itself, heading along the path;
+2. an odometry edge from each hallucinated node to the previous node (the first to the newest real
+   keyframe) with the information of the last real odometry edge (eq. 7);
+3. loop-closure edges to the real keyframes that share enough landmarks with a hallucinated node: the
+   node "sees" the mapped landmarks inside its frustum (3 m, 90°, line of sight on the estimated map);
+   n = landmarks the keyframe also observes; p = 0 below ``n_min``, 1 above ``n_max``, n / n_max in
+   between (eq. 6); information p * sum over the shared landmarks of J^T W J, the whitened
+   bearing-range Jacobians of the node's pose (eq. 8);
+4. novelty scaling of every new edge by (1 + sigma_f) (eq. 9);
+5. weights gamma = D-opt of each edge's information (eq. 5);
+6. utility (n * t(G))^(1/n), t = weighted spanning-tree count (matrix-tree theorem) through a
+   log-determinant of the reduced weighted Laplacian, node 0 the anchor; a disconnected graph gives 0.
+
+Speed: the real graph's reduced Laplacian is factorised once per decision (Cholesky); a candidate only
+adds a few nodes and edges, so its determinant follows from the determinant lemma and a Schur
+complement on the few real nodes it touches (no factorisation per candidate).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+import scipy.linalg as sla
+
+from explorl.core.types import CellState
+from explorl.decision.base import Candidate, DecisionContext
+from explorl.sensors.raycast import cast_ray
+from explorl.slam.covisibility import CovisibilityGraph, bearing_range_jacobians
+from explorl.world.gridmap import GridMap
+
+
+@dataclass(frozen=True)
+class DoptConfig:
+    points_per_node: int = 60
+    """one hallucinated keyframe per this many path points (0.1 m apart: one per ~6 m)"""
+    random_nodes: bool = False
+    """pick the hallucinated path points at random (seeded) instead of evenly spaced"""
+    n_min: int = 8
+    """fewer shared landmarks than this: no loop closure (150 ORB points in the original)"""
+    n_max: int = 20
+    """more than this: loop-closure probability 1 (400 ORB points in the original; our frames see
+    10-70 landmarks where ORB-SLAM sees ~1000 features, so the thresholds scale by ~1/20)"""
+    frustum_m: float = 3.0
+    """a hallucinated node sees landmarks up to this depth (ExplORB's frustum culling) [m]"""
+    hfov_rad: float = math.pi / 2
+    novelty_scaling: bool = True
+    """scale new edges by (1 + novelty)"""
+    max_loops_per_node: int | None = None
+    """keep only the keyframes sharing the most landmarks with a hallucinated node (None: all)"""
+    last_edge: str = "odometry"
+    """which real edge's information the hallucinated odometry edges copy: 'odometry' (the newest
+    keyframe's odometry edge) or 'covisibility' (its strongest covisibility edge)"""
+    bearing_sigma_rad: float = 0.01
+    range_sigma_m: float = 0.02
+    range_sigma_per_m: float = 0.01
+
+
+@dataclass
+class RealGraph:
+    """The real pose graph prepared for many candidates: reduced Laplacian factor and keyframe data."""
+
+    n: int
+    logdet: float
+    chol: tuple[np.ndarray, bool] | None
+    last_odom_info: np.ndarray
+    poses: np.ndarray
+    incidence: np.ndarray
+    """bool [K, M]: keyframe k observes landmark column m"""
+    lm_ids: np.ndarray
+    lm_xy: np.ndarray
+
+
+def _last_edge_information(graph: CovisibilityGraph, which: str) -> np.ndarray:
+    """Information of the 'last real edge' (eq. 7): the newest keyframe's odometry edge, or its strongest
+    covisibility edge (the edge ORB-SLAM itself would hold between the newest keyframes)."""
+    newest = graph.n_nodes - 1
+    if which == "covisibility":
+        cov = [e for e in graph.edges if e.kind == "covisibility" and newest in (e.i, e.j)]
+        if cov:
+            return max(cov, key=lambda e: e.weight).information
+    odo = graph.edges_of("odometry")
+    return odo[-1].information if odo else np.eye(3) * 1e4
+
+
+def prepare_graph(
+    graph: CovisibilityGraph,
+    keyframe_landmarks: list[np.ndarray],
+    lm_ids: np.ndarray,
+    lm_xy: np.ndarray,
+    last_edge: str = "odometry",
+) -> RealGraph:
+    """Factorise the real graph once per decision."""
+    n = graph.n_nodes
+    lap = graph.laplacian()
+    chol = None
+    logdet = 0.0
+    if n > 1:
+        red = lap[1:, 1:]
+        try:
+            c, low = sla.cho_factor(red, lower=True, check_finite=False)
+            chol = (c, low)
+            logdet = 2.0 * float(np.sum(np.log(np.diag(c))))
+        except np.linalg.LinAlgError:
+            logdet = -math.inf
+    last_info = _last_edge_information(graph, last_edge)
+    col = {int(i): k for k, i in enumerate(lm_ids.tolist())}
+    inc = np.zeros((n, len(lm_ids)), dtype=bool)
+    for k, ids in enumerate(keyframe_landmarks[:n]):
+        cols = [col[i] for i in ids.tolist() if i in col]
+        inc[k, cols] = True
+    return RealGraph(n, logdet, chol, last_info, graph.poses.copy(), inc, lm_ids, lm_xy)
+
+
+def hallucinated_nodes(
+    path: np.ndarray, config: DoptConfig, rng: np.random.Generator | None = None
+) -> np.ndarray:
+    """[k + 1, 3] poses along ``path`` (heading along the path), the last at the candidate."""
+    m = len(path)
+    k = math.ceil(m / config.points_per_node) if m else 0
+    if m >= 2 and k > 0:
+        if config.random_nodes and rng is not None:
+            idx = np.sort(rng.choice(np.arange(1, m), size=min(k, m - 1), replace=False))
+        else:
+            idx = np.linspace(0, m - 1, k + 2)[1:-1].round().astype(np.int64)
+        idx = np.concatenate([idx, [m - 1]])
+    else:
+        idx = np.array([m - 1]) if m else np.zeros(0, dtype=np.int64)
+    pts = path[idx]
+    prev = path[np.maximum(idx - 3, 0)]
+    heading = np.arctan2(pts[:, 1] - prev[:, 1], pts[:, 0] - prev[:, 0])
+    return np.column_stack([pts, heading])
+
+
+@nb.njit(cache=True, nogil=True)
+def _visible_short(
+    solid: np.ndarray,
+    lm_g: np.ndarray,
+    gx: float,
+    gy: float,
+    c: float,
+    s: float,
+    max_depth: float,
+    tan_half: float,
+    out: np.ndarray,
+) -> int:
+    """Landmarks (grid coordinates) in the frustum whose line of sight, stopped half a cell short of the
+    landmark (it sits on the surface of an occupied cell), is clear."""
+    n = 0
+    for i in range(lm_g.shape[0]):
+        dx = lm_g[i, 0] - gx
+        dy = lm_g[i, 1] - gy
+        depth = c * dx + s * dy
+        if depth <= 0.0 or depth > max_depth:
+            continue
+        if abs(-s * dx + c * dy) > depth * tan_half:
+            continue
+        d = math.sqrt(dx * dx + dy * dy)
+        t_max = d - 0.5
+        if t_max > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, t_max) < t_max:
+            continue
+        out[n] = i
+        n += 1
+    return n
+
+
+def visible_landmarks(
+    grid: GridMap, solid: np.ndarray, pose: np.ndarray, lm_xy: np.ndarray, config: DoptConfig
+) -> np.ndarray:
+    """Column indices of the landmarks a hallucinated keyframe at ``pose`` would see."""
+    if len(lm_xy) == 0:
+        return np.zeros(0, dtype=np.int64)
+    gxy = np.ascontiguousarray(np.column_stack(grid.world_to_grid(lm_xy[:, 0], lm_xy[:, 1])))
+    gx, gy = grid.grid_point(float(pose[0]), float(pose[1]))
+    heading = float(pose[2]) - grid.origin[2]
+    out = np.empty(len(lm_xy), dtype=np.int64)
+    n = _visible_short(
+        solid,
+        gxy,
+        gx,
+        gy,
+        math.cos(heading),
+        math.sin(heading),
+        config.frustum_m / grid.resolution,
+        math.tan(config.hfov_rad / 2),
+        out,
+    )
+    return out[:n].copy()
+
+
+@dataclass(frozen=True)
+class Hallucination:
+    nodes: np.ndarray
+    """[h, 3] hallucinated poses"""
+    edges: list[tuple[int, int, float, str]]
+    """(i, j, weight, kind) with node indices: real 0..K-1, hallucinated K..K+h-1"""
+    log_trees: float
+    utility: float
+
+
+def _info_blocks(pose: np.ndarray, lm: np.ndarray, cfg: DoptConfig) -> np.ndarray:
+    """[M, 3, 3] whitened J^T W J of the node's bearing-range measurement of each landmark."""
+    jp, _, r = bearing_range_jacobians(pose, lm)
+    w_b = 1.0 / cfg.bearing_sigma_rad**2
+    w_r = 1.0 / (cfg.range_sigma_m + cfg.range_sigma_per_m * r) ** 2
+    return w_b * np.einsum("ma,mb->mab", jp[:, 0], jp[:, 0]) + w_r[:, None, None] * np.einsum(
+        "ma,mb->mab", jp[:, 1], jp[:, 1]
+    )
+
+
+def _dopt_many(infos: np.ndarray) -> np.ndarray:
+    if len(infos) == 0:
+        return np.zeros(0)
+    sym = 0.5 * (infos + np.transpose(infos, (0, 2, 1)))
+    eig = np.linalg.eigvalsh(sym)
+    out = np.zeros(len(infos))
+    ok = eig[:, 0] > 0
+    out[ok] = np.exp(np.mean(np.log(eig[ok]), axis=1))
+    return out
+
+
+def hallucinate(
+    real: RealGraph,
+    candidate: Candidate,
+    grid: GridMap,
+    solid: np.ndarray,
+    config: DoptConfig,
+    rng: np.random.Generator | None = None,
+) -> Hallucination:
+    """Build the hallucinated graph of one candidate and score it."""
+    cfg = config
+    k_real = real.n
+    nodes = hallucinated_nodes(candidate.path, cfg, rng)
+    h = len(nodes)
+    scale = (1.0 + candidate.novelty) if cfg.novelty_scaling else 1.0
+    edges: list[tuple[int, int, float, str]] = []
+    odo_w = float(_dopt_many(real.last_odom_info[None])[0]) * scale
+    prev = k_real - 1
+    for j in range(h):
+        edges.append((prev, k_real + j, odo_w, "odometry"))
+        prev = k_real + j
+    if len(real.lm_xy) and k_real:
+        for j in range(h):
+            vis = visible_landmarks(grid, solid, nodes[j], real.lm_xy, cfg)
+            if len(vis) < cfg.n_min:
+                continue
+            shared = real.incidence[:, vis]  # [K, V]
+            counts = shared.sum(axis=1)
+            kfs = np.nonzero(counts >= cfg.n_min)[0]
+            if len(kfs) == 0:
+                continue
+            if cfg.max_loops_per_node and len(kfs) > cfg.max_loops_per_node:
+                kfs = kfs[np.argsort(-counts[kfs], kind="stable")[: cfg.max_loops_per_node]]
+            blocks = _info_blocks(nodes[j], real.lm_xy[vis], cfg).reshape(len(vis), 9)
+            p = np.minimum(counts[kfs] / cfg.n_max, 1.0)
+            infos = (shared[kfs].astype(np.float64) @ blocks).reshape(-1, 3, 3) * (p * scale)[:, None, None]
+            for kf, wgt in zip(kfs.tolist(), _dopt_many(infos).tolist(), strict=True):
+                if wgt > 0:
+                    edges.append((kf, k_real + j, wgt, "loop"))
+    log_t = _log_trees_with(real, h, edges)
+    n = k_real + h
+    utility = 0.0 if not math.isfinite(log_t) else math.exp((math.log(n) + log_t) / n)
+    return Hallucination(nodes, edges, log_t, utility)
+
+
+def _log_trees_with(real: RealGraph, h: int, edges: list[tuple[int, int, float, str]]) -> float:
+    """log det of the reduced Laplacian of the real graph plus ``h`` nodes and ``edges`` (anchor 0).
+
+    With L the real reduced Laplacian (factorised), the new edges add a diagonal D on the set R of real
+    nodes they touch and couplings B to the new nodes (block C):
+    det = det(L) * det(I + D S) * det(C - B^T G B), S = L^-1 on R, G = (L + D)^-1 on R = S (I + D S)^-1.
+    """
+    k = real.n
+    if k == 0:
+        return -math.inf
+    if not math.isfinite(real.logdet):
+        return -math.inf
+    touched = sorted({x for i, j, _, _ in edges for x in (i, j) if 0 < x < k})
+    pos = {node: a for a, node in enumerate(touched)}
+    r = len(touched)
+    d = np.zeros(r)
+    b = np.zeros((r, h))
+    c = np.zeros((h, h))
+    for i, j, w, _ in edges:
+        for u, v in ((i, j), (j, i)):
+            if u >= k:  # u is hallucinated
+                c[u - k, u - k] += w
+                if v >= k:
+                    c[u - k, v - k] -= w
+                elif v > 0:
+                    b[pos[v], u - k] -= w
+            elif u > 0:
+                d[pos[u]] += w
+    logdet = real.logdet
+    if r:
+        e = np.zeros((k - 1, r))
+        e[np.array(touched) - 1, np.arange(r)] = 1.0
+        assert real.chol is not None
+        s = sla.cho_solve(real.chol, e, check_finite=False)[np.array(touched) - 1]
+        m1 = np.eye(r) + d[:, None] * s
+        sign, ld = np.linalg.slogdet(m1)
+        if sign <= 0:
+            return -math.inf
+        logdet += ld
+        g = s @ np.linalg.inv(m1)
+        schur = c - b.T @ g @ b
+    else:
+        schur = c
+    if h:
+        sign, ld = np.linalg.slogdet(schur)
+        if sign <= 0:
+            return -math.inf
+        logdet += ld
+    return float(logdet)
+
+
+def reference_log_trees(n: int, edges: list[tuple[int, int, float, str]]) -> float:
+    """Direct log det of the reduced Laplacian (tests and small graphs)."""
+    lap = np.zeros((n, n))
+    for i, j, w, _ in edges:
+        lap[i, j] -= w
+        lap[j, i] -= w
+        lap[i, i] += w
+        lap[j, j] += w
+    if n <= 1:
+        return 0.0
+    sign, ld = np.linalg.slogdet(lap[1:, 1:])
+    return float(ld) if sign > 0 else -math.inf
+
+
+def solid_from_grid(grid: GridMap) -> np.ndarray:
+    """uint8 mask of the estimated map's occupied cells (line of sight for hallucinated views)."""
+    return np.ascontiguousarray(grid.data == CellState.OCCUPIED, dtype=np.uint8)
+
+
+class ExplorbSelector:
+    """ExplORB-SLAM's decision: the candidate whose hallucinated pose graph is most D-optimal.
+
+    One candidate: sent as is. No graph edge yet (fewer than two keyframes): the nearest candidate,
+    which moves the robot as the original's nudge does.
+    """
+
+    name = "explorb"
+    clustering = "mean_shift"
+    needs_graph = True
+
+    def __init__(self, config: DoptConfig | None = None):
+        self.config = config or DoptConfig()
+        self.last: list[Hallucination] = []
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        cands = ctx.candidates
+        self.last = []
+        if not cands:
+            return None
+        if len(cands) == 1:
+            ctx.utilities = [float("nan")]
+            return 0
+        g = ctx.graph
+        if g is None or g.n_nodes < 2 or ctx.keyframe_landmarks is None or ctx.landmark_xy is None:
+            return int(np.argmin([c.path_length for c in cands]))
+        assert ctx.landmark_ids is not None
+        real = prepare_graph(
+            g, ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy, self.config.last_edge
+        )
+        solid = solid_from_grid(ctx.grid)
+        self.last = [hallucinate(real, c, ctx.grid, solid, self.config, ctx.rng) for c in cands]
+        ctx.utilities = [hal.utility for hal in self.last]
+        return int(np.argmax(ctx.utilities))
