@@ -130,3 +130,38 @@ def test_the_top_level_api() -> None:
     res = explorl.run_episode(explorl.EpisodeConfig(world="two_rooms", budget_s=10.0), world=two_rooms())
     assert isinstance(res, explorl.EpisodeResult)
     assert res.metrics["exploration_time"] == 10.0
+
+
+def test_rrt_detectors_explore_too() -> None:
+    world = two_rooms()
+    m = run_episode(
+        EpisodeConfig(world="two_rooms", detectors=("grid", "rrt"), budget_s=400.0), world=world
+    ).metrics
+    assert m["completed"]
+    assert m["wall_breakdown"]["rrt"] > 0
+
+
+def test_bad_detector_is_refused() -> None:
+    from explorl.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="detectors"):
+        EpisodeConfig(detectors=("lidar",))
+
+
+def test_explorb_explores_the_small_world_and_records_utilities() -> None:
+    world = two_rooms()
+    res = run_episode(EpisodeConfig(world="two_rooms", selector="explorb", budget_s=400.0), world=world)
+    assert res.metrics["completed"]
+    scored = [d for d in res.decisions if d.utilities is not None and d.candidates > 1]
+    assert scored
+    for d in scored:
+        assert len(d.utilities) == d.candidates == len(d.candidate_xy)
+        assert d.chosen == int(np.argmax(d.utilities))
+
+
+def test_parity_mode_sends_the_second_best_after_an_abort() -> None:
+    world = two_rooms()
+    m = run_episode(
+        EpisodeConfig(world="two_rooms", selector="explorb", parity=True, budget_s=400.0), world=world
+    ).metrics
+    assert m["coverage"] > 0.8

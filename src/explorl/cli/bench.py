@@ -94,6 +94,7 @@ def explore(
     seeds: Annotated[str, typer.Option(help="seeds, e.g. 0-19 or 0,4,7")] = "0-19",
     jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
+    detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
@@ -122,7 +123,13 @@ def explore(
         for w in world_names:
             load_world(w, workspace=workspace)
         configs = [
-            EpisodeConfig(world=w, selector=s, seed=k, perfect_slam=perfect_slam)
+            EpisodeConfig(
+                world=w,
+                selector=s,
+                seed=k,
+                perfect_slam=perfect_slam,
+                detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
+            )
             for w in world_names
             for s in sel_names
             for k in _seeds(seeds)

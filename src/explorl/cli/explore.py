@@ -30,6 +30,10 @@ def explore_command(
         float | None, typer.Option(help="re-decide at this period [s] instead of blocking goals")
     ] = None,
     gif: Annotated[bool, typer.Option("--gif", help="write an animation (one frame per 5 s)")] = False,
+    detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
+    parity: Annotated[
+        bool, typer.Option("--parity", help="the original's quirks: |x|+|y|<0.1 filter, 2nd-best retry")
+    ] = False,
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
@@ -51,6 +55,8 @@ def explore_command(
             budget_s=budget,
             perfect_slam=perfect_slam,
             decide_every_s=decide_every,
+            detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
+            parity=parity,
         )
         total = cfg.budget_for(w.name)
         folder = out if out is not None else Path(workspace) / "explore" / f"{w.name}_{selector}_{seed}"
@@ -144,6 +150,7 @@ def explore_command(
                     f"{m['loop_closures']} loop closures, lost {m['tracking_lost']} times",
                 ),
                 ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
+                ("SLAM-lost recoveries", f"{m['recoveries']} ({m['recovered']} back on track)"),
                 ("wall time", f"{m['wall_time']:.2f} s ({m['real_time_factor']:.0f}x real time)"),
                 ("written to", str(folder)),
             ],

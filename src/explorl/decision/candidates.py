@@ -64,13 +64,20 @@ def find_candidates(
     clustering: str = "mean_shift",
     config: FrontierConfig | None = None,
     blacklist: list[tuple[float, float, float]] | None = None,
+    detector_points: np.ndarray | None = None,
+    use_grid: bool = True,
+    origin_filter: bool = False,
 ) -> CandidateSet:
     """Candidates on ``grid`` for a robot at ``pose``; ``planner`` must hold a Dijkstra from the robot.
 
-    ``blacklist``: (x, y, radius) discs whose centroids are dropped.
+    ``blacklist``: (x, y, radius) discs whose centroids are dropped. ``detector_points``: frontier points
+    from other detectors (RRT) to cluster with (or, without ``use_grid``, instead of) the grid's
+    frontier cells. ``origin_filter``: the original's drop of centroids with |x| + |y| < 0.1 (parity).
     """
     c = config or FrontierConfig()
-    pts = frontier_points(grid)
+    pts = frontier_points(grid) if use_grid else np.zeros((0, 2))
+    if detector_points is not None and len(detector_points):
+        pts = np.vstack([pts, detector_points])
     if clustering == "components":
         clusters = connected_frontiers(grid, c.min_cluster_cells)
     else:
@@ -85,6 +92,9 @@ def find_candidates(
     out: list[Candidate] = []
     for k, cl in enumerate(clusters):
         x, y = float(cl.centre[0]), float(cl.centre[1])
+        if origin_filter and abs(x) + abs(y) < 0.1:
+            dropped["origin"] = dropped.get("origin", 0) + 1
+            continue
         if cl.size < c.min_cluster_cells:
             dropped["small"] += 1
             continue

@@ -34,6 +34,7 @@ from explorl.core.types import Pose2, compose_poses, wrap_angle
 from explorl.decision.base import Candidate, DecisionContext, FrontierSelector
 from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
 from explorl.decision.heuristics import make_selector
+from explorl.frontiers.rrt import RrtDetector
 from explorl.navigation.costmap import CostmapConfig, build_costmap
 from explorl.navigation.follower import FollowerConfig, PathFollower
 from explorl.navigation.planner import Planner
@@ -101,6 +102,17 @@ class EpisodeConfig:
     decide_every_s: float | None = None
     """re-decide at this period even while driving [s]; None = blocking goals, as the original"""
     coverage_every_s: float = 1.0
+    detectors: tuple[str, ...] = ("grid",)
+    """frontier detectors: 'grid' and/or 'rrt' (global + local RRT, points of the last
+    ``detector_window_s`` clustered with the grid's)"""
+    detector_window_s: float = 1.0
+    rrt_iterations: int = 25
+    """iterations per detector every ``rrt_period_s`` (50 Hz by default)"""
+    rrt_period_s: float = 0.5
+    """the RRT detectors run this often (the map changes at the mapping rate, 2 Hz) [s]"""
+    parity: bool = False
+    """reproduce the original's choices where they differ: the |x| + |y| < 0.1 centroid filter and
+    the always-second-best retry after an abort"""
     lost_recovery: bool = True
     """when SLAM is lost: cancel the goal, turn 180°, drive to the nearby keyframe seeing the most
     landmarks, resume when tracking is back (the original's recovery)"""
@@ -113,6 +125,15 @@ class EpisodeConfig:
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     follower: FollowerConfig = field(default_factory=FollowerConfig)
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
+
+    def __post_init__(self) -> None:
+        from explorl.core.errors import ConfigError
+
+        bad = [d for d in self.detectors if d not in ("grid", "rrt")]
+        if bad or not self.detectors:
+            raise ConfigError(
+                f"EpisodeConfig.detectors: choose from grid, rrt; got {','.join(self.detectors)!r}"
+            )
 
     def budget_for(self, world_name: str) -> float:
         if self.budget_s is not None:
@@ -218,6 +239,17 @@ def run_episode(
     slam = make_slam(world, slam_cfg, odometry=cfg.odometry, sensors=cfg.sensors)
     slam.start(odom.pose, world.spawn)
     sel_rng = make_rng(cfg.seed, "selector")
+    rrts = []
+    if "rrt" in cfg.detectors:
+        start_xy = (0.0, 0.0)  # the map frame's origin is the start pose
+        rrts = [
+            RrtDetector(
+                "global", start_xy, make_rng(cfg.seed, "rrt", "global"), iterations=cfg.rrt_iterations
+            ),
+            RrtDetector("local", start_xy, make_rng(cfg.seed, "rrt", "local"), iterations=cfg.rrt_iterations),
+        ]
+    rrt_hits: list[tuple[float, np.ndarray]] = []
+    last_rrt_t = -math.inf
 
     # coverage: ground-truth free cells reachable from the start, looked up in the estimated grid
     reach = world.reachable_free(0.0)
@@ -287,8 +319,18 @@ def run_episode(
         costmap = build_costmap(grid, obstacles(), cfg.costmap)
         planner = Planner(costmap)
         planner.from_robot(pose.x, pose.y)
+        window = [p for tp, p in rrt_hits if tp >= t - cfg.detector_window_s]
         cset = find_candidates(
-            grid, pose, costmap, planner, selector.clustering, cfg.frontiers, blacklist + exclude
+            grid,
+            pose,
+            costmap,
+            planner,
+            selector.clustering,
+            cfg.frontiers,
+            blacklist + exclude,
+            detector_points=np.vstack(window) if window else None,
+            use_grid="grid" in cfg.detectors or selector.clustering == "components",
+            origin_filter=cfg.parity,
         )
         exclude = []
         last_cset = cset
@@ -307,6 +349,14 @@ def run_episode(
             ctx.landmark_ids, ctx.landmark_xy = slam.landmark_estimates()
         t1 = time.perf_counter()
         idx = selector.select(ctx) if cset.candidates else None
+        if (
+            kind == "retry_second"
+            and idx is not None
+            and ctx.utilities is not None
+            and len(ctx.utilities) > 1
+        ):
+            # the original's bug: after an abort it always sends the second-best centroid
+            idx = int(np.argsort(-np.asarray(ctx.utilities))[1])
         t2 = time.perf_counter()
         last_decision_t = t
         if idx is None:
@@ -364,6 +414,8 @@ def run_episode(
         if moved <= nav.retry_radius_m:
             exclude = [(gx, gy, 0.3)]
             next_kind = "retry"
+            if cfg.parity:
+                next_kind = "retry_second"
         if stuck:
             # the bumper layer: what the robot ran into becomes an obstacle for every later plan
             p = slam.pose
@@ -451,6 +503,21 @@ def run_episode(
         timers.add("robot", t_m - t_s)
         slam.step(t, o, feed, truth=state.pose)
         timers.add("slam", time.perf_counter() - t_m)
+        if (
+            rrts
+            and slam.state is not TrackingState.NOT_INITIALISED
+            and t - last_rrt_t >= cfg.rrt_period_s - 1e-9
+        ):
+            last_rrt_t = t
+            t_r = time.perf_counter()
+            g_now = slam.occupancy.to_gridmap()
+            for det in rrts:
+                found = det.step(g_now, (slam.pose.x, slam.pose.y))
+                if len(found):
+                    rrt_hits.append((t, found))
+            while rrt_hits and rrt_hits[0][0] < t - cfg.detector_window_s:
+                rrt_hits.pop(0)
+            timers.add("rrt", time.perf_counter() - t_r)
         # -- navigation checks -----------------------------------------------------------------------
         if t - last_lidar_t >= lidar_every - 1e-9:
             t_l = time.perf_counter()
