@@ -24,7 +24,7 @@ complement on the few real nodes it touches (no factorisation per candidate).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba as nb
 import numpy as np
@@ -75,7 +75,25 @@ class RealGraph:
     incidence: np.ndarray
     """bool [K, M]: keyframe k observes landmark column m"""
     lm_ids: np.ndarray
+    """sorted landmark ids (columns of ``incidence``)"""
     lm_xy: np.ndarray
+    lm_gxy: np.ndarray | None = None
+    """landmark positions in the grid frame of the decision's map (set once per decision)"""
+    inv_cols: dict[int, np.ndarray] = field(default_factory=dict)
+    """columns of the reduced Laplacian's inverse, by real node, computed once per decision"""
+
+    def inverse_block(self, nodes: list[int]) -> np.ndarray:
+        """(L_red^-1)[nodes, nodes] for real nodes >= 1, solving only for columns not seen yet."""
+        missing = [v for v in nodes if v not in self.inv_cols]
+        if missing:
+            assert self.chol is not None
+            e = np.zeros((self.n - 1, len(missing)))
+            e[np.array(missing) - 1, np.arange(len(missing))] = 1.0
+            cols = sla.cho_solve(self.chol, e, check_finite=False)
+            for a, v in enumerate(missing):
+                self.inv_cols[v] = cols[:, a]
+        rows = np.array(nodes) - 1
+        return np.column_stack([self.inv_cols[v][rows] for v in nodes])
 
 
 def _last_edge_information(graph: CovisibilityGraph, which: str) -> np.ndarray:
@@ -111,11 +129,14 @@ def prepare_graph(
         except np.linalg.LinAlgError:
             logdet = -math.inf
     last_info = _last_edge_information(graph, last_edge)
-    col = {int(i): k for k, i in enumerate(lm_ids.tolist())}
     inc = np.zeros((n, len(lm_ids)), dtype=bool)
-    for k, ids in enumerate(keyframe_landmarks[:n]):
-        cols = [col[i] for i in ids.tolist() if i in col]
-        inc[k, cols] = True
+    if len(lm_ids) and n:
+        rows = [np.full(len(ids), k, dtype=np.int64) for k, ids in enumerate(keyframe_landmarks[:n])]
+        all_ids = np.concatenate(list(keyframe_landmarks[:n]))
+        all_rows = np.concatenate(rows)
+        cols = np.searchsorted(lm_ids, all_ids)
+        ok = (cols < len(lm_ids)) & (lm_ids[np.minimum(cols, len(lm_ids) - 1)] == all_ids)
+        inc[all_rows[ok], cols[ok]] = True
     return RealGraph(n, logdet, chol, last_info, graph.poses.copy(), inc, lm_ids, lm_xy)
 
 
@@ -172,12 +193,19 @@ def _visible_short(
 
 
 def visible_landmarks(
-    grid: GridMap, solid: np.ndarray, pose: np.ndarray, lm_xy: np.ndarray, config: DoptConfig
+    grid: GridMap,
+    solid: np.ndarray,
+    pose: np.ndarray,
+    lm_xy: np.ndarray,
+    config: DoptConfig,
+    gxy: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Column indices of the landmarks a hallucinated keyframe at ``pose`` would see."""
+    """Column indices of the landmarks a hallucinated keyframe at ``pose`` would see (``gxy``: the
+    landmarks already in grid coordinates)."""
     if len(lm_xy) == 0:
         return np.zeros(0, dtype=np.int64)
-    gxy = np.ascontiguousarray(np.column_stack(grid.world_to_grid(lm_xy[:, 0], lm_xy[:, 1])))
+    if gxy is None:
+        gxy = np.ascontiguousarray(np.column_stack(grid.world_to_grid(lm_xy[:, 0], lm_xy[:, 1])))
     gx, gy = grid.grid_point(float(pose[0]), float(pose[1]))
     heading = float(pose[2]) - grid.origin[2]
     out = np.empty(len(lm_xy), dtype=np.int64)
@@ -248,7 +276,11 @@ def hallucinate(
         prev = k_real + j
     if len(real.lm_xy) and k_real:
         for j in range(h):
-            vis = visible_landmarks(grid, solid, nodes[j], real.lm_xy, cfg)
+            if real.lm_gxy is None:
+                real.lm_gxy = np.ascontiguousarray(
+                    np.column_stack(grid.world_to_grid(real.lm_xy[:, 0], real.lm_xy[:, 1]))
+                )
+            vis = visible_landmarks(grid, solid, nodes[j], real.lm_xy, cfg, real.lm_gxy)
             if len(vis) < cfg.n_min:
                 continue
             shared = real.incidence[:, vis]  # [K, V]
@@ -300,10 +332,7 @@ def _log_trees_with(real: RealGraph, h: int, edges: list[tuple[int, int, float, 
                 d[pos[u]] += w
     logdet = real.logdet
     if r:
-        e = np.zeros((k - 1, r))
-        e[np.array(touched) - 1, np.arange(r)] = 1.0
-        assert real.chol is not None
-        s = sla.cho_solve(real.chol, e, check_finite=False)[np.array(touched) - 1]
+        s = real.inverse_block(touched)
         m1 = np.eye(r) + d[:, None] * s
         sign, ld = np.linalg.slogdet(m1)
         if sign <= 0:

@@ -75,6 +75,10 @@ class NavigationConfig:
     """a lidar hit this close to the next 1.5 m of path blocks it [m]"""
     recovery_turn_rate_rps: float = 0.3
     """turn rate of the SLAM-lost recovery (below the camera's 0.35 rad/s blur onset) [rad/s]"""
+    escape_m: float = 0.3
+    """the planner may cross inscribed cells this close to the robot [m]"""
+    clearing_escape_m: float = 0.6
+    """... and this close when every candidate was unreachable (after clearing the bumper layer) [m]"""
     recovery_grace_m: float = 1.5
     """no new recovery until the robot has driven this far since the last one [m]: a goal beyond a blank
     wall would otherwise loop (turn to it, get lost, turn back, relocalise, turn to it...)"""
@@ -292,6 +296,7 @@ def run_episode(
     rec_follower: PathFollower | None = None
     recoveries = 0
     recovered = 0
+    clearings_used = [0]
     last_recovery_odo = -math.inf
     next_kind = "decide"
     abort_reasons: dict[str, int] = {}
@@ -315,23 +320,34 @@ def run_episode(
         t0 = time.perf_counter()
         stuck_since = None
         pose = slam.pose
+        nonlocal contacts
         grid = slam.occupancy_map()
-        costmap = build_costmap(grid, obstacles(), cfg.costmap)
-        planner = Planner(costmap)
-        planner.from_robot(pose.x, pose.y)
         window = [p for tp, p in rrt_hits if tp >= t - cfg.detector_window_s]
-        cset = find_candidates(
-            grid,
-            pose,
-            costmap,
-            planner,
-            selector.clustering,
-            cfg.frontiers,
-            blacklist + exclude,
-            detector_points=np.vstack(window) if window else None,
-            use_grid="grid" in cfg.detectors or selector.clustering == "components",
-            origin_filter=cfg.parity,
-        )
+
+        def candidates_on(obstacle_xy: np.ndarray, escape_m: float) -> CandidateSet:
+            costmap = build_costmap(grid, obstacle_xy, cfg.costmap)
+            planner = Planner(costmap, escape_m=escape_m)
+            planner.from_robot(pose.x, pose.y)
+            return find_candidates(
+                grid,
+                pose,
+                costmap,
+                planner,
+                selector.clustering,
+                cfg.frontiers,
+                blacklist + exclude,
+                detector_points=np.vstack(window) if window else None,
+                use_grid="grid" in cfg.detectors or selector.clustering == "components",
+                origin_filter=cfg.parity,
+            )
+
+        cset = candidates_on(obstacles(), nav.escape_m)
+        if not cset.candidates and cset.dropped.get("unreachable", 0):
+            # boxed in by its own costmap: clear the bumper layer and allow a longer escape through the
+            # inflation (move_base's clearing recovery)
+            contacts = []
+            cset = candidates_on(lidar_xy, nav.clearing_escape_m)
+            clearings_used[0] += 1
         exclude = []
         last_cset = cset
         needs_graph = getattr(selector, "needs_graph", False)
@@ -626,6 +642,7 @@ def run_episode(
         "goals_reached": reached_goals,
         "aborts": aborts,
         "recoveries": recoveries,
+        "costmap_clearings": clearings_used[0],
         "recovered": recovered,
         "abort_reasons": abort_reasons,
         "decision_ms_median": float(np.median(dms)) if len(dms) else None,

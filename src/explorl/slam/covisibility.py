@@ -123,11 +123,16 @@ class CovisibilityGraph:
 
 def weighted_laplacian(n: int, edges: list[tuple[int, int, float]]) -> np.ndarray:
     lap = np.zeros((n, n))
-    for i, j, w in edges:
-        lap[i, j] -= w
-        lap[j, i] -= w
-        lap[i, i] += w
-        lap[j, j] += w
+    if not edges:
+        return lap
+    arr = np.asarray(edges, dtype=np.float64).reshape(-1, 3)
+    i = arr[:, 0].astype(np.int64)
+    j = arr[:, 1].astype(np.int64)
+    w = arr[:, 2]
+    np.add.at(lap, (i, j), -w)
+    np.add.at(lap, (j, i), -w)
+    np.add.at(lap, (i, i), w)
+    np.add.at(lap, (j, j), w)
     return lap
 
 
