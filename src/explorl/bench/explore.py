@@ -46,13 +46,28 @@ def run_many(
         return [m for m in out if m is not None]
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-        futs = {pool.submit(run_one, c): i for i, c in enumerate(configs)}
-        for f in as_completed(futs):
-            out[futs[f]] = f.result()
-            if on_done:
-                on_done(out[futs[f]])  # type: ignore[arg-type]
+    # one BLAS / numba thread per worker: with a thread per core in every worker the workers fight
+    # over the cores, and the ExplORB decisions (Cholesky of the pose graph) ran 5-10x slower
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        os.environ[k] = "1"
+    try:
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futs = {pool.submit(run_one, c): i for i, c in enumerate(configs)}
+            for f in as_completed(futs):
+                out[futs[f]] = f.result()
+                if on_done:
+                    on_done(out[futs[f]])  # type: ignore[arg-type]
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     return [m for m in out if m is not None]
+
+
+_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
 
 def mean_ci(values: Iterable[float], level: float = 0.95) -> tuple[float, float]:
