@@ -151,7 +151,11 @@ def explore_command(
                 ),
                 ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
                 ("SLAM-lost recoveries", f"{m['recoveries']} ({m['recovered']} back on track)"),
-                ("wall time", f"{m['wall_time']:.2f} s ({m['real_time_factor']:.0f}x real time)"),
+                (
+                    "wall time",
+                    f"{m['wall_time']:.2f} s ({m['real_time_factor']:.0f}x real time"
+                    + (", drawing the GIF frames included)" if gif else ")"),
+                ),
                 ("written to", str(folder)),
             ],
         )

@@ -94,6 +94,19 @@ def demo(
         slam_command(
             world="aws_house", duration=600.0, out=out / "slam_aws_house", seed=seed, workspace=workspace
         )
+        explore_command(
+            world="aws_house",
+            selector="nearest",
+            out=out / "explore_aws_house",
+            budget=None,
+            perfect_slam=False,
+            decide_every=None,
+            gif=True,
+            detectors="grid",
+            parity=False,
+            seed=seed,
+            workspace=workspace,
+        )
         console.print(f"demo output in {out}")
 
 
