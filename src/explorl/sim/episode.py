@@ -598,7 +598,7 @@ def run_episode(
                     cs.candidates if cs is not None else [],
                     None if follower is None else follower.goal.copy(),
                     None if follower is None else follower.path,
-                    slam._kf_est.view.copy(),
+                    slam.keyframe_estimates.copy(),
                     cov_v[-1] if cov_v else 0.0,
                     slam.state.value,
                 )
@@ -671,7 +671,7 @@ def _keyframe_goal(
     slam: Slam, obstacles: np.ndarray, cfg: EpisodeConfig, nav: NavigationConfig
 ) -> PathFollower | None:
     """A path to the keyframe within ``recovery_keyframe_radius_m`` that observed the most landmarks."""
-    poses = slam._kf_est.view
+    poses = slam.keyframe_estimates
     if len(poses) == 0:
         return None
     p = slam.pose

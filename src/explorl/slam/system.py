@@ -162,6 +162,11 @@ class Slam:
     def n_keyframes(self) -> int:
         return self._kf_est.n
 
+    @property
+    def keyframe_estimates(self) -> np.ndarray:
+        """[K, 3] keyframe estimates as of the last read-back (no refresh; a view, do not modify)."""
+        return self._kf_est.view
+
     def keyframe_poses(self) -> np.ndarray:
         """[K, 3] keyframe estimates (map frame)."""
         self.refresh()
