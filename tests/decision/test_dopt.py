@@ -27,6 +27,7 @@ from explorl.world.gridmap import GridMap
 
 def _brute_force_trees(n: int, edges: list[tuple[int, int, float]]) -> float:
     """Sum over every spanning tree of the product of its edge weights (enumerate n-1 edge subsets)."""
+
     def find(parent: list[int], a: int) -> int:
         while parent[a] != a:
             parent[a] = parent[parent[a]]
