@@ -151,3 +151,15 @@ def test_bench_explore_small(tmp_path):
 def test_bench_explore_rejects_bad_seeds(tmp_path):
     r = runner.invoke(app, ["bench", "explore", "--seeds", "a-b", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "--seeds" in r.output
+
+
+def test_explore_any_map_server_yaml(tmp_path):
+    r = runner.invoke(app, ["maps", "export", "house:3", "--out", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    out = tmp_path / "ep"
+    r = runner.invoke(
+        app, ["explore", "--world", str(tmp_path / "m" / "map.yaml"), "--budget", "30", "--out", str(out)]
+    )
+    assert r.exit_code == 0, r.output
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["exploration_time"] == 30.0 and m["coverage"] > 0.0
