@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from explorl.core.config import RobotConfig
@@ -59,13 +60,8 @@ class PathFollower:
     def command(self, pose: Pose2) -> tuple[float, float]:
         """(v, w) for the current pose estimate."""
         c = self.config
-        # advance the progress index to the closest path point within the next few metres
-        hi = int(np.searchsorted(self._s, self._s[self._index] + 2.0))
-        window = self.path[self._index : max(hi, self._index + 1) + 1]
-        d2 = (window[:, 0] - pose.x) ** 2 + (window[:, 1] - pose.y) ** 2
-        self._index += int(np.argmin(d2))
-        target_s = self._s[self._index] + c.lookahead_m
-        j = min(int(np.searchsorted(self._s, target_s)), len(self.path) - 1)
+        # advance the progress index to the closest path point within the next 2 m; carrot ahead of it
+        self._index, j = _progress_and_carrot(self.path, self._s, self._index, pose.x, pose.y, c.lookahead_m)
         tx, ty = self.path[j]
         err = wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.yaw)
         w_max = self.robot.max_angular_speed_rps
@@ -80,9 +76,46 @@ class PathFollower:
         """Whether any obstacle point [N, 2] lies within ``clearance_m`` of the next ``horizon_m`` of path."""
         if len(points) == 0:
             return False
-        hi = int(np.searchsorted(self._s, self._s[self._index] + horizon_m))
-        ahead = self.path[self._index : hi + 1]
-        if len(ahead) == 0:
-            return False
-        d2 = ((ahead[:, None, :] - points[None, :, :]) ** 2).sum(-1)
-        return bool(d2.min() < clearance_m * clearance_m)
+        return bool(
+            _blocked(self.path, self._s, self._index, np.ascontiguousarray(points), clearance_m, horizon_m)
+        )
+
+
+@nb.njit(cache=True, nogil=True)
+def _progress_and_carrot(
+    path: np.ndarray, s: np.ndarray, index: int, x: float, y: float, lookahead: float
+) -> tuple[int, int]:
+    n = path.shape[0]
+    limit = s[index] + 2.0
+    best, best_d = index, 1e300
+    k = index
+    while k < n:
+        d = (path[k, 0] - x) ** 2 + (path[k, 1] - y) ** 2
+        if d < best_d:
+            best, best_d = k, d
+        if s[k] >= limit:
+            break
+        k += 1
+    target = s[best] + lookahead
+    j = best
+    while j < n - 1 and s[j] < target:
+        j += 1
+    return best, j
+
+
+@nb.njit(cache=True, nogil=True)
+def _blocked(
+    path: np.ndarray, s: np.ndarray, index: int, pts: np.ndarray, clearance: float, horizon: float
+) -> bool:
+    c2 = clearance * clearance
+    limit = s[index] + horizon
+    k = index
+    while k < path.shape[0]:
+        px, py = path[k, 0], path[k, 1]
+        for i in range(pts.shape[0]):
+            if (pts[i, 0] - px) ** 2 + (pts[i, 1] - py) ** 2 < c2:
+                return True
+        if s[k] >= limit:
+            break
+        k += 1
+    return False
