@@ -34,6 +34,11 @@ class SlamBenchResult:
                 f"{s.optimisation_updates} updates ({s.optimisation_total_s:.2f} s in all)",
                 f"median {s.optimisation_median_ms:.2f} ms, p95 {s.optimisation_p95_ms:.2f} ms",
             ),
+            (
+                "  optimisation per keyframe",
+                f"{s.keyframes} keyframes",
+                f"{1e3 * s.optimisation_total_s / max(s.keyframes, 1):.2f} ms",
+            ),
             ("  map rebuild", f"{self.scans} scans", f"{self.full_rebuild_ms:.1f} ms"),
             ("wall time, perfect localisation", f"{p.keyframes} keyframes", f"{p.wall_seconds:.2f} s"),
             ("  real-time factor", "", f"{p.real_time_factor:,.0f}x"),
