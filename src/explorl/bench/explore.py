@@ -143,3 +143,15 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
             )
         )
     return out
+
+
+def run_one_with_records(cfg: EpisodeConfig) -> tuple[dict[str, Any], list[Any], dict[str, Any]]:
+    """One episode's metrics, its decision rows and its config (for ``explorl dataset collect``)."""
+    from dataclasses import asdict
+
+    from explorl.sim.episode import decision_rows
+
+    res = run_episode(cfg)
+    m = dict(res.metrics)
+    m.pop("config", None)
+    return m, decision_rows(res), asdict(cfg)

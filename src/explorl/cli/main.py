@@ -9,6 +9,7 @@ import typer
 
 from explorl import __version__
 from explorl.cli import bench as bench_cmd
+from explorl.cli import dataset as dataset_cmd
 from explorl.cli import maps as maps_cmd
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
@@ -30,6 +31,7 @@ app = typer.Typer(
 )
 app.add_typer(maps_cmd.app, name="maps")
 app.add_typer(bench_cmd.app, name="bench")
+app.add_typer(dataset_cmd.app, name="dataset")
 app.command("drive")(drive)
 app.command("slam")(slam_command)
 app.command("explore")(explore_command)

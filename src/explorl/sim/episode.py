@@ -45,6 +45,7 @@ from explorl.sim.drive import LiveSensors
 from explorl.sim.slam_drive import make_slam
 from explorl.slam.metrics import ate, map_accuracy
 from explorl.slam.system import Slam, TrackingState
+from explorl.store.db import CandidateRow, DecisionRow
 from explorl.world.gridmap import GridMap
 from explorl.world.registry import load_world
 from explorl.world.world import World
@@ -161,6 +162,9 @@ class DecisionRecord:
     """every candidate's position"""
     utilities: tuple[float, ...] | None = None
     """every candidate's score, when the selector computes them (ExplORB's D-opt utility)"""
+    gains: tuple[float, ...] = ()
+    novelties: tuple[float, ...] = ()
+    path_lengths: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -191,9 +195,47 @@ class EpisodeResult:
     """[N, 3] map frame, one row per second"""
     grid: GridMap
     decisions: list[DecisionRecord]
+    outcomes: dict[int, tuple[str, float, float]]
+    """decision index -> (outcome, travel time [s], newly mapped area [m^2]); outcome is 'reached',
+    'aborted', 'cancelled' (SLAM lost), 'replaced' (a fixed-rate re-decision) or 'unfinished'"""
     world: World
     slam: Slam
     config: EpisodeConfig
+
+
+def decision_rows(result: EpisodeResult) -> list[DecisionRow]:
+    """The episode's decisions with a goal, as store rows (candidates, utilities, outcome)."""
+    rows = []
+    for i, d in enumerate(result.decisions):
+        if d.chosen is None:
+            continue
+        n = len(d.candidate_xy)
+        outcome = result.outcomes.get(i)
+        cands = tuple(
+            CandidateRow(
+                d.candidate_xy[j][0],
+                d.candidate_xy[j][1],
+                None if d.utilities is None else d.utilities[j],
+                d.gains[j] if d.gains else None,
+                d.novelties[j] if d.novelties else None,
+                d.path_lengths[j] if d.path_lengths else None,
+            )
+            for j in range(n)
+        )
+        rows.append(
+            DecisionRow(
+                d.t,
+                d.pose.x,
+                d.pose.y,
+                d.pose.yaw,
+                cands,
+                d.chosen,
+                outcome[0] if outcome else None,
+                outcome[1] if outcome else None,
+                outcome[2] if outcome else None,
+            )
+        )
+    return rows
 
 
 class _Timers:
@@ -300,6 +342,9 @@ def run_episode(
     last_recovery_odo = -math.inf
     next_kind = "decide"
     abort_reasons: dict[str, int] = {}
+    outcomes: dict[int, tuple[str, float, float]] = {}
+    """decision index -> (outcome, travel time [s], newly mapped area [m^2])"""
+    pending: list[float] = []
     reached_goals = 0
     cov_t: list[float] = []
     cov_v: list[float] = []
@@ -403,9 +448,27 @@ def run_episode(
                 kind,
                 tuple((float(c.position[0]), float(c.position[1])) for c in cset.candidates),
                 None if ctx.utilities is None else tuple(float(u) for u in ctx.utilities),
+                tuple(float(c.gain) for c in cset.candidates),
+                tuple(float(c.novelty) for c in cset.candidates),
+                tuple(float(c.path_length) for c in cset.candidates),
             )
         )
+        open_outcome(len(decisions) - 1)
         timers.add("decisions", t2 - t0)
+
+    def known_area() -> float:
+        g = slam.occupancy.to_gridmap()
+        return float(np.count_nonzero(g.data != -1)) * g.resolution**2
+
+    def open_outcome(i: int) -> None:
+        close_outcome("replaced")
+        pending[:] = [i, t, known_area()]
+
+    def close_outcome(what: str) -> None:
+        if pending:
+            i, t_sent, area = pending
+            outcomes[int(i)] = (what, t - float(t_sent), known_area() - float(area))
+            pending.clear()
 
     def _note_failure(gx: float, gy: float) -> None:
         near = [f for f in failures if math.hypot(f[0] - gx, f[1] - gy) <= nav.blacklist_radius_m]
@@ -422,6 +485,7 @@ def run_episode(
         assert follower is not None and goal_sent_at is not None
         aborts += 1
         abort_reasons[reason] = abort_reasons.get(reason, 0) + 1
+        close_outcome("aborted")
         stuck = reason == "stuck"
         gx, gy = float(follower.goal[0]), float(follower.goal[1])
         _note_failure(gx, gy)
@@ -449,6 +513,7 @@ def run_episode(
             grace = robot.state.odometer_m - last_recovery_odo < nav.recovery_grace_m
             if recovery is None and slam.state is TrackingState.LOST and not grace:
                 follower = None
+                close_outcome("cancelled")
                 last_recovery_odo = robot.state.odometer_m
                 recoveries += 1
                 recovery = {"phase": "turn", "yaw": slam.pose.yaw, "turned": 0.0, "t0": t}
@@ -501,6 +566,7 @@ def run_episode(
                 # a reached goal counts towards blacklisting its region too: a frontier that survives
                 # two visits cannot be observed from there (the stop rule stays well defined)
                 _note_failure(float(follower.goal[0]), float(follower.goal[1]))
+                close_outcome("reached")
                 follower = None
                 reached_goals += 1
                 v, w = 0.0, 0.0
@@ -605,6 +671,7 @@ def run_episode(
             )
 
     end_t = t
+    close_outcome("unfinished")
     cov = coverage_now()
     if not cov_t or cov_t[-1] != end_t:
         cov_t.append(end_t)
@@ -661,6 +728,7 @@ def run_episode(
         np.array(traj_est),
         grid,
         decisions,
+        outcomes,
         world,
         slam,
         cfg,

@@ -1,0 +1,110 @@
+"""``explorl dataset``: decision records in the workspace store, and the original CSV layout."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from explorl.cli.common import DEFAULT_WORKSPACE, WorkspaceOpt, console, print_table, user_errors
+
+app = typer.Typer(help="Decision records: collect, import, export, stats.", no_args_is_help=True)
+
+
+def _store(workspace: Path):  # type: ignore[no-untyped-def]
+    from explorl.store.db import Store
+
+    return Store(Path(workspace) / "explorl.db")
+
+
+@app.command("collect")
+def collect(
+    world: Annotated[str, typer.Option("--world", help="world spec")] = "aws_house",
+    runs: Annotated[int, typer.Option(help="episodes (seeds 0..RUNS-1 after --first-seed)", min=1)] = 20,
+    selector: Annotated[str, typer.Option(help="selector whose decisions are recorded")] = "explorb",
+    first_seed: Annotated[int, typer.Option(help="seed of the first run")] = 0,
+    dataset: Annotated[str | None, typer.Option(help="dataset name (default WORLD/RUNS)")] = None,
+    jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each."""
+    with user_errors():
+        import multiprocessing as mp
+        import os
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        from explorl.bench.explore import _THREAD_VARS, run_one_with_records
+        from explorl.decision.heuristics import make_selector
+        from explorl.sim.episode import EpisodeConfig
+        from explorl.world.registry import load_world
+
+        make_selector(selector)
+        w = load_world(world, workspace=workspace)
+        name = dataset or f"{w.name}/{runs}"
+        cfgs = [EpisodeConfig(world=world, selector=selector, seed=first_seed + k) for k in range(runs)]
+        done = 0
+        with _store(workspace) as store, console.status(f"collecting {runs} runs of {selector} on {w.name}"):
+            n_jobs = jobs or os.cpu_count() or 1
+            for k in _THREAD_VARS:
+                os.environ.setdefault(k, "1")
+            with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as pool:
+                futs = [pool.submit(run_one_with_records, c) for c in cfgs]
+                for f in as_completed(futs):
+                    m, rows, cfg = f.result()
+                    store.add_episode(
+                        world=w.name,
+                        selector=selector,
+                        seed=m["seed"],
+                        dataset=name,
+                        decisions=rows,
+                        config=cfg,
+                        metrics=m,
+                    )
+                    done += 1
+        console.print(f"stored {done} episodes as dataset {name!r} in {Path(workspace) / 'explorl.db'}")
+
+
+@app.command("import")
+def import_(
+    folder: Annotated[Path, typer.Argument(help="an original train_data/<env> folder with <N>/ subfolders")],
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Import the original CSV layout: each <N>/ subfolder becomes dataset <env>/<N>."""
+    with user_errors():
+        from explorl.store.original_csv import import_folder
+
+        with _store(workspace) as store:
+            added = import_folder(store, folder)
+        print_table("imported", ["dataset", "runs"], [(k, str(v)) for k, v in added.items()])
+
+
+@app.command("export")
+def export(
+    dataset: Annotated[str, typer.Option(help="dataset name, e.g. aws_house/20")],
+    out: Annotated[Path, typer.Option(help="root folder; files go to OUT/<env>/<N>/")],
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Write a dataset in the original CSV layout."""
+    with user_errors():
+        from explorl.store.original_csv import export_dataset
+
+        with _store(workspace) as store:
+            paths = export_dataset(store, dataset, out)
+        console.print(f"wrote {len(paths)} files to {paths[0].parent if paths else out}")
+
+
+@app.command("stats")
+def stats(workspace: WorkspaceOpt = DEFAULT_WORKSPACE) -> None:
+    """Datasets in the store: runs, decisions, completions."""
+    with user_errors():
+        with _store(workspace) as store:
+            rows = []
+            for name, n in store.datasets().items():
+                eps = store.episodes(name)
+                decisions = sum(len(store.decisions(e.id)) for e in eps)
+                done = sum(1 for e in eps if e.completed)
+                times = [e.exploration_time for e in eps if e.exploration_time is not None]
+                mean_t = f"{sum(times) / len(times):.0f} s" if times else "-"
+                rows.append((name, str(n), str(decisions), f"{done}/{n}" if times else "-", mean_t))
+        print_table("datasets", ["dataset", "runs", "decisions", "completed", "mean time"], rows)

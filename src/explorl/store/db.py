@@ -1,0 +1,252 @@
+"""The workspace's SQLite store of episodes and their decisions (``explorl-runs/explorl.db``).
+
+One episode with all its decisions and candidates is written in one transaction, so an interrupted
+run leaves the database as it was before that episode. Foreign keys cascade: deleting an episode
+deletes its decisions and candidates.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sqlite3
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from explorl.core.errors import ExplorlError
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS episodes (
+    id INTEGER PRIMARY KEY,
+    dataset TEXT,
+    world TEXT NOT NULL,
+    seed INTEGER,
+    selector TEXT NOT NULL,
+    config_hash TEXT,
+    config_json TEXT,
+    created REAL,
+    exploration_time REAL,
+    completed INTEGER,
+    metrics_json TEXT
+);
+CREATE TABLE IF NOT EXISTS decisions (
+    id INTEGER PRIMARY KEY,
+    episode_id INTEGER NOT NULL REFERENCES episodes(id) ON DELETE CASCADE,
+    k INTEGER NOT NULL,
+    t REAL,
+    x REAL, y REAL, qx REAL, qy REAL, qz REAL, qw REAL,
+    chosen INTEGER,
+    outcome TEXT,
+    travel_s REAL,
+    new_area_m2 REAL
+);
+CREATE TABLE IF NOT EXISTS candidates (
+    decision_id INTEGER NOT NULL REFERENCES decisions(id) ON DELETE CASCADE,
+    idx INTEGER NOT NULL,
+    x REAL, y REAL, utility REAL, gain REAL, novelty REAL, path_length REAL,
+    PRIMARY KEY (decision_id, idx)
+);
+CREATE INDEX IF NOT EXISTS decisions_by_episode ON decisions(episode_id, k);
+CREATE INDEX IF NOT EXISTS episodes_by_dataset ON episodes(dataset);
+"""
+
+
+@dataclass(frozen=True)
+class CandidateRow:
+    x: float
+    y: float
+    utility: float | None = None
+    gain: float | None = None
+    novelty: float | None = None
+    path_length: float | None = None
+
+
+@dataclass(frozen=True)
+class DecisionRow:
+    t: float
+    x: float
+    y: float
+    yaw: float
+    candidates: tuple[CandidateRow, ...]
+    chosen: int | None
+    outcome: str | None = None
+    """'reached' | 'aborted' | 'cancelled' | 'replaced' | 'unfinished' | None (imported)"""
+    travel_s: float | None = None
+    new_area_m2: float | None = None
+
+    @property
+    def quaternion(self) -> tuple[float, float, float, float]:
+        """(qx, qy, qz, qw) of the planar heading."""
+        return 0.0, 0.0, math.sin(self.yaw / 2), math.cos(self.yaw / 2)
+
+    @property
+    def best(self) -> int | None:
+        """Index of the highest-utility candidate (None without utilities)."""
+        us = [c.utility for c in self.candidates]
+        if not us or any(u is None for u in us):
+            return None
+        return max(range(len(us)), key=lambda i: us[i])  # type: ignore[arg-type,return-value]
+
+
+@dataclass(frozen=True)
+class EpisodeRow:
+    id: int
+    dataset: str | None
+    world: str
+    seed: int | None
+    selector: str
+    config_hash: str | None
+    exploration_time: float | None
+    completed: bool | None
+    metrics: dict[str, Any] = field(default_factory=dict)
+
+
+def config_hash(config: dict[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+class Store:
+    """A SQLite file; open with ``Store(path)`` (created if missing), close with ``close()``."""
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self._db = sqlite3.connect(str(self.path), isolation_level=None)
+            self._db.execute("PRAGMA foreign_keys = ON")
+            self._db.execute("PRAGMA journal_mode = WAL")
+            self._db.executescript(SCHEMA)
+        except sqlite3.DatabaseError as exc:
+            raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    @contextmanager
+    def transaction(self) -> Iterator[sqlite3.Connection]:
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            yield self._db
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
+
+    def add_episode(
+        self,
+        *,
+        world: str,
+        selector: str,
+        decisions: list[DecisionRow],
+        seed: int | None = None,
+        dataset: str | None = None,
+        config: dict[str, Any] | None = None,
+        metrics: dict[str, Any] | None = None,
+    ) -> int:
+        """Write an episode with all its decisions in one transaction; returns its id."""
+        m = metrics or {}
+        with self.transaction() as db:
+            cur = db.execute(
+                "INSERT INTO episodes (dataset, world, seed, selector, config_hash, config_json, created,"
+                " exploration_time, completed, metrics_json) VALUES (?,?,?,?,?,?,?,?,?,?)",
+                (
+                    dataset,
+                    world,
+                    seed,
+                    selector,
+                    config_hash(config) if config else None,
+                    json.dumps(config, default=str) if config else None,
+                    time.time(),
+                    m.get("exploration_time"),
+                    None if "completed" not in m else int(bool(m["completed"])),
+                    json.dumps({k: v for k, v in m.items() if k != "config"}, default=str) if m else None,
+                ),
+            )
+            ep = int(cur.lastrowid or 0)
+            for k, d in enumerate(decisions):
+                qx, qy, qz, qw = d.quaternion
+                cur = db.execute(
+                    "INSERT INTO decisions (episode_id, k, t, x, y, qx, qy, qz, qw, chosen, outcome,"
+                    " travel_s, new_area_m2) VALUES (?,?,?,?,?,?,?,?,?,?,?,?,?)",
+                    (ep, k, d.t, d.x, d.y, qx, qy, qz, qw, d.chosen, d.outcome, d.travel_s, d.new_area_m2),
+                )
+                did = int(cur.lastrowid or 0)
+                db.executemany(
+                    "INSERT INTO candidates (decision_id, idx, x, y, utility, gain, novelty, path_length)"
+                    " VALUES (?,?,?,?,?,?,?,?)",
+                    [
+                        (did, i, c.x, c.y, c.utility, c.gain, c.novelty, c.path_length)
+                        for i, c in enumerate(d.candidates)
+                    ],
+                )
+        return ep
+
+    def episodes(self, dataset: str | None = None) -> list[EpisodeRow]:
+        q = "SELECT id, dataset, world, seed, selector, config_hash, exploration_time, completed,"
+        q += " metrics_json FROM episodes"
+        q += (" WHERE dataset = ?" if dataset is not None else "") + " ORDER BY id"
+        rows = self._db.execute(q, (dataset,) if dataset is not None else ()).fetchall()
+        return [
+            EpisodeRow(
+                r[0],
+                r[1],
+                r[2],
+                r[3],
+                r[4],
+                r[5],
+                r[6],
+                None if r[7] is None else bool(r[7]),
+                json.loads(r[8]) if r[8] else {},
+            )
+            for r in rows
+        ]
+
+    def decisions(self, episode_id: int) -> list[DecisionRow]:
+        rows = self._db.execute(
+            "SELECT id, t, x, y, qz, qw, chosen, outcome, travel_s, new_area_m2 FROM decisions"
+            " WHERE episode_id = ? ORDER BY k",
+            (episode_id,),
+        ).fetchall()
+        out = []
+        for did, t, x, y, qz, qw, chosen, outcome, travel, area in rows:
+            cands = self._db.execute(
+                "SELECT x, y, utility, gain, novelty, path_length FROM candidates WHERE decision_id = ?"
+                " ORDER BY idx",
+                (did,),
+            ).fetchall()
+            out.append(
+                DecisionRow(
+                    t,
+                    x,
+                    y,
+                    2.0 * math.atan2(qz, qw),
+                    tuple(CandidateRow(*c) for c in cands),
+                    chosen,
+                    outcome,
+                    travel,
+                    area,
+                )
+            )
+        return out
+
+    def datasets(self) -> dict[str, int]:
+        rows = self._db.execute(
+            "SELECT dataset, COUNT(*) FROM episodes WHERE dataset IS NOT NULL"
+            " GROUP BY dataset ORDER BY dataset"
+        ).fetchall()
+        return {r[0]: int(r[1]) for r in rows}
+
+    def delete_dataset(self, dataset: str) -> int:
+        with self.transaction() as db:
+            return int(db.execute("DELETE FROM episodes WHERE dataset = ?", (dataset,)).rowcount)

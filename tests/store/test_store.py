@@ -1,0 +1,170 @@
+"""The SQLite store and the original CSV layout."""
+
+from __future__ import annotations
+
+import json
+import math
+import sqlite3
+
+import pytest
+from typer.testing import CliRunner
+
+from explorl.cli.main import app
+from explorl.store import CandidateRow, DecisionRow, Store
+from explorl.store.original_csv import (
+    DatasetFormatError,
+    export_dataset,
+    format_row,
+    import_folder,
+    parse_row,
+    read_file,
+    write_file,
+)
+
+
+def _decision(n: int = 3, chosen: int = 1, yaw: float = 0.7) -> DecisionRow:
+    cands = tuple(CandidateRow(1.0 + i, -2.0 + 0.5 * i, 100.0 + 10 * i, 1.5, 0.3, 2.0 + i) for i in range(n))
+    return DecisionRow(12.5, 0.25, -1.5, yaw, cands, chosen, "reached", 20.0, 3.5)
+
+
+def test_store_round_trip(tmp_path) -> None:
+    with Store(tmp_path / "x.db") as store:
+        ep = store.add_episode(
+            world="aws_house",
+            selector="explorb",
+            seed=3,
+            dataset="aws_house/2",
+            decisions=[_decision(), _decision(2, 0)],
+            config={"a": 1},
+            metrics={"completed": True, "exploration_time": 500.0},
+        )
+        back = store.decisions(ep)
+        assert len(back) == 2
+        assert back[0] == _decision()  # every field, heading through the quaternion
+        (e,) = store.episodes("aws_house/2")
+        assert e.completed is True and e.exploration_time == 500.0 and e.seed == 3 and e.config_hash
+        assert store.datasets() == {"aws_house/2": 1}
+
+
+def test_a_failed_episode_write_leaves_nothing(tmp_path) -> None:
+    with Store(tmp_path / "x.db") as store:
+        store.add_episode(world="w", selector="s", decisions=[_decision()], dataset="d")
+        bad = DecisionRow(1.0, 0.0, 0.0, 0.0, (CandidateRow(1.0, 1.0),), 0)
+        # a candidate with a non-numeric coordinate fails inside the transaction
+        broken = DecisionRow(1.0, 0.0, 0.0, 0.0, (CandidateRow(object(), 1.0),), 0)  # type: ignore[arg-type]
+        with pytest.raises(sqlite3.Error):
+            store.add_episode(world="w", selector="s", decisions=[bad, broken], dataset="d")
+        assert store.datasets() == {"d": 1}
+        assert sum(len(store.decisions(e.id)) for e in store.episodes()) == 1
+
+
+def test_deleting_a_dataset_cascades(tmp_path) -> None:
+    with Store(tmp_path / "x.db") as store:
+        ep = store.add_episode(world="w", selector="s", decisions=[_decision()], dataset="d")
+        assert store.delete_dataset("d") == 1
+        assert store.decisions(ep) == []
+        n = store._db.execute("SELECT COUNT(*) FROM candidates").fetchone()[0]
+        assert n == 0
+
+
+def test_not_a_database(tmp_path) -> None:
+    p = tmp_path / "junk.db"
+    p.write_bytes(b"this is not sqlite" * 100)
+    from explorl.core.errors import ExplorlError
+
+    with pytest.raises(ExplorlError, match=r"junk\.db"):
+        Store(p)
+
+
+def test_original_row_format_round_trip() -> None:
+    d = _decision()
+    line = format_row(d)
+    assert line is not None
+    fields = line.split(";")
+    assert len(fields) == 5
+    assert len(json.loads(fields[2])) == 10 and json.loads(fields[2])[3] == [0.0, 0.0]
+    assert json.loads(fields[3])[3] == [0]
+    assert json.loads(fields[4]) == [2.0, -1.5]  # the chosen centroid
+    qz, qw = json.loads(fields[1])[2:]
+    assert math.isclose(2 * math.atan2(qz, qw), 0.7)
+    back = parse_row(line, "f:1")
+    assert back.chosen == 1 and len(back.candidates) == 3
+    assert [c.utility for c in back.candidates] == [100.0, 110.0, 120.0]
+    assert math.isclose(back.yaw, 0.7)
+
+
+def test_rows_with_fewer_than_two_centroids_are_not_written() -> None:
+    assert format_row(_decision(1, 0)) is None
+
+
+def test_more_than_ten_centroids_keep_the_ten_best(caplog) -> None:
+    d = _decision(12, chosen=0)  # the chosen one has the lowest utility
+    line = format_row(d, "run.csv: ")
+    assert "keeping the 10" in caplog.text
+    back = parse_row(line, "f:1")
+    assert len(back.candidates) == 10
+    assert (back.candidates[back.chosen].x, back.candidates[back.chosen].y) == (1.0, -2.0)
+
+
+@pytest.mark.parametrize(
+    ("line", "message"),
+    [
+        ("[0,0];[0,0,0,1];[]", "expected 5"),
+        ("[0,0];[0,0,0,1];[[1,1]]*10;[[1]]*10;[1,1]", "not a Python literal"),
+        ("[0];[0,0,0,1];" + str([[1, 1]] * 10) + ";" + str([[1]] * 10) + ";[1,1]", "position"),
+        ("[0,0];[0,0,0,1];" + str([[1, 1]] * 9) + ";" + str([[1]] * 9) + ";[1,1]", "10 centroid slots"),
+        (
+            "[0,0];[0,0,0,1];" + str([[1, 1]] * 10) + ";" + str([[1]] * 10) + ";[5,5]",
+            "not one of the centroids",
+        ),
+        ("[0,0];[0,0,0,1];" + str([[0.0, 0.0]] * 10) + ";" + str([[0]] * 10) + ";[0,0]", "no centroid"),
+    ],
+)
+def test_malformed_rows_name_file_and_line(tmp_path, line: str, message: str) -> None:
+    p = tmp_path / "run.csv"
+    good = format_row(_decision())
+    p.write_text(good + "\n" + line + "\n")
+    with pytest.raises(DatasetFormatError, match=rf"run.csv:2: .*{message}"):
+        read_file(p)
+
+
+def test_folder_import_and_export(tmp_path) -> None:
+    root = tmp_path / "train_data" / "aws_house"
+    for n in (1, 2):
+        for k in range(n):
+            write_file(root / str(n) / f"{k:02d}-abcd.csv", [_decision(), _decision(4, 2)])
+    with Store(tmp_path / "x.db") as store:
+        assert import_folder(store, root) == {"aws_house/1": 1, "aws_house/2": 2}
+        paths = export_dataset(store, "aws_house/2", tmp_path / "out")
+        assert [p.parent.name for p in paths] == ["2", "2"] and paths[0].parent.parent.name == "aws_house"
+        assert read_file(paths[0])[1].chosen == 2
+        with pytest.raises(DatasetFormatError, match="dataset 'nope'"):
+            export_dataset(store, "nope", tmp_path / "out")
+    with pytest.raises(DatasetFormatError, match="no <N>/"):
+        import_folder(Store(tmp_path / "y.db"), tmp_path / "out" / "aws_house" / "2")
+
+
+def test_collect_stats_export_from_the_command_line(tmp_path) -> None:
+    runner = CliRunner()
+    ws = str(tmp_path / "ws")
+    r = runner.invoke(
+        app, ["dataset", "collect", "--world", "house:2", "--runs", "2", "--selector", "explorb", "-w", ws]
+    )
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["dataset", "stats", "-w", ws])
+    assert r.exit_code == 0 and "house:2/2" in r.output, r.output
+    with Store(tmp_path / "ws" / "explorl.db") as store:
+        eps = store.episodes("house:2/2")
+        assert len(eps) == 2
+        rows = [d for e in eps for d in store.decisions(e.id)]
+        assert rows and all(
+            d.outcome in ("reached", "aborted", "cancelled", "replaced", "unfinished") for d in rows
+        )
+        scored = [d for d in rows if len(d.candidates) > 1]
+        assert scored and all(d.best == d.chosen for d in scored)  # explorb takes the argmax
+    r = runner.invoke(
+        app, ["dataset", "export", "--dataset", "house:2/2", "--out", str(tmp_path / "o"), "-w", ws]
+    )
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["dataset", "import", str(tmp_path / "missing"), "-w", ws])
+    assert r.exit_code == 2 and "not a folder" in r.output
