@@ -1,0 +1,1 @@
+"""Deep RL frontier selection (the paper's formulation first): state encoding, networks."""
