@@ -1,0 +1,250 @@
+"""The paper's formulation: offline DQN-family training on recorded decisions (reference section 6).
+
+State: 36 floats (:mod:`explorl.rl.encoding`); 10 actions (the sorted candidates); reward 1 when the
+pick equals the recorded best centroid, 0 otherwise, -penalty for a padding slot. This is imitation
+of the recorded choice: with the state sorted by utility, a correct learner converges to "pick sorted
+index 0" when the records come from ``explorb``.
+
+Defaults are the original's (gamma 0.9, epsilon 1 -> 0.1 with a multiplicative 0.01 decay per step,
+100 epochs, target copy every 10 epochs, replay 10,000 (DQN, Dueling DQN) or 1,000 (the double
+variants), batch size 1, penalty 10, Adam 1e-3, MSE). The original's training defects are fixed:
+weights are not reloaded before every step, the reward depends on the chosen action and its own row,
+batches are shaped (B, 36), epsilon decays step by step (the original dropped it to 0.1 after one
+step), transitions never cross run boundaries, terminal
+transitions do not bootstrap, and inputs are normalised (``normalise=False`` for the raw encoding).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from explorl.core.errors import ConfigError, ExplorlError
+from explorl.core.fileio import atomic_write_bytes
+from explorl.rl.encoding import SLOTS, STATE_DIM, encode
+from explorl.rl.networks import ALGOS, make_network, masked_argmax
+from explorl.store.db import DecisionRow
+
+
+@dataclass(frozen=True)
+class PaperConfig:
+    algo: str = "dueling_ddqn"
+    gamma: float = 0.9
+    eps_start: float = 1.0
+    eps_min: float = 0.1
+    eps_decay: float = 0.01
+    """epsilon <- max(eps_min, epsilon * (1 - eps_decay)) after every step (``eps_per="step"``) or every
+    epoch (``eps_per="epoch"``)"""
+    eps_per: str = "step"
+    epochs: int = 100
+    target_every: int = 10
+    """epochs between target-network copies"""
+    replay_size: int | None = None
+    """None: 10,000 for dqn / dueling_dqn, 1,000 for ddqn / dueling_ddqn (the original's)"""
+    batch_size: int = 1
+    penalty: float = 10.0
+    lr: float = 1e-3
+    normalise: bool = True
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ConfigError(f"PaperConfig.algo: unknown {self.algo!r}; choose from {', '.join(ALGOS)}")
+        if self.eps_per not in ("step", "epoch"):
+            raise ConfigError("PaperConfig.eps_per: must be 'step' or 'epoch'")
+        if self.epochs < 1 or self.batch_size < 1 or self.target_every < 1:
+            raise ConfigError("PaperConfig: epochs, batch_size and target_every must be >= 1")
+
+    @property
+    def double(self) -> bool:
+        return self.algo in ("ddqn", "dueling_ddqn")
+
+    @property
+    def replay(self) -> int:
+        if self.replay_size is not None:
+            return self.replay_size
+        return 1000 if self.double else 10000
+
+
+@dataclass
+class Transitions:
+    states: np.ndarray
+    masks: np.ndarray
+    best: np.ndarray
+    """the recorded choice, as an index into the sorted candidates"""
+    next_states: np.ndarray
+    next_masks: np.ndarray
+    done: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.best)
+
+
+def transitions_from_runs(runs: list[list[DecisionRow]], normalise: bool = True) -> Transitions:
+    """Rows with >= 2 candidates and a recorded choice; the next row of the same run is the next state."""
+    s, m, b, ns, nm, dn = [], [], [], [], [], []
+    for run in runs:
+        rows = []
+        for d in run:
+            if len(d.candidates) < 2 or d.chosen is None:
+                continue
+            state, mask, order = encode(d, normalise)
+            if d.chosen not in order:
+                continue
+            rows.append((state, mask, order.index(d.chosen)))
+        for k, (state, mask, best) in enumerate(rows):
+            last = k == len(rows) - 1
+            s.append(state)
+            m.append(mask)
+            b.append(best)
+            ns.append(np.zeros(STATE_DIM, np.float32) if last else rows[k + 1][0])
+            nm.append(np.ones(SLOTS, bool) if last else rows[k + 1][1])
+            dn.append(last)
+    if not s:
+        raise ExplorlError("no training rows: the runs hold no decision with at least two candidates")
+    return Transitions(
+        np.array(s, np.float32),
+        np.array(m, bool),
+        np.array(b, np.int64),
+        np.array(ns, np.float32),
+        np.array(nm, bool),
+        np.array(dn, bool),
+    )
+
+
+@dataclass
+class TrainResult:
+    config: PaperConfig
+    net: nn.Module
+    losses: list[float]
+    """mean MSE loss per epoch"""
+    seconds: float
+    rows: int
+    epsilons: list[float] = field(default_factory=list)
+
+
+def train_paper(
+    data: Transitions, config: PaperConfig | None = None, on_epoch: Callable[[int, float], None] | None = None
+) -> TrainResult:
+    cfg = config or PaperConfig()
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    online = make_network(cfg.algo)
+    target = copy.deepcopy(online)
+    opt = torch.optim.Adam(online.parameters(), lr=cfg.lr)
+    st = torch.from_numpy(data.states)
+    mk = torch.from_numpy(data.masks)
+    nst = torch.from_numpy(data.next_states)
+    nmk = torch.from_numpy(data.next_masks)
+    done = torch.from_numpy(data.done.astype(np.float32))
+    cap = cfg.replay
+    r_idx = np.zeros(cap, np.int64)
+    r_act = np.zeros(cap, np.int64)
+    r_rew = np.zeros(cap, np.float32)
+    n_rep = 0
+    head = 0
+    eps = cfg.eps_start
+    losses: list[float] = []
+    epsilons: list[float] = []
+    t0 = time.perf_counter()
+    loss_fn = nn.MSELoss()
+    for epoch in range(cfg.epochs):
+        total = 0.0
+        for i in range(len(data)):
+            if rng.random() < eps:
+                a = int(rng.integers(SLOTS))  # exploration over every slot, as the original
+            else:
+                with torch.no_grad():
+                    a = int(masked_argmax(online(st[i : i + 1]), mk[i : i + 1])[0])
+            r = -cfg.penalty if not data.masks[i, a] else (1.0 if a == data.best[i] else 0.0)
+            r_idx[head], r_act[head], r_rew[head] = i, a, r
+            head = (head + 1) % cap
+            n_rep = min(n_rep + 1, cap)
+            pick = rng.integers(n_rep, size=cfg.batch_size)
+            bi = torch.from_numpy(r_idx[pick])
+            ba = torch.from_numpy(r_act[pick])
+            br = torch.from_numpy(r_rew[pick])
+            with torch.no_grad():
+                q_next_t = target(nst[bi])
+                if cfg.double:
+                    a_next = masked_argmax(online(nst[bi]), nmk[bi])
+                else:
+                    a_next = masked_argmax(q_next_t, nmk[bi])
+                boot = q_next_t.gather(1, a_next[:, None])[:, 0]
+                y = br + cfg.gamma * (1.0 - done[bi]) * boot
+            q = online(st[bi]).gather(1, ba[:, None])[:, 0]
+            loss = loss_fn(q, y)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += float(loss.detach())
+            if cfg.eps_per == "step":
+                eps = max(cfg.eps_min, eps * (1.0 - cfg.eps_decay))
+        losses.append(total / len(data))
+        epsilons.append(eps)
+        if cfg.eps_per == "epoch":
+            eps = max(cfg.eps_min, eps * (1.0 - cfg.eps_decay))
+        if (epoch + 1) % cfg.target_every == 0:
+            target.load_state_dict(online.state_dict())
+        if on_epoch is not None:
+            on_epoch(epoch, losses[-1])
+    return TrainResult(cfg, online, losses, time.perf_counter() - t0, len(data), epsilons)
+
+
+def accuracy(net: nn.Module, data: Transitions) -> float:
+    """Fraction of rows where the greedy (masked) pick equals the recorded choice."""
+    with torch.no_grad():
+        pick = masked_argmax(net(torch.from_numpy(data.states)), torch.from_numpy(data.masks)).numpy()
+    return float(np.mean(pick == data.best))
+
+
+def save_model(result: TrainResult, path: str | Path, extra: dict | None = None) -> str:
+    """Write the model with its config; returns the file's sha256 (also written beside it)."""
+    import io
+
+    buf = io.BytesIO()
+    torch.save(
+        {
+            "algo": result.config.algo,
+            "config": asdict(result.config),
+            "state_dict": result.net.state_dict(),
+            "losses": result.losses,
+            **(extra or {}),
+        },
+        buf,
+    )
+    payload = buf.getvalue()
+    digest = hashlib.sha256(payload).hexdigest()
+    atomic_write_bytes(path, payload)
+    atomic_write_bytes(Path(str(path) + ".sha256"), f"{digest}  {Path(path).name}\n".encode())
+    return digest
+
+
+def load_model(path: str | Path) -> tuple[nn.Module, PaperConfig]:
+    path = Path(path)
+    try:
+        payload = path.read_bytes()
+    except OSError as exc:
+        raise ExplorlError(f"{path}: cannot read the model ({exc.strerror})") from None
+    sums = Path(str(path) + ".sha256")
+    if sums.exists() and sums.read_text().split()[0] != hashlib.sha256(payload).hexdigest():
+        raise ExplorlError(f"{path}: checksum mismatch with {sums.name}")
+    import io
+
+    try:
+        blob = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
+        cfg = PaperConfig(**blob["config"])
+        net = make_network(cfg.algo)
+        net.load_state_dict(blob["state_dict"])
+    except (KeyError, RuntimeError, TypeError, ValueError) as exc:
+        raise ExplorlError(f"{path}: not an explorl DQN model ({exc.__class__.__name__})") from None
+    net.eval()
+    return net, cfg
