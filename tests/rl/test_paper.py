@@ -91,3 +91,61 @@ def test_bad_config() -> None:
     assert PaperConfig(algo="ddqn").replay == 1000 and PaperConfig(algo="dqn").replay == 10000
     with pytest.raises(ExplorlError, match="no training rows"):
         transitions_from_runs([[]])
+
+
+def test_a_trained_model_selects_inside_an_episode(tmp_path) -> None:
+    from explorl.decision import make_selector
+    from explorl.sim.episode import EpisodeConfig, run_episode
+    from tests.sim.test_episode import two_rooms
+
+    data = transitions_from_runs(_runs(6, 20, 7))
+    res = train_paper(data, PaperConfig(algo="dueling_ddqn", epochs=8))
+    path = tmp_path / "m.pt"
+    save_model(res, path)
+    sel = make_selector(f"dqn:{path}")
+    assert sel.name == "dqn:m.pt"
+    out = run_episode(EpisodeConfig(world="two_rooms", budget_s=300.0), world=two_rooms(), selector=sel)
+    assert out.metrics["selector"] == "dqn:m.pt"
+    assert out.metrics["coverage"] > 0.8
+    with pytest.raises(ExplorlError, match="cannot read"):
+        make_selector(f"dqn:{tmp_path / 'missing.pt'}")
+
+
+def test_train_command_saves_models_and_a_loss_plot(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from explorl.cli.main import app
+    from explorl.store import Store
+
+    ws = tmp_path / "ws"
+    with Store(ws / "explorl.db") as store:
+        for k, run in enumerate(_runs(6, 15, 9)):
+            store.add_episode(world="w", selector="explorb", seed=k, dataset="w/6", decisions=run)
+    runner = CliRunner()
+    out = tmp_path / "models"
+    r = runner.invoke(
+        app,
+        [
+            "train",
+            "--dataset",
+            "w/6",
+            "--algo",
+            "ddqn",
+            "--sizes",
+            "2,4",
+            "--epochs",
+            "3",
+            "--out",
+            str(out),
+            "-w",
+            str(ws),
+        ],
+    )
+    assert r.exit_code == 0, r.output
+    assert "held-out accuracy" in r.output
+    for name in ("ddqn_2.pt", "ddqn_4.pt", "ddqn_4.pt.sha256", "loss_ddqn.png"):
+        assert (out / name).stat().st_size > 50, name
+    r = runner.invoke(app, ["train", "--dataset", "nope/1", "-w", str(ws)])
+    assert r.exit_code == 2 and "--dataset" in r.output
+    r = runner.invoke(app, ["train", "--dataset", "w/6", "--sizes", "9", "-w", str(ws)])
+    assert r.exit_code == 2 and "--sizes" in r.output

@@ -23,6 +23,7 @@ from explorl.cli.common import (
 from explorl.cli.drive import drive, run_drive
 from explorl.cli.explore import explore_command
 from explorl.cli.slam import slam_command
+from explorl.cli.train import train_command
 
 app = typer.Typer(
     help="explorl: active visual-graph SLAM exploration with deep-RL frontier selection.",
@@ -35,6 +36,7 @@ app.add_typer(dataset_cmd.app, name="dataset")
 app.command("drive")(drive)
 app.command("slam")(slam_command)
 app.command("explore")(explore_command)
+app.command("train")(train_command)
 
 
 def _version(value: bool) -> None:

@@ -121,6 +121,10 @@ def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> Non
 
 
 def make_selector(name: str) -> FrontierSelector:
+    if name.startswith("dqn:"):
+        from explorl.rl.selector import DqnSelector  # needs torch (the rl extra)
+
+        return DqnSelector(name[4:])
     try:
         factory = SELECTORS[name]
     except KeyError:

@@ -58,3 +58,23 @@ def plot_coverage(
     fig.savefig(buf, format="png")
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_losses(curves: dict[str, list[float]], path: str | Path, title: str = "") -> Path:
+    """MSE loss per epoch, one curve per label (the paper's training figure)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=110)
+    for label, losses in curves.items():
+        ax.plot(np.arange(1, len(losses) + 1), losses, lw=1.5, label=label)
+    ax.set_xlabel("epoch")
+    ax.set_ylabel("MSE loss")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+    buf = io.BytesIO()
+    fig.tight_layout()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    return atomic_write_bytes(path, buf.getvalue())
