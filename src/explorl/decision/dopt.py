@@ -26,13 +26,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numba as nb
 import numpy as np
 import scipy.linalg as sla
 
 from explorl.core.types import CellState
 from explorl.decision.base import Candidate, DecisionContext
-from explorl.sensors.raycast import cast_ray
+from explorl.sensors.raycast import points_in_view
 from explorl.slam.covisibility import CovisibilityGraph, bearing_range_jacobians
 from explorl.world.gridmap import GridMap
 
@@ -160,38 +159,6 @@ def hallucinated_nodes(
     return np.column_stack([pts, heading])
 
 
-@nb.njit(cache=True, nogil=True)
-def _visible_short(
-    solid: np.ndarray,
-    lm_g: np.ndarray,
-    gx: float,
-    gy: float,
-    c: float,
-    s: float,
-    max_depth: float,
-    tan_half: float,
-    out: np.ndarray,
-) -> int:
-    """Landmarks (grid coordinates) in the frustum whose line of sight, stopped half a cell short of the
-    landmark (it sits on the surface of an occupied cell), is clear."""
-    n = 0
-    for i in range(lm_g.shape[0]):
-        dx = lm_g[i, 0] - gx
-        dy = lm_g[i, 1] - gy
-        depth = c * dx + s * dy
-        if depth <= 0.0 or depth > max_depth:
-            continue
-        if abs(-s * dx + c * dy) > depth * tan_half:
-            continue
-        d = math.sqrt(dx * dx + dy * dy)
-        t_max = d - 0.5
-        if t_max > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, t_max) < t_max:
-            continue
-        out[n] = i
-        n += 1
-    return n
-
-
 def visible_landmarks(
     grid: GridMap,
     solid: np.ndarray,
@@ -209,7 +176,8 @@ def visible_landmarks(
     gx, gy = grid.grid_point(float(pose[0]), float(pose[1]))
     heading = float(pose[2]) - grid.origin[2]
     out = np.empty(len(lm_xy), dtype=np.int64)
-    n = _visible_short(
+    # the line of sight stops half a cell short: the landmark sits on the surface of an occupied cell
+    n = points_in_view(
         solid,
         gxy,
         gx,
@@ -218,6 +186,8 @@ def visible_landmarks(
         math.sin(heading),
         config.frustum_m / grid.resolution,
         math.tan(config.hfov_rad / 2),
+        True,
+        0.5,
         out,
     )
     return out[:n].copy()

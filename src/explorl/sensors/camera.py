@@ -11,49 +11,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba as nb
 import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig
 from explorl.core.types import Pose2
-from explorl.sensors.raycast import cast_ray
+from explorl.sensors.raycast import points_in_view
 from explorl.world.gridmap import GridMap
-
-
-@nb.njit(cache=True, nogil=True)
-def _visible(
-    solid: np.ndarray,
-    lm_gxy: np.ndarray,
-    gx: float,
-    gy: float,
-    c: float,
-    s: float,
-    max_depth: float,
-    tan_half: float,
-    occlusion: bool,
-    out: np.ndarray,
-) -> int:
-    """Indices (into ``out``) of landmarks in the frustum, optionally with line of sight; returns count.
-
-    Grid frame: positions in cell units, (c, s) the heading's cosine and sine, ``max_depth`` in cells.
-    """
-    n = 0
-    for i in range(lm_gxy.shape[0]):
-        dx = lm_gxy[i, 0] - gx
-        dy = lm_gxy[i, 1] - gy
-        depth = c * dx + s * dy
-        if depth <= 0.0 or depth > max_depth:
-            continue
-        lateral = -s * dx + c * dy
-        if abs(lateral) > depth * tan_half:
-            continue
-        if occlusion:
-            d = math.sqrt(dx * dx + dy * dy)
-            if d > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, d) < d:
-                continue
-        out[n] = i
-        n += 1
-    return n
 
 
 @dataclass(frozen=True, eq=False)
@@ -92,7 +55,7 @@ class LandmarkCamera:
     def _query(self, pose: Pose2, occlusion: bool) -> np.ndarray:
         gx, gy = self.grid.grid_point(pose.x, pose.y)
         heading = pose.yaw - self.grid.origin[2]
-        n = _visible(
+        n = points_in_view(
             self.solid,
             self._gxy,
             gx,
@@ -102,6 +65,7 @@ class LandmarkCamera:
             self.config.detection_range_m / self.grid.resolution,
             self._tan_half,
             occlusion,
+            0.0,
             self._buf,
         )
         return self._buf[:n].copy()

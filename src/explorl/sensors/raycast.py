@@ -101,6 +101,46 @@ def segments_clear(solid: np.ndarray, gx: float, gy: float, targets: np.ndarray,
         out[i] = 1 if t >= d else 0
 
 
+@njit(cache=True, nogil=True)
+def points_in_view(
+    solid: np.ndarray,
+    points: np.ndarray,
+    gx: float,
+    gy: float,
+    c: float,
+    s: float,
+    max_depth: float,
+    tan_half: float,
+    occlusion: bool,
+    stop_short: float,
+    out: np.ndarray,
+) -> int:
+    """Indices (written to ``out``) of ``points`` [N, 2] in a camera's view; returns how many.
+
+    The camera sits at (gx, gy) facing (c, s) (cosine and sine of its heading): a point is in view when
+    0 < depth <= ``max_depth`` along the axis and inside the half-angle whose tangent is ``tan_half``;
+    with ``occlusion``, the segment to it, stopped ``stop_short`` before the point, must cross no solid
+    cell. Grid frame, cell units.
+    """
+    n = 0
+    for i in range(points.shape[0]):
+        dx = points[i, 0] - gx
+        dy = points[i, 1] - gy
+        depth = c * dx + s * dy
+        if depth <= 0.0 or depth > max_depth:
+            continue
+        if abs(-s * dx + c * dy) > depth * tan_half:
+            continue
+        if occlusion:
+            d = math.sqrt(dx * dx + dy * dy)
+            t_max = d - stop_short
+            if t_max > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, t_max) < t_max:
+                continue
+        out[n] = i
+        n += 1
+    return n
+
+
 # -- brute-force references (tests only): intersect the ray with every solid cell --------------------------
 def _ray_box_entry(gx: float, gy: float, dx: float, dy: float, x0: np.ndarray, y0: np.ndarray) -> np.ndarray:
     """Entry distance of a ray into unit boxes [x0, x0+1) x [y0, y0+1) (inf when missed)."""
