@@ -33,17 +33,19 @@ def run_one(cfg: EpisodeConfig) -> dict[str, Any]:
 def run_many(
     configs: list[EpisodeConfig],
     jobs: int | None = None,
-    on_done: Callable[[dict[str, Any]], None] | None = None,
-) -> list[dict[str, Any]]:
-    """Run episodes, in parallel when ``jobs`` > 1; results in the order of ``configs``."""
+    on_done: Callable[[Any], None] | None = None,
+    fn: Callable[[EpisodeConfig], Any] = run_one,
+) -> list[Any]:
+    """``fn`` (a top-level function) on every config, in parallel when ``jobs`` > 1; results in the
+    order of ``configs``, ``on_done`` called on each as it finishes."""
     jobs = jobs or os.cpu_count() or 1
-    out: list[dict[str, Any] | None] = [None] * len(configs)
+    out: list[Any] = [None] * len(configs)
     if jobs <= 1:
         for i, c in enumerate(configs):
-            out[i] = run_one(c)
+            out[i] = fn(c)
             if on_done:
-                on_done(out[i])  # type: ignore[arg-type]
-        return [m for m in out if m is not None]
+                on_done(out[i])
+        return out
     import multiprocessing as mp
 
     # one BLAS / numba thread per worker: with a thread per core in every worker the workers fight
@@ -53,18 +55,18 @@ def run_many(
         os.environ[k] = "1"
     try:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futs = {pool.submit(run_one, c): i for i, c in enumerate(configs)}
+            futs = {pool.submit(fn, c): i for i, c in enumerate(configs)}
             for f in as_completed(futs):
                 out[futs[f]] = f.result()
                 if on_done:
-                    on_done(out[futs[f]])  # type: ignore[arg-type]
+                    on_done(out[futs[f]])
     finally:
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return [m for m in out if m is not None]
+    return out
 
 
 _THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")

@@ -30,11 +30,7 @@ def collect(
 ) -> None:
     """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each."""
     with user_errors():
-        import multiprocessing as mp
-        import os
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        from explorl.bench.explore import _THREAD_VARS, run_one_with_records
+        from explorl.bench.explore import run_many, run_one_with_records
         from explorl.decision.heuristics import make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
@@ -45,23 +41,22 @@ def collect(
         cfgs = [EpisodeConfig(world=world, selector=selector, seed=first_seed + k) for k in range(runs)]
         done = 0
         with _store(workspace) as store, console.status(f"collecting {runs} runs of {selector} on {w.name}"):
-            n_jobs = jobs or os.cpu_count() or 1
-            for k in _THREAD_VARS:
-                os.environ.setdefault(k, "1")
-            with ProcessPoolExecutor(max_workers=n_jobs, mp_context=mp.get_context("spawn")) as pool:
-                futs = [pool.submit(run_one_with_records, c) for c in cfgs]
-                for f in as_completed(futs):
-                    m, rows, cfg = f.result()
-                    store.add_episode(
-                        world=w.name,
-                        selector=selector,
-                        seed=m["seed"],
-                        dataset=name,
-                        decisions=rows,
-                        config=cfg,
-                        metrics=m,
-                    )
-                    done += 1
+
+            def write(result: tuple) -> None:  # one transaction per episode, as each one finishes
+                nonlocal done
+                m, rows, cfg = result
+                store.add_episode(
+                    world=w.name,
+                    selector=selector,
+                    seed=m["seed"],
+                    dataset=name,
+                    decisions=rows,
+                    config=cfg,
+                    metrics=m,
+                )
+                done += 1
+
+            run_many(cfgs, jobs=jobs or None, on_done=write, fn=run_one_with_records)
         console.print(f"stored {done} episodes as dataset {name!r} in {Path(workspace) / 'explorl.db'}")
 
 
