@@ -12,6 +12,7 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from explorl.core.errors import ExplorlError
@@ -65,3 +66,17 @@ def write_json(path: Path, payload: dict[str, Any]) -> None:
 
 def is_tty() -> bool:
     return sys.stderr.isatty()
+
+
+def sim_progress(label: str) -> Progress:
+    """The progress bar of a simulated run (label, bar, a status field, elapsed time); silent when the
+    output is not a terminal. Use as a context manager; tasks take ``status=""``."""
+    return Progress(
+        TextColumn(label),
+        BarColumn(),
+        TextColumn("{task.fields[status]}"),
+        TimeElapsedColumn(),
+        console=console,
+        transient=True,
+        disable=not console.is_terminal,
+    )

@@ -10,9 +10,15 @@ from typing import Annotated
 import numpy as np
 import typer
 from PIL import Image
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from explorl.cli.common import DEFAULT_WORKSPACE, SeedOpt, WorkspaceOpt, console, print_table, user_errors
+from explorl.cli.common import (
+    DEFAULT_WORKSPACE,
+    SeedOpt,
+    WorkspaceOpt,
+    print_table,
+    sim_progress,
+    user_errors,
+)
 from explorl.core.errors import ExplorlError
 from explorl.core.fileio import atomic_write_text
 from explorl.core.types import Pose2
@@ -41,15 +47,7 @@ def run_drive(world: World, seconds: float, seed: int, out: Path, gif: bool, sca
     trail: list[tuple[float, float]] = []
     every = 20  # one GIF frame per 2 s of simulated time
 
-    with Progress(
-        TextColumn("[bold]drive[/] {task.description}"),
-        BarColumn(),
-        TextColumn("{task.fields[status]}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-        disable=not console.is_terminal,
-    ) as progress:
+    with sim_progress("[bold]drive[/] {task.description}") as progress:
         task = progress.add_task(world.name, total=seconds, status="")
         step = {"k": 0}
 

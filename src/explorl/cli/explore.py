@@ -9,9 +9,15 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-from explorl.cli.common import DEFAULT_WORKSPACE, SeedOpt, WorkspaceOpt, console, print_table, user_errors
+from explorl.cli.common import (
+    DEFAULT_WORKSPACE,
+    SeedOpt,
+    WorkspaceOpt,
+    print_table,
+    sim_progress,
+    user_errors,
+)
 
 
 def explore_command(
@@ -84,15 +90,7 @@ def explore_command(
                 )
             )
 
-        with Progress(
-            TextColumn(f"[bold]explore[/] {w.name} / {selector}"),
-            BarColumn(),
-            TextColumn("{task.fields[status]}"),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-            disable=not console.is_terminal,
-        ) as progress:
+        with sim_progress(f"[bold]explore[/] {w.name} / {selector}") as progress:
             task = progress.add_task("", total=total, status="")
 
             def on_progress(t: float, cov: float) -> None:
