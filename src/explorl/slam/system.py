@@ -368,54 +368,34 @@ class Slam:
         a = guess.yaw + bearings
         new_xy = np.column_stack([guess.x + ranges * np.cos(a), guess.y + ranges * np.sin(a)])[is_new]
         new_ids = ids[is_new]
-        if self.backend is not None:
-            if k == 0:
-                self.backend.add_keyframe(
-                    guess.as_array(),
-                    ids=ids,
-                    ranges=ranges,
-                    bearings=bearings,
-                    new_ids=new_ids,
-                    new_xy=new_xy,
-                )
-            else:
+        odometry = None
+        if k > 0:
+            # the link to the previous keyframe: the odometry reading's motion (SLAM), or the true motion
+            # between the two keyframe poses (perfect mode)
+            if self.backend is not None:
                 rel = self._kf_odom[-1].between(odom)
-                cov = motion_covariance(
-                    rel,
-                    self._path_since_kf,
-                    self._turn_since_kf,
-                    self.odometry_noise,
-                    c.odometry_sigma_floor,
-                )
-                self.backend.add_keyframe(
-                    guess.as_array(),
-                    odometry=(rel.as_array(), cov),
-                    ids=ids,
-                    ranges=ranges,
-                    bearings=bearings,
-                    new_ids=new_ids,
-                    new_xy=new_xy,
-                )
-                self._add_odometry_edge(k, cov)
-            self._mapped[new_ids] = True
-            self._lm_xy[new_ids] = new_xy
-            self._kf_est.append(guess.as_array())
-            if (k + 1) % c.optimise_every == 0:
-                self.backend.optimise()
-        else:
-            if k > 0:
+            else:
                 rel = Pose2.from_array(self._kf_est.view[-1]).between(guess)
-                cov = motion_covariance(
-                    rel,
-                    self._path_since_kf,
-                    self._turn_since_kf,
-                    self.odometry_noise,
-                    c.odometry_sigma_floor,
-                )
-                self._add_odometry_edge(k, cov)
-            self._mapped[new_ids] = True
-            self._lm_xy[new_ids] = new_xy
-            self._kf_est.append(guess.as_array())
+            cov = motion_covariance(
+                rel, self._path_since_kf, self._turn_since_kf, self.odometry_noise, c.odometry_sigma_floor
+            )
+            odometry = (rel.as_array(), cov)
+            self._add_odometry_edge(k, cov)
+        if self.backend is not None:
+            self.backend.add_keyframe(
+                guess.as_array(),
+                odometry=odometry,
+                ids=ids,
+                ranges=ranges,
+                bearings=bearings,
+                new_ids=new_ids,
+                new_xy=new_xy,
+            )
+        self._mapped[new_ids] = True
+        self._lm_xy[new_ids] = new_xy
+        self._kf_est.append(guess.as_array())
+        if self.backend is not None and (k + 1) % c.optimise_every == 0:
+            self.backend.optimise()
 
         self._kf_t.append(t)
         self._kf_odom.append(odom)
