@@ -16,226 +16,50 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 from typing import Any
 
 import numba as nb
 import numpy as np
 
-from explorl.core.config import (
-    OdometryNoiseConfig,
-    RobotConfig,
-    SensorsConfig,
-    SimConfig,
-    SlamConfig,
-)
+from explorl.core.config import SlamConfig
 from explorl.core.rng import make_rng
 from explorl.core.types import Pose2, compose_poses, wrap_angle
-from explorl.decision.base import Candidate, DecisionContext, FrontierSelector
-from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
+from explorl.decision.base import DecisionContext, FrontierSelector
+from explorl.decision.candidates import CandidateSet, find_candidates
 from explorl.decision.heuristics import make_selector
 from explorl.frontiers.rrt import RrtDetector
-from explorl.navigation.costmap import CostmapConfig, build_costmap
-from explorl.navigation.follower import FollowerConfig, PathFollower
+from explorl.navigation.costmap import build_costmap
+from explorl.navigation.follower import PathFollower
 from explorl.navigation.planner import Planner
 from explorl.robot.kinematics import DiffDriveRobot
 from explorl.robot.odometry import Odometry
 from explorl.sensors.suite import SensorSuite
 from explorl.sim.drive import LiveSensors
+from explorl.sim.episode_config import DEFAULT_BUDGETS_S, EpisodeConfig, NavigationConfig
+from explorl.sim.episode_records import (
+    DecisionRecord,
+    EpisodeResult,
+    Frame,
+    decision_rows,
+)
 from explorl.sim.slam_drive import make_slam
 from explorl.slam.metrics import ate, map_accuracy
 from explorl.slam.system import Slam, TrackingState
-from explorl.store.db import CandidateRow, DecisionRow
-from explorl.world.gridmap import GridMap
 from explorl.world.registry import load_world
 from explorl.world.world import World
 
-DEFAULT_BUDGETS_S = {"aws_house": 900.0, "aws_bookstore": 1800.0}
-"""simulated-time budgets of the study; other worlds get ``fallback_budget_s``"""
-
-
-@dataclass(frozen=True)
-class NavigationConfig:
-    lidar_interval_s: float = 0.5
-    """the lidar feeds the costmap and the blocked-path check this often [s]"""
-    replan_period_s: float = 10.0
-    """the path to the goal is replanned on the current map this often [s]"""
-    progress_timeout_s: float = 30.0
-    """abort when the remaining path has not shrunk by ``progress_m`` for this long [s] (explore_lite)"""
-    progress_m: float = 0.25
-    stuck_timeout_s: float = 3.0
-    """abort after this long in continuous contact [s]"""
-    recovery_turn_s: float = 3.0
-    """after a stuck abort, turn in place this long before the next decision [s]"""
-    retry_radius_m: float = 2.0
-    """on abort within this distance of where the goal was sent, try the next-best candidate [m]"""
-    blacklist_after: int = 2
-    """failures of goals within ``blacklist_radius_m`` of each other that blacklist the region"""
-    blacklist_radius_m: float = 0.75
-    block_clearance_m: float = 0.2
-    """a lidar hit this close to the next 1.5 m of path blocks it [m]"""
-    recovery_turn_rate_rps: float = 0.3
-    """turn rate of the SLAM-lost recovery (below the camera's 0.35 rad/s blur onset) [rad/s]"""
-    escape_m: float = 0.3
-    """the planner may cross inscribed cells this close to the robot [m]"""
-    clearing_escape_m: float = 0.6
-    """... and this close when every candidate was unreachable (after clearing the bumper layer) [m]"""
-    recovery_grace_m: float = 1.5
-    """no new recovery until the robot has driven this far since the last one [m]: a goal beyond a blank
-    wall would otherwise loop (turn to it, get lost, turn back, relocalise, turn to it...)"""
-    recovery_keyframe_radius_m: float = 2.0
-    """the recovery drives to the keyframe within this distance that observed the most landmarks [m]"""
-
-
-@dataclass(frozen=True)
-class EpisodeConfig:
-    world: str = "aws_house"
-    """world spec: builtin | GEN:SEED | FILE.yaml | workspace name"""
-    selector: str = "nearest"
-    seed: int = 0
-    budget_s: float | None = None
-    """simulated-time budget [s]; None = 900 s house, 1800 s bookstore, ``fallback_budget_s`` else"""
-    fallback_budget_s: float = 1800.0
-    perfect_slam: bool = False
-    """perfect localisation (the SLAM estimate is the ground truth)"""
-    coverage_threshold: float = 0.95
-    """an episode is completed when it stops by itself within the budget with this coverage"""
-    stop_after_empty: int = 3
-    """stop after this many consecutive decision cycles without a valid candidate"""
-    empty_turn_s: float = 4.0
-    """an empty decision cycle turns in place this long before deciding again [s]"""
-    decide_every_s: float | None = None
-    """re-decide at this period even while driving [s]; None = blocking goals, as the original"""
-    coverage_every_s: float = 1.0
-    detectors: tuple[str, ...] = ("grid",)
-    """frontier detectors: 'grid' and/or 'rrt' (global + local RRT, points of the last
-    ``detector_window_s`` clustered with the grid's)"""
-    detector_window_s: float = 1.0
-    rrt_iterations: int = 25
-    """iterations per detector every ``rrt_period_s`` (50 Hz by default)"""
-    rrt_period_s: float = 0.5
-    """the RRT detectors run this often (the map changes at the mapping rate, 2 Hz) [s]"""
-    parity: bool = False
-    """reproduce the original's choices where they differ: the |x| + |y| < 0.1 centroid filter and
-    the always-second-best retry after an abort"""
-    lost_recovery: bool = True
-    """when SLAM is lost: cancel the goal, turn 180°, drive to the nearby keyframe seeing the most
-    landmarks, resume when tracking is back (the original's recovery)"""
-    slam: SlamConfig = field(default_factory=SlamConfig)
-    robot: RobotConfig = field(default_factory=RobotConfig)
-    odometry: OdometryNoiseConfig = field(default_factory=OdometryNoiseConfig)
-    sensors: SensorsConfig = field(default_factory=SensorsConfig)
-    sim: SimConfig = field(default_factory=SimConfig)
-    frontiers: FrontierConfig = field(default_factory=FrontierConfig)
-    costmap: CostmapConfig = field(default_factory=CostmapConfig)
-    follower: FollowerConfig = field(default_factory=FollowerConfig)
-    navigation: NavigationConfig = field(default_factory=NavigationConfig)
-
-    def __post_init__(self) -> None:
-        from explorl.core.errors import ConfigError
-
-        bad = [d for d in self.detectors if d not in ("grid", "rrt")]
-        if bad or not self.detectors:
-            raise ConfigError(
-                f"EpisodeConfig.detectors: choose from grid, rrt; got {','.join(self.detectors)!r}"
-            )
-
-    def budget_for(self, world_name: str) -> float:
-        if self.budget_s is not None:
-            return self.budget_s
-        return DEFAULT_BUDGETS_S.get(world_name, self.fallback_budget_s)
-
-
-@dataclass(frozen=True)
-class DecisionRecord:
-    t: float
-    pose: Pose2
-    candidates: int
-    chosen: int | None
-    goal: tuple[float, float] | None
-    decision_ms: float
-    """the whole cycle: map, costmap, Dijkstra, frontiers, selection"""
-    selector_ms: float
-    kind: str
-    """'decide' | 'retry' (next-best after an abort) | 'empty'"""
-    candidate_xy: tuple[tuple[float, float], ...] = ()
-    """every candidate's position"""
-    utilities: tuple[float, ...] | None = None
-    """every candidate's score, when the selector computes them (ExplORB's D-opt utility)"""
-    gains: tuple[float, ...] = ()
-    novelties: tuple[float, ...] = ()
-    path_lengths: tuple[float, ...] = ()
-
-
-@dataclass(frozen=True)
-class Frame:
-    """What the episode looks like at one moment (for animations)."""
-
-    t: float
-    true_pose: Pose2
-    pose: Pose2
-    grid: GridMap
-    frontier_xy: np.ndarray
-    candidates: list[Candidate]
-    goal: np.ndarray | None
-    path: np.ndarray | None
-    keyframes: np.ndarray
-    coverage: float
-    tracking: str
-
-
-@dataclass
-class EpisodeResult:
-    metrics: dict[str, Any]
-    coverage_t: np.ndarray
-    coverage: np.ndarray
-    true_trajectory: np.ndarray
-    """[N, 3] world frame, one row per second"""
-    est_trajectory: np.ndarray
-    """[N, 3] map frame, one row per second"""
-    grid: GridMap
-    decisions: list[DecisionRecord]
-    outcomes: dict[int, tuple[str, float, float]]
-    """decision index -> (outcome, travel time [s], newly mapped area [m^2]); outcome is 'reached',
-    'aborted', 'cancelled' (SLAM lost), 'replaced' (a fixed-rate re-decision) or 'unfinished'"""
-    world: World
-    slam: Slam
-    config: EpisodeConfig
-
-
-def decision_rows(result: EpisodeResult) -> list[DecisionRow]:
-    """The episode's decisions with a goal, as store rows (candidates, utilities, outcome)."""
-    rows = []
-    for i, d in enumerate(result.decisions):
-        if d.chosen is None:
-            continue
-        n = len(d.candidate_xy)
-        outcome = result.outcomes.get(i)
-        cands = tuple(
-            CandidateRow(
-                d.candidate_xy[j][0],
-                d.candidate_xy[j][1],
-                None if d.utilities is None else d.utilities[j],
-                d.gains[j] if d.gains else None,
-                d.novelties[j] if d.novelties else None,
-                d.path_lengths[j] if d.path_lengths else None,
-            )
-            for j in range(n)
-        )
-        rows.append(
-            DecisionRow(
-                d.t,
-                d.pose.x,
-                d.pose.y,
-                d.pose.yaw,
-                cands,
-                d.chosen,
-                outcome[0] if outcome else None,
-                outcome[1] if outcome else None,
-                outcome[2] if outcome else None,
-            )
-        )
-    return rows
+# the episode's types live in episode_config / episode_records; importing them from here keeps working
+__all__ = [
+    "DEFAULT_BUDGETS_S",
+    "DecisionRecord",
+    "EpisodeConfig",
+    "EpisodeResult",
+    "Frame",
+    "NavigationConfig",
+    "decision_rows",
+    "run_episode",
+]
 
 
 class _Timers:
