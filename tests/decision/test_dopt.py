@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from explorl.core.errors import ConfigError
 from explorl.core.types import CellState, Pose2
 from explorl.decision import Candidate, DecisionContext, make_selector
 from explorl.decision.dopt import (
@@ -17,6 +18,7 @@ from explorl.decision.dopt import (
     hallucinate,
     hallucinated_nodes,
     prepare_graph,
+    rate_score,
     reference_log_trees,
     solid_from_grid,
     visible_landmarks,
@@ -130,10 +132,54 @@ def test_utility_rewards_loop_closures() -> None:
     # the selector picks the loop-closing candidate and records every utility
     ctx = DecisionContext(0.0, Pose2(3.0, 1.0, 0.0), [away, towards], grid, graph)
     ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy = kf_lms, lm_ids, lm_xy
-    sel = make_selector("explorb")
-    assert sel.select(ctx) == 1
-    assert ctx.utilities is not None and len(ctx.utilities) == 2
+    # both scores pick the loop-closing candidate and record what they maximised
+    for name in ("explorb_paper", "explorb"):
+        sel = make_selector(name)
+        assert sel.name == name
+        assert sel.select(ctx) == 1
+        assert ctx.utilities is not None and len(ctx.utilities) == 2
+    assert make_selector("explorb_paper").select(ctx) == 1
     assert ctx.utilities[1] == pytest.approx(h_towards.utility)
+    make_selector("explorb").select(ctx)
+    gain = h_towards.log_trees - real.logdet
+    assert ctx.utilities[1] == pytest.approx(gain / (towards.path_length + 2.0))
+
+
+def test_paper_utility_prefers_long_paths_and_the_rate_does_not() -> None:
+    """Two frontiers in open space with no loop closure, 2 m and 14 m away: the paper's utility grows
+    with the number of hallucinated nodes (the departure's reason), the per-metre rate picks the near one."""
+    grid = GridMap(np.full((60, 200), CellState.FREE, dtype=np.int8), 0.1)
+    k = 6
+    poses = np.column_stack([np.linspace(0.5, 3.0, k), np.full(k, 3.0), np.zeros(k)])
+    edges = [Edge(i, i + 1, "odometry", np.diag([4e3, 4e3, 1e4]), 5e3) for i in range(k - 1)]
+    graph = CovisibilityGraph(poses, edges)
+    start = poses[-1, :2]
+
+    def cand(x: float) -> Candidate:
+        path = np.column_stack(
+            [np.arange(start[0], x + 1e-9, 0.1), np.full(round((x - start[0]) / 0.1) + 1, 3.0)]
+        )
+        return Candidate(np.array([x, 3.0]), 1.0, 0.5, 10, path, x - start[0])
+
+    near, far = cand(5.0), cand(17.0)
+    no_lms: list[np.ndarray] = [np.zeros(0, dtype=np.int64) for _ in range(k)]
+    ctx = DecisionContext(0.0, Pose2(3.0, 3.0, 0.0), [far, near], grid, graph)
+    ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy = (
+        no_lms,
+        np.zeros(0, np.int64),
+        np.zeros((0, 2)),
+    )
+    assert make_selector("explorb_paper").select(ctx) == 0
+    assert make_selector("explorb").select(ctx) == 1
+
+
+def test_rate_score_orders_by_distance_for_gains_and_losses() -> None:
+    assert rate_score(4.0, 2.0, 2.0) == pytest.approx(1.0)
+    assert rate_score(4.0, 1.0, 2.0) > rate_score(4.0, 6.0, 2.0)
+    assert rate_score(-1.0, 1.0, 2.0) > rate_score(-1.0, 6.0, 2.0)
+    assert rate_score(-math.inf, 1.0, 2.0) == -math.inf
+    with pytest.raises(ConfigError, match=r"DoptConfig\.score"):
+        DoptConfig(score="fastest")
 
 
 def test_hallucinated_nodes_follow_the_path() -> None:

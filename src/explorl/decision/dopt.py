@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from explorl.core.errors import ConfigError
 from explorl.core.types import CellState
 from explorl.decision.base import Candidate, DecisionContext
 from explorl.sensors.raycast import points_in_view
@@ -60,6 +61,19 @@ class DoptConfig:
     bearing_sigma_rad: float = 0.01
     range_sigma_m: float = 0.02
     range_sigma_per_m: float = 0.01
+    score: str = "rate"
+    """what the selector maximises: 'rate', the rise of the log spanning-tree count per metre of
+    travel, Delta log t(G) / (path + rate_offset_m) (explorl's default, a departure: see
+    docs/explorb.md); or 'paper', the paper's utility (n t(G))^(1/n) (selector ``explorb_paper``)"""
+    rate_offset_m: float = 2.0
+    """added to the path length in the 'rate' score so that a frontier at the robot's feet does not
+    win on a near-zero denominator [m]"""
+
+    def __post_init__(self) -> None:
+        if self.score not in ("rate", "paper"):
+            raise ConfigError(f"DoptConfig.score: {self.score!r} is not 'rate' or 'paper'")
+        if self.rate_offset_m <= 0:
+            raise ConfigError(f"DoptConfig.rate_offset_m: must be > 0, got {self.rate_offset_m}")
 
 
 @dataclass
@@ -342,6 +356,10 @@ def solid_from_grid(grid: GridMap) -> np.ndarray:
 class ExplorbSelector:
     """ExplORB-SLAM's decision: the candidate whose hallucinated pose graph is most D-optimal.
 
+    ``DoptConfig.score`` says what "most" means: the paper's utility ('paper'), or its rise per metre
+    of travel ('rate', the default). ``ctx.utilities`` receives the score that was maximised, so the
+    recorded best centroid is the chosen one.
+
     One candidate: sent as is. No graph edge yet (fewer than two keyframes): the nearest candidate,
     which moves the robot as the original's nudge does.
     """
@@ -350,8 +368,9 @@ class ExplorbSelector:
     clustering = "mean_shift"
     needs_graph = True
 
-    def __init__(self, config: DoptConfig | None = None):
+    def __init__(self, config: DoptConfig | None = None, name: str = "explorb"):
         self.config = config or DoptConfig()
+        self.name = name
         self.last: list[Hallucination] = []
 
     def select(self, ctx: DecisionContext) -> int | None:
@@ -371,5 +390,23 @@ class ExplorbSelector:
         )
         solid = solid_from_grid(ctx.grid)
         self.last = [hallucinate(real, c, ctx.grid, solid, self.config, ctx.rng) for c in cands]
-        ctx.utilities = [hal.utility for hal in self.last]
+        if self.config.score == "paper":
+            ctx.utilities = [hal.utility for hal in self.last]
+        else:
+            ctx.utilities = [
+                rate_score(hal.log_trees - real.logdet, c.path_length, self.config.rate_offset_m)
+                for hal, c in zip(self.last, cands, strict=True)
+            ]
         return int(np.argmax(ctx.utilities))
+
+
+def rate_score(gain: float, path_length: float, offset: float) -> float:
+    """Information per metre: ``gain`` (the rise of log t(G)) / (path + offset).
+
+    A loss (gain < 0, only possible with edge weights below 1) is multiplied by the distance instead,
+    so a longer path is worse in both cases; a disconnected hallucinated graph scores -inf.
+    """
+    if not math.isfinite(gain):
+        return -math.inf
+    d = path_length + offset
+    return gain / d if gain >= 0 else gain * d

@@ -112,7 +112,14 @@ def _explorb() -> FrontierSelector:
     return ExplorbSelector()
 
 
+def _explorb_paper() -> FrontierSelector:
+    from explorl.decision.dopt import DoptConfig, ExplorbSelector
+
+    return ExplorbSelector(DoptConfig(score="paper"), name="explorb_paper")
+
+
 SELECTORS["explorb"] = _explorb
+SELECTORS["explorb_paper"] = _explorb_paper
 
 
 def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> None:
@@ -122,9 +129,9 @@ def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> Non
 
 def make_selector(name: str) -> FrontierSelector:
     if name.startswith("dqn:"):
-        from explorl.rl.selector import DqnSelector  # needs torch (the rl extra)
+        from explorl.rl.selector import make_dqn_selector  # needs torch (the rl extra)
 
-        return DqnSelector(name[4:])
+        return make_dqn_selector(name[4:])
     try:
         factory = SELECTORS[name]
     except KeyError:
