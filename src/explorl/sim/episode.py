@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import asdict
 from typing import Any
 
@@ -58,6 +58,7 @@ __all__ = [
     "Frame",
     "NavigationConfig",
     "decision_rows",
+    "episode_steps",
     "run_episode",
 ]
 
@@ -87,6 +88,38 @@ def run_episode(
 ) -> EpisodeResult:
     """Run one exploration episode; ``on_frame`` gets a :class:`Frame` every ``frame_every_s``,
     ``on_progress(t, coverage)`` once per simulated second."""
+    steps = episode_steps(
+        config,
+        world=world,
+        selector=selector,
+        on_frame=on_frame,
+        frame_every_s=frame_every_s,
+        on_progress=on_progress,
+        workspace=workspace,
+    )
+    try:
+        next(steps)  # the selector decides inside: the generator never yields
+    except StopIteration as done:
+        result: EpisodeResult = done.value
+        return result
+    raise AssertionError("episode_steps yielded without external=True")
+
+
+def episode_steps(
+    config: EpisodeConfig | None = None,
+    *,
+    world: World | None = None,
+    selector: FrontierSelector | None = None,
+    on_frame: Callable[[Frame], None] | None = None,
+    frame_every_s: float = 5.0,
+    on_progress: Callable[[float, float], None] | None = None,
+    workspace: str | None = None,
+    external: bool = False,
+) -> Generator[DecisionContext, int | None, EpisodeResult]:
+    """The episode as a generator; with ``external`` it yields the :class:`DecisionContext` of every
+    decision that has candidates and takes the chosen candidate index through ``send`` (the Gymnasium
+    env's step). ``selector`` still supplies the clustering and whether the graph is needed; its
+    ``select`` is not called. The generator's return value is the :class:`EpisodeResult`."""
     cfg = config or EpisodeConfig()
     wall0 = time.perf_counter()
     timers = _Timers()
@@ -183,7 +216,7 @@ def run_episode(
     cov_every = max(1, round(cfg.coverage_every_s / dt))
     lidar_every = nav.lidar_interval_s
 
-    def decide(kind: str) -> None:
+    def decide(kind: str) -> Generator[DecisionContext, int | None, None]:
         nonlocal follower, goal_sent_at, goal_sent_t, best_remaining, progress_t, last_replan_t
         nonlocal empty_cycles, turn_until, last_cset, last_decision_t, stop_reason, exclude, stuck_since
         t0 = time.perf_counter()
@@ -233,7 +266,14 @@ def run_episode(
             ctx.keyframe_landmarks = slam.keyframe_landmark_lists()
             ctx.landmark_ids, ctx.landmark_xy = slam.landmark_estimates()
         t1 = time.perf_counter()
-        idx = selector.select(ctx) if cset.candidates else None
+        idx: int | None = None
+        if cset.candidates:
+            if external:
+                idx = yield ctx
+                if idx is None or not 0 <= idx < len(cset.candidates):
+                    raise ValueError(f"action: candidate index {idx!r} outside 0..{len(cset.candidates) - 1}")
+            else:
+                idx = selector.select(ctx)
         if (
             kind == "retry_second"
             and idx is not None
@@ -300,7 +340,7 @@ def run_episode(
         if len(near) + 1 >= nav.blacklist_after:
             blacklist.append((gx, gy, nav.blacklist_radius_m))
 
-    def abort(reason: str) -> None:
+    def abort(reason: str) -> Generator[DecisionContext, int | None, None]:
         """Give up the goal; within ``retry_radius_m`` of where it was sent, try the next best at once.
 
         After getting stuck against an obstacle the robot first turns in place for ``recovery_turn_s``
@@ -327,7 +367,7 @@ def run_episode(
             contacts.append((p.x + reach * math.cos(p.yaw), p.y + reach * math.sin(p.yaw)))
             turn_until = t + nav.recovery_turn_s
         else:
-            decide(next_kind)
+            yield from decide(next_kind)
             next_kind = "decide"
 
     k = 0
@@ -351,7 +391,7 @@ def run_episode(
                 if empty_cycles >= cfg.stop_after_empty:
                     stop_reason = "no_frontiers"
                     break
-                decide(next_kind)
+                yield from decide(next_kind)
                 next_kind = "decide"
                 if follower is None and empty_cycles >= cfg.stop_after_empty:
                     stop_reason = "no_frontiers"
@@ -361,7 +401,7 @@ def run_episode(
                 and cfg.decide_every_s is not None
                 and t - last_decision_t >= cfg.decide_every_s
             ):
-                decide("decide")
+                yield from decide("decide")
         # -- control ---------------------------------------------------------------------------------
         pose = slam.pose
         if slam.state is TrackingState.NOT_INITIALISED:
@@ -452,7 +492,7 @@ def run_episode(
                     last_replan_t = t
                     if path is None:
                         timers.add("planning", time.perf_counter() - t_n)
-                        abort("no_path")
+                        yield from abort("no_path")
                         t_n = time.perf_counter()
                     else:
                         follower = PathFollower(path, cfg.robot, cfg.follower)
@@ -460,7 +500,7 @@ def run_episode(
                 stuck = stuck_since is not None and t - stuck_since >= nav.stuck_timeout_s
                 if follower is not None and (stuck or t - progress_t >= nav.progress_timeout_s):
                     timers.add("planning", time.perf_counter() - t_n)
-                    abort("stuck" if stuck else "no_progress")
+                    yield from abort("stuck" if stuck else "no_progress")
                     t_n = time.perf_counter()
                 timers.add("planning", time.perf_counter() - t_n)
         # -- measure ---------------------------------------------------------------------------------
