@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
-EXTRAS := dev,viz,slam
+EXTRAS := dev,viz,slam,rl
 TORCH_PIN := torch==2.13.0
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 

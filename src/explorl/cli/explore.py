@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import re
 from pathlib import Path
 from typing import Annotated
 
@@ -65,7 +66,9 @@ def explore_command(
             parity=parity,
         )
         total = cfg.budget_for(w.name)
-        folder = out if out is not None else Path(workspace) / "explore" / f"{w.name}_{selector}_{seed}"
+        # a dqn:PATH selector names its model file, not the path: no '/' in the folder name
+        sel_tag = re.sub(r"[^A-Za-z0-9_.:-]+", "_", sel_name_for_folder(selector))
+        folder = out if out is not None else Path(workspace) / "explore" / f"{w.name}_{sel_tag}_{seed}"
         frames = []
         trail: list[tuple[float, float]] = []
 
@@ -161,3 +164,10 @@ def explore_command(
 
 def _t(v: float | None) -> str:
     return "-" if v is None else f"{v:.0f} s"
+
+
+def sel_name_for_folder(selector: str) -> str:
+    """``dqn:runs/models/model.pt`` -> ``dqn:model``; other selector names as they are."""
+    if selector.startswith("dqn:"):
+        return "dqn:" + Path(selector[4:]).stem
+    return selector

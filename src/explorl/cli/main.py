@@ -23,7 +23,7 @@ from explorl.cli.common import (
 from explorl.cli.drive import drive, run_drive
 from explorl.cli.explore import explore_command
 from explorl.cli.slam import slam_command
-from explorl.cli.train import train_command
+from explorl.cli.train import train_command, train_online_command
 
 app = typer.Typer(
     help="explorl: active visual-graph SLAM exploration with deep-RL frontier selection.",
@@ -37,6 +37,7 @@ app.command("drive")(drive)
 app.command("slam")(slam_command)
 app.command("explore")(explore_command)
 app.command("train")(train_command)
+app.command("train-online")(train_online_command)
 
 
 def _version(value: bool) -> None:

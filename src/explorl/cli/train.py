@@ -71,3 +71,70 @@ def train_command(
             rows,
         )
         console.print(f"models and loss plots in {folder}")
+
+
+def train_online_command(
+    algo: Annotated[str, typer.Option(help="dqn | ddqn | dueling_dqn | dueling_ddqn")] = "dueling_ddqn",
+    steps: Annotated[int, typer.Option(help="decisions to train on (all envs together)", min=1)] = 3000,
+    envs: Annotated[int, typer.Option(help="simulators in parallel processes", min=1)] = 2,
+    worlds: Annotated[
+        str, typer.Option(help="comma-separated generators or world specs")
+    ] = "house,office,bookstore,maze",
+    world_seeds: Annotated[
+        str, typer.Option(help="generator seeds for training, inclusive: LO-HI")
+    ] = "0-999",
+    budget: Annotated[float, typer.Option(help="simulated-time budget of a training episode [s]")] = 1200.0,
+    seed: Annotated[int, typer.Option(help="training seed")] = 0,
+    out: Annotated[Path | None, typer.Option(help="folder for model.pt, checkpoint.pt and tb/")] = None,
+    resume: Annotated[bool, typer.Option(help="continue from OUT/checkpoint.pt")] = False,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Train a DQN-family frontier selector online in explorl/FrontierExploration-v0 over generated
+    worlds (TensorBoard logs in OUT/tb; resumable checkpoint); use it as --selector dqn:OUT/model.pt."""
+    with user_errors():
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        from explorl.core.errors import ConfigError
+        from explorl.rl.online import OnlineConfig, save_online_model, train_online
+
+        try:
+            lo, hi = (int(x) for x in world_seeds.split("-"))
+        except ValueError:
+            raise ConfigError(f"--world-seeds: expected LO-HI, e.g. 0-999, got {world_seeds!r}") from None
+        cfg = OnlineConfig(
+            algo=algo,
+            total_steps=steps,
+            n_envs=envs,
+            worlds=tuple(w.strip() for w in worlds.split(",") if w.strip()),
+            world_seeds=(lo, hi),
+            budget_s=budget,
+            seed=seed,
+        )
+        folder = out if out is not None else Path(workspace) / "models" / f"online_{algo}"
+        with Progress(
+            TextColumn("training"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[status]}"),
+            TimeElapsedColumn(),
+            console=console,
+            transient=True,
+            disable=not console.is_terminal,
+        ) as bar:
+            task = bar.add_task("train", total=steps, status="")
+
+            def on_step(done: int, st: dict[str, float]) -> None:
+                bar.update(
+                    task, completed=done, status=f"eps {st['epsilon']:.2f}  episodes {int(st['episodes'])}"
+                )
+
+            res = train_online(cfg, folder, resume=resume, on_step=on_step)
+        digest = save_online_model(res, folder / "model.pt")
+        tail = res.times[-20:]
+        done = res.completed[-20:]
+        console.print(
+            f"{res.steps} decisions, {res.episodes} episodes in {res.seconds:.0f} s; "
+            f"last {len(tail)} episodes: "
+            f"mean time {sum(tail) / max(len(tail), 1):.0f} s, completed {sum(done)}/{len(done)}"
+        )
+        console.print(f"model {folder / 'model.pt'} (sha256 {digest[:12]}); TensorBoard: {folder / 'tb'}")

@@ -30,7 +30,7 @@ from torch import nn
 from explorl.core.errors import ConfigError, ExplorlError
 from explorl.core.fileio import atomic_write_bytes
 from explorl.rl.encoding import SLOTS, STATE_DIM, encode
-from explorl.rl.networks import ALGOS, make_network, masked_argmax
+from explorl.rl.networks import ALGOS, make_network, masked_argmax, td_targets
 from explorl.store.db import DecisionRow
 
 
@@ -172,14 +172,7 @@ def train_paper(
             bi = torch.from_numpy(r_idx[pick])
             ba = torch.from_numpy(r_act[pick])
             br = torch.from_numpy(r_rew[pick])
-            with torch.no_grad():
-                q_next_t = target(nst[bi])
-                if cfg.double:
-                    a_next = masked_argmax(online(nst[bi]), nmk[bi])
-                else:
-                    a_next = masked_argmax(q_next_t, nmk[bi])
-                boot = q_next_t.gather(1, a_next[:, None])[:, 0]
-                y = br + cfg.gamma * (1.0 - done[bi]) * boot
+            y = td_targets(online, target, nst[bi], nmk[bi], br, done[bi], cfg.gamma, cfg.double)
             q = online(st[bi]).gather(1, ba[:, None])[:, 0]
             loss = loss_fn(q, y)
             opt.zero_grad()
@@ -228,7 +221,8 @@ def save_model(result: TrainResult, path: str | Path, extra: dict | None = None)
     return digest
 
 
-def load_model(path: str | Path) -> tuple[nn.Module, PaperConfig]:
+def read_model_blob(path: str | Path) -> dict:
+    """The saved model's dict, after checking the sha256 file beside it when there is one."""
     path = Path(path)
     try:
         payload = path.read_bytes()
@@ -241,6 +235,18 @@ def load_model(path: str | Path) -> tuple[nn.Module, PaperConfig]:
 
     try:
         blob = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
+    except (RuntimeError, ValueError, EOFError) as exc:
+        raise ExplorlError(f"{path}: not an explorl DQN model ({exc.__class__.__name__})") from None
+    if not isinstance(blob, dict):
+        raise ExplorlError(f"{path}: not an explorl DQN model")
+    return blob
+
+
+def load_model(path: str | Path) -> tuple[nn.Module, PaperConfig]:
+    blob = read_model_blob(path)
+    if blob.get("formulation") == "explore":
+        raise ExplorlError(f"{path}: an online ('explore') model, not a paper-formulation one")
+    try:
         cfg = PaperConfig(**blob["config"])
         net = make_network(cfg.algo)
         net.load_state_dict(blob["state_dict"])

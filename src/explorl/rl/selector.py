@@ -1,4 +1,8 @@
-"""``dqn:MODEL``: a trained Q-network choosing among the candidates (the paper's learned selector).
+"""``dqn:MODEL``: a trained Q-network choosing among the candidates.
+
+A paper-formulation model (:mod:`explorl.rl.paper`) gets :class:`DqnSelector`; an online "explore"
+model (:mod:`explorl.rl.online`) gets :class:`ExploreDqnSelector`, which observes the decision exactly
+as the Gymnasium env does. :func:`make_dqn_selector` reads the file and picks.
 
 The network sees the paper's state, which holds ExplORB's utilities, so the selector first scores the
 candidates with the D-opt utility (as the original's pipeline did) and then lets the network pick one
@@ -8,6 +12,7 @@ of the 10 best by utility.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -44,3 +49,40 @@ class DqnSelector:
         with torch.no_grad():
             k = int(masked_argmax(self.net(torch.from_numpy(state[None])), torch.from_numpy(mask[None]))[0])
         return int(order[k]) if k < len(order) else int(np.argmax(ctx.utilities))
+
+
+class ExploreDqnSelector:
+    """An online-trained :class:`~explorl.rl.networks.CandidateQ` picking among the env's slots."""
+
+    clustering = "mean_shift"
+
+    def __init__(self, model_path: str | Path, blob: dict[str, Any]):
+        from explorl.rl.env import Observer
+        from explorl.rl.online import config_from_dict, make_net
+
+        self.config = config_from_dict(blob["config"])
+        self.net = make_net(self.config)
+        self.net.load_state_dict(blob["state_dict"])
+        self.net.eval()
+        self.name = f"dqn:{Path(model_path).name}"
+        self.observer = Observer(self.config.env)
+        self.needs_graph = self.observer.needs_graph
+
+    def select(self, ctx: DecisionContext) -> int | None:
+        if not ctx.candidates:
+            return None
+        obs, mask, order = self.observer.observe(ctx)
+        with torch.no_grad():
+            k = int(masked_argmax(self.net(torch.from_numpy(obs[None])), torch.from_numpy(mask[None]))[0])
+        idx = order[k]
+        self.observer.note_choice(ctx.candidates[idx])
+        return idx
+
+
+def make_dqn_selector(model_path: str | Path) -> DqnSelector | ExploreDqnSelector:
+    from explorl.rl.paper import read_model_blob
+
+    blob = read_model_blob(model_path)
+    if blob.get("formulation") == "explore":
+        return ExploreDqnSelector(model_path, blob)
+    return DqnSelector(model_path)

@@ -1,0 +1,353 @@
+"""``explorl/FrontierExploration-v0``: the exploration simulator as a Gymnasium environment.
+
+One step is one frontier decision: the simulator runs (robot, odometry, SLAM, mapping, planning)
+until a decision with at least one valid candidate comes up, the agent picks a candidate, and the
+robot drives there (or gives up on it) until the next such decision.
+
+    import gymnasium as gym
+    import explorl.rl.env  # registers the id
+    env = gym.make("explorl/FrontierExploration-v0", worlds=("house",), world_seeds=(0, 999))
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Generator, Sequence
+from dataclasses import dataclass, replace
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from explorl.core.errors import ConfigError
+from explorl.core.types import CellState, wrap_angle
+from explorl.decision.base import Candidate, DecisionContext
+from explorl.sim.episode import EpisodeConfig, EpisodeResult, episode_steps
+
+CANDIDATE_FEATURES = (
+    "valid",
+    "path_distance",
+    "gain",
+    "novelty",
+    "dopt",
+    "heading_change",
+    "visits",
+)
+"""per-candidate features, each in [0, 1] (see :class:`FrontierExplorationEnv`)"""
+GLOBAL_FEATURES = ("time", "known_area", "candidates", "decisions")
+
+ENV_ID = "explorl/FrontierExploration-v0"
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    k_max: int = 10
+    """action slots: the ``k_max`` nearest candidates (by planned path length)"""
+    area_weight: float = 0.1
+    """reward per newly mapped m^2"""
+    time_cost: float = 0.02
+    """reward cost per simulated second (0.02/s = 0.2 m^2 of new map per second of travel)"""
+    distance_scale_m: float = 20.0
+    gain_scale_m2: float = math.pi
+    """the gain of a candidate surrounded by unknown (the 1 m disc)"""
+    area_scale_m2: float = 500.0
+    visit_radius_m: float = 1.0
+    time_scale_s: float = 1800.0
+    dopt: bool = True
+    """compute the ExplORB rate score of every candidate for the ``dopt`` feature (~10 ms a step)"""
+
+    def __post_init__(self) -> None:
+        if self.k_max < 1:
+            raise ConfigError(f"EnvConfig.k_max: must be >= 1, got {self.k_max}")
+
+
+class _AgentSelector:
+    """Stands in for a selector inside the episode: the env decides (``episode_steps(external=True)``)."""
+
+    name = "agent"
+    clustering = "mean_shift"
+
+    def __init__(self, needs_graph: bool) -> None:
+        self.needs_graph = needs_graph
+
+    def select(self, ctx: DecisionContext) -> int | None:  # pragma: no cover - never called
+        raise AssertionError("the environment decides")
+
+
+class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
+    """Choose the next frontier for an exploring robot with SLAM.
+
+    ## Description
+    A differential-drive robot with a landmark camera, a depth fan and a lidar explores an unknown
+    world (a generated house, office, bookstore or maze, or the AWS house and bookstore layouts)
+    while a graph SLAM maps it. Whenever the robot needs a new goal, the frontier candidates of the
+    estimated map are offered; the agent picks one and the robot plans and drives there.
+
+    ## Action Space
+    ``Discrete(k_max)``: slot k is the k-th nearest candidate by planned path length. Slots beyond the
+    number of candidates are invalid: ``info["action_mask"]`` and :meth:`action_masks` say which are
+    valid (for masking agents); an invalid action is taken as ``action % n_valid`` and reported in
+    ``info["invalid_action"]``.
+
+    ## Observation Space
+    ``Box(0, 1, (k_max * 7 + 4,), float32)``: for every slot, in ``CANDIDATE_FEATURES`` order,
+    valid flag, path distance / 20 m, information gain / (pi m^2), novelty (unknown fraction within
+    0.5 m), ExplORB's D-opt rate score / the decision's largest, heading change to the path / pi,
+    earlier goals within 1 m / 3 (each clipped to [0, 1]; invalid slots are zeros); then
+    ``GLOBAL_FEATURES``: time / 1800 s, known area / 500 m^2, candidates / k_max, decisions / 100.
+    Everything is relative to the robot's estimated pose; nothing reads the ground truth.
+
+    ## Rewards
+    ``area_weight * (newly mapped area [m^2]) - time_cost * (simulated seconds)`` between two
+    decisions. Over an episode the first term sums to the mapped area, so the return is highest for
+    the policy that maps everything soonest.
+
+    ## Starting State
+    The robot at the world's spawn pose with an empty map; ``reset(seed=...)`` draws the world (one of
+    ``worlds``, a generator with a seed in ``world_seeds`` or a fixed layout) and the episode seed.
+
+    ## Episode End
+    Terminated when no frontier is left (the world is explored); truncated when the simulated-time
+    budget runs out (900 s for aws_house, 1800 s otherwise, or ``episode.budget_s``).
+
+    ## Arguments
+    ``worlds``: world specs; a generator name (``house``, ``office``, ``bookstore``, ``maze``) is
+    combined with a seed drawn from ``world_seeds`` (inclusive range), other specs are used as is.
+    ``episode``: the :class:`EpisodeConfig` behind every episode (its world and seed are replaced).
+    ``config``: :class:`EnvConfig`. ``render_mode``: ``"rgb_array"`` renders the estimated map.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 (gymnasium's convention)
+
+    def __init__(
+        self,
+        worlds: Sequence[str] = ("house",),
+        world_seeds: tuple[int, int] = (0, 999),
+        episode: EpisodeConfig | None = None,
+        config: EnvConfig | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        if not worlds:
+            raise ConfigError("worlds: give at least one world spec")
+        if world_seeds[0] > world_seeds[1]:
+            raise ConfigError(f"world_seeds: empty range {world_seeds}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode: {render_mode!r} is not 'rgb_array'")
+        self.worlds = tuple(worlds)
+        self.world_seeds = world_seeds
+        self.episode = episode or EpisodeConfig()
+        self.config = config or EnvConfig()
+        self.render_mode = render_mode
+        k, f, g = self.config.k_max, len(CANDIDATE_FEATURES), len(GLOBAL_FEATURES)
+        self.action_space = spaces.Discrete(k)
+        self._obs_dim = k * f + g
+        self.observation_space = spaces.Box(0.0, 1.0, (self._obs_dim,), np.float32)
+        self._steps: Generator[DecisionContext, int | None, EpisodeResult] | None = None
+        self._ctx: DecisionContext | None = None
+        self._order: list[int] = []
+        self._mask = np.zeros(k, bool)
+        self._observer = Observer(self.config)
+        self._area = 0.0
+        self._t = 0.0
+        self.result: EpisodeResult | None = None
+        """the finished episode's result (metrics, map, decisions), once an episode has ended"""
+        self.episode_config: EpisodeConfig | None = None
+
+    # -- gymnasium API --------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = options or {}
+        for _ in range(20):  # a world whose first map has no frontier at all is skipped
+            spec = options.get("world") or self._draw_world()
+            ep_seed = int(options.get("episode_seed", self.np_random.integers(2**31 - 1)))
+            cfg = replace(self.episode, world=spec, seed=ep_seed)
+            self.episode_config = cfg
+            self._observer = Observer(self.config)
+            self._area, self._t = 0.0, 0.0
+            self.result = None
+            self._steps = episode_steps(cfg, selector=_AgentSelector(self.config.dopt), external=True)
+            try:
+                ctx = next(self._steps)
+            except StopIteration as stop:
+                self.result = stop.value
+                if "world" in options:
+                    raise RuntimeError(f"world {spec!r}: the episode ended before any decision") from None
+                continue
+            self._area = _known_area(ctx)
+            self._t = ctx.t
+            return self._observe(ctx), self._info()
+        raise RuntimeError("20 worlds in a row ended before their first decision")
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._steps is None or self._ctx is None:
+            raise RuntimeError("call reset() before step() (or after the episode ended)")
+        a = int(action)
+        n_valid = int(self._mask.sum())
+        invalid = not (0 <= a < len(self._mask) and self._mask[a])
+        slot = a % n_valid if invalid else a
+        idx = self._order[slot]
+        self._observer.note_choice(self._ctx.candidates[idx])
+        try:
+            ctx = self._steps.send(idx)
+        except StopIteration as stop:
+            res: EpisodeResult = stop.value
+            self.result = res
+            area = float(np.count_nonzero(res.grid.data != CellState.UNKNOWN)) * res.grid.resolution**2
+            t_end = float(res.coverage_t[-1])
+            reward = self._reward(area, t_end)
+            terminated = res.metrics["stop_reason"] == "no_frontiers"
+            self._steps, self._ctx = None, None
+            self._mask = np.zeros_like(self._mask)
+            obs = np.zeros(self._obs_dim, np.float32)
+            info = self._info() | {"invalid_action": invalid, "metrics": _short_metrics(res)}
+            return obs, reward, bool(terminated), not terminated, info
+        reward = self._reward(_known_area(ctx), ctx.t)
+        obs = self._observe(ctx)
+        return obs, reward, False, False, self._info() | {"invalid_action": invalid}
+
+    def action_masks(self) -> np.ndarray:
+        """Valid action slots (sb3-contrib's MaskablePPO calls this)."""
+        return self._mask.copy()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array" or self._ctx is None:
+            return None
+        ctx = self._ctx
+        data = ctx.grid.data
+        img = np.full((*data.shape, 3), 128, np.uint8)
+        img[data == CellState.FREE] = 255
+        img[data == CellState.OCCUPIED] = 0
+        for slot, idx in enumerate(self._order):
+            cx, cy = ctx.grid.world_to_cell(*ctx.candidates[idx].position)
+            if ctx.grid.in_bounds(cx, cy):
+                img[int(cy), int(cx)] = (230, 120, 0) if slot else (200, 0, 0)
+        rx, ry = ctx.grid.world_to_cell(ctx.pose.x, ctx.pose.y)
+        if ctx.grid.in_bounds(rx, ry):
+            img[int(ry), int(rx)] = (0, 0, 220)
+        return np.ascontiguousarray(img[::-1])
+
+    # -- internals ------------------------------------------------------------------------------------
+    def _draw_world(self) -> str:
+        from explorl.world.generators import GENERATORS
+
+        spec = self.worlds[int(self.np_random.integers(len(self.worlds)))]
+        if spec in GENERATORS:
+            lo, hi = self.world_seeds
+            return f"{spec}:{int(self.np_random.integers(lo, hi + 1))}"
+        return spec
+
+    def _reward(self, area: float, t: float) -> float:
+        cfg = self.config
+        r = cfg.area_weight * (area - self._area) - cfg.time_cost * (t - self._t)
+        self._area, self._t = area, t
+        return float(r)
+
+    def _info(self) -> dict[str, Any]:
+        return {"action_mask": self._mask.copy(), "t": self._t, "known_area": self._area}
+
+    def _observe(self, ctx: DecisionContext) -> np.ndarray:
+        self._ctx = ctx
+        obs, self._mask, self._order = self._observer.observe(ctx)
+        return obs
+
+
+class Observer:
+    """The env's observation of a decision, shared with the learned selector in the exploration loop.
+
+    Keeps what an observation needs beyond the decision itself: the goals chosen so far (``visits``)
+    and the number of decisions.
+    """
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.config = config
+        self.goals: list[np.ndarray] = []
+        self.decisions = 0
+        if config.dopt:
+            from explorl.decision.dopt import ExplorbSelector
+
+            self._scorer: ExplorbSelector | None = ExplorbSelector()
+        else:
+            self._scorer = None
+
+    @property
+    def needs_graph(self) -> bool:
+        return self.config.dopt
+
+    def note_choice(self, cand: Candidate) -> None:
+        self.goals.append(np.asarray(cand.position, float).copy())
+        self.decisions += 1
+
+    def observe(self, ctx: DecisionContext) -> tuple[np.ndarray, np.ndarray, list[int]]:
+        """(observation, valid-slot mask, candidate index of every valid slot)."""
+        cfg = self.config
+        cands = ctx.candidates
+        order = sorted(range(len(cands)), key=lambda i: (cands[i].path_length, i))[: cfg.k_max]
+        mask = np.zeros(cfg.k_max, bool)
+        mask[: len(order)] = True
+        dopt = np.zeros(len(cands))
+        if self._scorer is not None and len(cands) > 1 and ctx.graph is not None:
+            saved = ctx.utilities
+            self._scorer.select(ctx)
+            u = np.asarray(ctx.utilities if ctx.utilities is not None else np.zeros(len(cands)), float)
+            ctx.utilities = saved
+            u = np.where(np.isfinite(u), u, 0.0)
+            top = float(np.max(np.abs(u))) if len(u) else 0.0
+            dopt = np.clip(u / top, 0.0, 1.0) if top > 0 else dopt
+        elif len(cands) == 1:
+            dopt[:] = 1.0
+        feats = np.zeros((cfg.k_max, len(CANDIDATE_FEATURES)), np.float32)
+        for slot, i in enumerate(order):
+            c = cands[i]
+            feats[slot] = (
+                1.0,
+                c.path_length / cfg.distance_scale_m,
+                c.gain / cfg.gain_scale_m2,
+                c.novelty,
+                dopt[i],
+                _heading_change(ctx, c) / math.pi,
+                sum(np.hypot(*(g - c.position)) <= cfg.visit_radius_m for g in self.goals) / 3.0,
+            )
+        glob = np.array(
+            [
+                ctx.t / cfg.time_scale_s,
+                _known_area(ctx) / cfg.area_scale_m2,
+                len(cands) / cfg.k_max,
+                self.decisions / 100.0,
+            ],
+            np.float32,
+        )
+        obs = np.clip(np.concatenate([feats.ravel(), glob]), 0.0, 1.0).astype(np.float32)
+        return obs, mask, order
+
+
+def _known_area(ctx: DecisionContext) -> float:
+    return float(np.count_nonzero(ctx.grid.data != CellState.UNKNOWN)) * ctx.grid.resolution**2
+
+
+def _heading_change(ctx: DecisionContext, c: Candidate) -> float:
+    """|turn| from the robot's heading to the direction of the first metre of the path [rad]."""
+    p = c.path
+    if len(p) < 2:
+        d = c.position - np.array([ctx.pose.x, ctx.pose.y])
+    else:
+        far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
+        d = p[far[0] if len(far) else -1] - p[0]
+    if not np.any(d):
+        return 0.0
+    return abs(wrap_angle(math.atan2(float(d[1]), float(d[0])) - ctx.pose.yaw))
+
+
+def _short_metrics(res: EpisodeResult) -> dict[str, Any]:
+    keys = ("world", "seed", "completed", "exploration_time", "coverage", "path_length", "decisions")
+    return {k: res.metrics[k] for k in keys}
+
+
+def register() -> None:
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="explorl.rl.env:FrontierExplorationEnv")
+
+
+register()
