@@ -149,3 +149,56 @@ def test_train_command_saves_models_and_a_loss_plot(tmp_path) -> None:
     assert r.exit_code == 2 and "--dataset" in r.output
     r = runner.invoke(app, ["train", "--dataset", "w/6", "--sizes", "9", "-w", str(ws)])
     assert r.exit_code == 2 and "--sizes" in r.output
+
+
+@pytest.mark.parametrize("algo", ["dqn", "ddqn", "dueling_dqn", "dueling_ddqn"])
+def test_compiled_network_matches_torch_values_and_gradients(algo: str) -> None:
+    from explorl.rl import fast
+    from explorl.rl.networks import make_network
+
+    torch.manual_seed(3)
+    net = make_network(algo).double()
+    layers, table, n_trunk, n_val = fast.layer_table(net)
+    theta = fast.flatten(layers, table)
+    assert len(theta) == sum(p.numel() for p in net.parameters())
+    rng = np.random.default_rng(0)
+    x, dq = rng.normal(size=36), rng.normal(size=10)
+    w = int(table[:, :2].max())
+    acts, outs, dbuf = (np.zeros((len(table) + 1, w)) for _ in range(3))
+    q = np.zeros(10)
+    fast.forward(theta, table, n_trunk, n_val, x, acts, outs, q)
+    qt = net(torch.from_numpy(x)[None])[0]
+    np.testing.assert_allclose(q, qt.detach().numpy(), rtol=1e-12, atol=1e-12)
+    (qt * torch.from_numpy(dq)).sum().backward()
+    grad = np.zeros_like(theta)
+    fast.backward(theta, grad, table, n_trunk, n_val, acts, outs, dq, dbuf, np.zeros(w))
+    ref = np.concatenate(
+        [np.concatenate([m.weight.grad.numpy().ravel(), m.bias.grad.numpy()]) for m in layers]
+    )
+    np.testing.assert_allclose(grad, ref, rtol=1e-10, atol=1e-12)
+    # a round trip through the flat vector restores the module
+    theta2 = theta * 0.5
+    fast.unflatten(theta2, layers, table)
+    np.testing.assert_allclose(fast.flatten(layers, table), theta2)
+
+
+@pytest.mark.parametrize("algo", ["dqn", "dueling_ddqn"])
+def test_numba_and_torch_backends_train_the_same_way(algo: str) -> None:
+    """Same draws, same algorithm: the per-epoch losses agree to float32 rounding."""
+    data = transitions_from_runs(_runs(4, 15, 5))
+    a = train_paper(data, PaperConfig(algo=algo, epochs=3, batch_size=2, backend="numba"))
+    b = train_paper(data, PaperConfig(algo=algo, epochs=3, batch_size=2, backend="torch"))
+    np.testing.assert_allclose(a.losses, b.losses, rtol=1e-4)
+    x = torch.from_numpy(data.states)
+    assert torch.allclose(a.net(x), b.net(x), rtol=1e-3, atol=1e-4)
+
+
+def test_rows_without_utilities_are_not_imitated() -> None:
+    """explorb's first decisions (no graph edge yet) go to the nearest candidate with no utility."""
+    runs = _runs(2, 6, 4)
+    d = runs[0][2]
+    runs[0][2] = DecisionRow(
+        d.t, d.x, d.y, d.yaw, tuple(CandidateRow(c.x, c.y, None) for c in d.candidates), 0
+    )
+    kept = sum(len(r.candidates) >= 2 for run in runs for r in run)
+    assert len(transitions_from_runs(runs)) == kept - (len(d.candidates) >= 2)

@@ -7,7 +7,8 @@ index 0" when the records come from ``explorb``.
 
 Defaults are the original's (gamma 0.9, epsilon 1 -> 0.1 with a multiplicative 0.01 decay per step,
 100 epochs, target copy every 10 epochs, replay 10,000 (DQN, Dueling DQN) or 1,000 (the double
-variants), batch size 1, penalty 10, Adam 1e-3, MSE). The original's training defects are fixed:
+variants), batch size 1, penalty 10, Adam 1e-3, MSE), except that the learning rate decays linearly
+to zero over the run (``lr_end_fraction=1`` keeps it constant). The original's training defects are fixed:
 weights are not reloaded before every step, the reward depends on the chosen action and its own row,
 batches are shaped (B, 36), epsilon decays step by step (the original dropped it to 0.1 after one
 step), transitions never cross run boundaries, terminal
@@ -52,14 +53,22 @@ class PaperConfig:
     batch_size: int = 1
     penalty: float = 10.0
     lr: float = 1e-3
+    lr_end_fraction: float = 0.0
+    """the learning rate falls linearly to ``lr * lr_end_fraction`` by the last step (a departure:
+    with a constant rate and batch 1 the final network is one noisy step from the last; 1 is the
+    original's constant rate)"""
     normalise: bool = True
     seed: int = 0
+    backend: str = "numba"
+    """'numba' (:mod:`explorl.rl.fast`, one compiled call per epoch) or 'torch' (the reference loop)"""
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ConfigError(f"PaperConfig.algo: unknown {self.algo!r}; choose from {', '.join(ALGOS)}")
         if self.eps_per not in ("step", "epoch"):
             raise ConfigError("PaperConfig.eps_per: must be 'step' or 'epoch'")
+        if self.backend not in ("numba", "torch"):
+            raise ConfigError(f"PaperConfig.backend: {self.backend!r} is not 'numba' or 'torch'")
         if self.epochs < 1 or self.batch_size < 1 or self.target_every < 1:
             raise ConfigError("PaperConfig: epochs, batch_size and target_every must be >= 1")
 
@@ -89,13 +98,16 @@ class Transitions:
 
 
 def transitions_from_runs(runs: list[list[DecisionRow]], normalise: bool = True) -> Transitions:
-    """Rows with >= 2 candidates and a recorded choice; the next row of the same run is the next state."""
+    """Rows with >= 2 candidates, a recorded choice and a utility for every candidate; the next kept
+    row of the same run is the next state."""
     s, m, b, ns, nm, dn = [], [], [], [], [], []
     for run in runs:
         rows = []
         for d in run:
             if len(d.candidates) < 2 or d.chosen is None:
                 continue
+            if any(c.utility is None or not np.isfinite(c.utility) for c in d.candidates):
+                continue  # no utility to imitate (explorb's first decisions, before the graph has an edge)
             state, mask, order = encode(d, normalise)
             if d.chosen not in order:
                 continue
@@ -138,6 +150,8 @@ def train_paper(
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     online = make_network(cfg.algo)
+    if cfg.backend == "numba":
+        return _train_numba(data, cfg, online, rng, on_epoch)
     target = copy.deepcopy(online)
     opt = torch.optim.Adam(online.parameters(), lr=cfg.lr)
     st = torch.from_numpy(data.states)
@@ -156,11 +170,16 @@ def train_paper(
     epsilons: list[float] = []
     t0 = time.perf_counter()
     loss_fn = nn.MSELoss()
+    n = len(data)
     for epoch in range(cfg.epochs):
         total = 0.0
-        for i in range(len(data)):
-            if rng.random() < eps:
-                a = int(rng.integers(SLOTS))  # exploration over every slot, as the original
+        # the same draws, in the same order, as the numba backend
+        u_eps = rng.random(n)
+        a_rand = rng.integers(SLOTS, size=n)  # exploration over every slot, as the original
+        u_pick = rng.random((n, cfg.batch_size))
+        for i in range(n):
+            if u_eps[i] < eps:
+                a = int(a_rand[i])
             else:
                 with torch.no_grad():
                     a = int(masked_argmax(online(st[i : i + 1]), mk[i : i + 1])[0])
@@ -168,7 +187,7 @@ def train_paper(
             r_idx[head], r_act[head], r_rew[head] = i, a, r
             head = (head + 1) % cap
             n_rep = min(n_rep + 1, cap)
-            pick = rng.integers(n_rep, size=cfg.batch_size)
+            pick = np.minimum((u_pick[i] * n_rep).astype(np.int64), n_rep - 1)
             bi = torch.from_numpy(r_idx[pick])
             ba = torch.from_numpy(r_act[pick])
             br = torch.from_numpy(r_rew[pick])
@@ -177,6 +196,9 @@ def train_paper(
             loss = loss_fn(q, y)
             opt.zero_grad()
             loss.backward()
+            frac = min(1.0, (epoch * n + i) / (cfg.epochs * n))
+            for group in opt.param_groups:
+                group["lr"] = cfg.lr * (1.0 + frac * (cfg.lr_end_fraction - 1.0))
             opt.step()
             total += float(loss.detach())
             if cfg.eps_per == "step":
@@ -190,6 +212,56 @@ def train_paper(
         if on_epoch is not None:
             on_epoch(epoch, losses[-1])
     return TrainResult(cfg, online, losses, time.perf_counter() - t0, len(data), epsilons)
+
+
+def _train_numba(
+    data: Transitions,
+    cfg: PaperConfig,
+    online: nn.Module,
+    rng: np.random.Generator,
+    on_epoch: Callable[[int, float], None] | None,
+) -> TrainResult:
+    from explorl.rl import fast
+
+    layers, table, n_trunk, n_val = fast.layer_table(online)
+    theta = fast.flatten(layers, table)
+    theta_t = theta.copy()
+    m = np.zeros_like(theta)
+    v = np.zeros_like(theta)
+    cap = cfg.replay
+    r_idx = np.zeros(cap, np.int64)
+    r_act = np.zeros(cap, np.int64)
+    r_rew = np.zeros(cap, np.float64)
+    rep_state = np.zeros(2, np.int64)
+    states = data.states.astype(np.float64)
+    next_states = data.next_states.astype(np.float64)
+    n = len(data)
+    eps = cfg.eps_start
+    adam_t = 0
+    losses: list[float] = []
+    epsilons: list[float] = []
+    t0 = time.perf_counter()
+    for epoch in range(cfg.epochs):
+        u_eps = rng.random(n)
+        a_rand = rng.integers(SLOTS, size=n)
+        u_pick = rng.random((n, cfg.batch_size))
+        total, eps, adam_t = fast.train_epoch(
+            theta, theta_t, m, v, adam_t, table, n_trunk, n_val,
+            states, data.masks, data.best, next_states, data.next_masks, data.done,
+            r_idx, r_act, r_rew, rep_state, u_eps, a_rand, u_pick,
+            eps, cfg.eps_decay, cfg.eps_min, cfg.eps_per == "step", cfg.gamma, cfg.double,
+            cfg.penalty, cfg.lr, cfg.lr * cfg.lr_end_fraction, cfg.epochs * n,
+        )  # fmt: skip
+        losses.append(total / n)
+        epsilons.append(eps)
+        if cfg.eps_per == "epoch":
+            eps = max(cfg.eps_min, eps * (1.0 - cfg.eps_decay))
+        if (epoch + 1) % cfg.target_every == 0:
+            theta_t[:] = theta
+        if on_epoch is not None:
+            on_epoch(epoch, losses[-1])
+    fast.unflatten(theta, layers, table)
+    return TrainResult(cfg, online, losses, time.perf_counter() - t0, n, epsilons)
 
 
 def accuracy(net: nn.Module, data: Transitions) -> float:
