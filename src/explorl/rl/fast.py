@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from explorl.rl.networks import DuelingQ, MLPQ
+from explorl.rl.networks import MLPQ, DuelingQ
 
 
 def layer_table(net: nn.Module) -> tuple[list[nn.Linear], np.ndarray, int, int]:
