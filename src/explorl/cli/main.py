@@ -22,6 +22,7 @@ from explorl.cli.common import (
 )
 from explorl.cli.drive import drive, run_drive
 from explorl.cli.explore import explore_command
+from explorl.cli.ros import ros_app
 from explorl.cli.slam import slam_command
 from explorl.cli.train import train_command, train_online_command
 
@@ -33,6 +34,7 @@ app = typer.Typer(
 app.add_typer(maps_cmd.app, name="maps")
 app.add_typer(bench_cmd.app, name="bench")
 app.add_typer(dataset_cmd.app, name="dataset")
+app.add_typer(ros_app, name="ros")
 app.command("drive")(drive)
 app.command("slam")(slam_command)
 app.command("explore")(explore_command)

@@ -1,0 +1,45 @@
+"""Finding ROS 1: Debian installs rospy and the messages into ``/usr/lib/python3/dist-packages``, which
+a venv does not see; it is appended (not prepended: the venv's numpy and friends win) to ``sys.path``."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+DIST_PACKAGES = "/usr/lib/python3/dist-packages"
+
+
+def add_ros_path() -> None:
+    extra = os.environ.get("EXPLORL_ROS_PYTHONPATH", DIST_PACKAGES)
+    for p in extra.split(os.pathsep):
+        if p and p not in sys.path and os.path.isdir(p):
+            sys.path.append(p)
+
+
+def ros_import_error() -> str | None:
+    """None when rospy, actionlib, tf2_ros and every message package explorl uses import."""
+    add_ros_path()
+    try:
+        import actionlib  # noqa: F401
+        import rospy  # noqa: F401
+        import tf2_ros  # noqa: F401
+        from move_base_msgs.msg import MoveBaseAction  # noqa: F401
+        from nav_msgs.msg import OccupancyGrid, Odometry  # noqa: F401
+        from rosgraph_msgs.msg import Clock  # noqa: F401
+        from sensor_msgs.msg import LaserScan  # noqa: F401
+        from visualization_msgs.msg import MarkerArray  # noqa: F401
+    except ImportError as exc:
+        return f"{exc.__class__.__name__}: {exc}"
+    return None
+
+
+def require_ros() -> None:
+    reason = ros_import_error()
+    if reason is not None:
+        from explorl.core.errors import ExplorlError
+
+        raise ExplorlError(
+            f"ROS 1 is not usable ({reason}); on Debian: apt-get install python3-rospy python3-actionlib "
+            "python3-tf2-ros python3-nav-msgs python3-sensor-msgs python3-visualization-msgs "
+            "ros-move-base-msgs (see docs/ros.md)"
+        )

@@ -1,0 +1,435 @@
+"""The two ROS 1 nodes. Each runs in its own process (``rospy.init_node`` works once per process).
+
+Parameters are private (``~name``); on the command line ROS's own ``_name:=value`` sets them, e.g.
+``explorl ros explore _selector:=explore_lite _goal_timeout_s:=60``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+from explorl.ros.env import require_ros
+
+SIM_DEFAULTS: dict[str, Any] = {
+    "world": "aws_house",
+    "seed": 0,
+    "perfect_slam": False,
+    "rate": 1.0,
+    "publish_clock": True,
+    "map_period_s": 1.0,
+    "scan_period_s": 0.2,
+    "abort_goals": 0,
+    "map_frame": "map",
+    "odom_frame": "odom",
+    "robot_frame": "base_footprint",
+    "duration_s": 0.0,
+}
+"""``explorl ros sim``'s parameters (``rate``: simulated seconds per wall second; ``duration_s`` 0 runs
+until shut down; ``abort_goals``: abort the first N goals, to exercise a client's retry policy)"""
+
+
+def _params(defaults: dict[str, Any]) -> dict[str, Any]:
+    import rospy
+
+    out = {}
+    for k, d in defaults.items():
+        v = rospy.get_param("~" + k, d)
+        try:
+            out[k] = (
+                type(d)(v)
+                if not isinstance(d, bool)
+                else (v if isinstance(v, bool) else str(v).lower() == "true")
+            )
+        except (TypeError, ValueError):
+            raise SystemExit(f"parameter ~{k}: expected {type(d).__name__}, got {v!r}") from None
+    return out
+
+
+def _stamp(t: float) -> Any:
+    import rospy
+
+    return rospy.Time.from_sec(t)
+
+
+def _transform(parent: str, child: str, x: float, y: float, yaw: float, t: float) -> Any:
+    from geometry_msgs.msg import TransformStamped
+
+    from explorl.ros.convert import yaw_to_quaternion
+
+    m = TransformStamped()
+    m.header.stamp = _stamp(t)
+    m.header.frame_id = parent
+    m.child_frame_id = child
+    m.transform.translation.x, m.transform.translation.y = x, y
+    qx, qy, qz, qw = yaw_to_quaternion(yaw)
+    m.transform.rotation.x, m.transform.rotation.y, m.transform.rotation.z, m.transform.rotation.w = (
+        qx,
+        qy,
+        qz,
+        qw,
+    )
+    return m
+
+
+def grid_message(grid: Any, frame: str, t: float) -> Any:
+    from nav_msgs.msg import OccupancyGrid
+
+    from explorl.ros.convert import grid_to_fields, yaw_to_quaternion
+
+    f = grid_to_fields(grid)
+    m = OccupancyGrid()
+    m.header.stamp = _stamp(t)
+    m.header.frame_id = frame
+    m.info.map_load_time = _stamp(t)
+    m.info.resolution = f.resolution
+    m.info.width, m.info.height = f.width, f.height
+    m.info.origin.position.x, m.info.origin.position.y = f.origin.x, f.origin.y
+    q = yaw_to_quaternion(f.origin.yaw)
+    o = m.info.origin.orientation
+    o.x, o.y, o.z, o.w = q
+    m.data = f.data.tolist()
+    return m
+
+
+def run_sim_node(argv: list[str]) -> int:
+    """``explorl ros sim``: publishes /map, /odom, /scan, tf and /clock, serves move_base."""
+    require_ros()
+    import actionlib
+    import rospy
+    import tf2_ros
+    from move_base_msgs.msg import MoveBaseAction, MoveBaseFeedback
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import LaserScan
+
+    from explorl.ros.convert import BadMessage, pose_from_parts, scan_to_fields, yaw_to_quaternion
+    from explorl.sim.episode_config import EpisodeConfig
+    from explorl.sim.sim_robot import SimRobot
+
+    rospy.init_node("explorl_sim", argv=argv, disable_signals=False)
+    p = _params(SIM_DEFAULTS)
+    cfg = EpisodeConfig(world=p["world"], seed=p["seed"], perfect_slam=p["perfect_slam"])
+    try:
+        robot = SimRobot(cfg, abort_goals=p["abort_goals"])
+    except Exception as exc:  # a bad world spec: one line, non-zero exit
+        rospy.logfatal(f"explorl ros sim: {exc}")
+        return 2
+    lock = threading.Lock()
+    clock_pub = rospy.Publisher("/clock", Clock, queue_size=10) if p["publish_clock"] else None
+    map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    odom_pub = rospy.Publisher("/odom", Odometry, queue_size=10)
+    scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
+    tfb = tf2_ros.TransformBroadcaster()
+    fr_map, fr_odom, fr_base = p["map_frame"], p["odom_frame"], p["robot_frame"]
+
+    def execute(goal: Any) -> None:
+        tp = goal.target_pose
+        try:
+            g = pose_from_parts(
+                tp.pose.position.x, tp.pose.position.y,
+                tp.pose.orientation.x, tp.pose.orientation.y, tp.pose.orientation.z, tp.pose.orientation.w,
+                what="move_base goal",
+            )  # fmt: skip
+        except BadMessage as exc:
+            rospy.logerr(str(exc))
+            server.set_aborted(text=str(exc))
+            return
+        if tp.header.frame_id not in ("", fr_map):
+            server.set_aborted(text=f"move_base goal: frame {tp.header.frame_id!r}, expected {fr_map!r}")
+            return
+        with lock:
+            ok = robot.set_goal(g.x, g.y)
+        if not ok:
+            server.set_aborted(text="no path to the goal")
+            return
+        fb = MoveBaseFeedback()
+        while not rospy.is_shutdown():
+            with lock:
+                state = robot.goal_state
+                pose = robot.map_pose
+            if server.is_preempt_requested():
+                with lock:
+                    robot.cancel()
+                server.set_preempted()
+                return
+            if state == "reached":
+                server.set_succeeded()
+                return
+            if state != "active":
+                server.set_aborted(text=f"goal {state}")
+                return
+            fb.base_position.header.frame_id = fr_map
+            fb.base_position.pose.position.x, fb.base_position.pose.position.y = pose.x, pose.y
+            server.publish_feedback(fb)
+            time.sleep(0.02)
+
+    server = actionlib.SimpleActionServer("move_base", MoveBaseAction, execute_cb=execute, auto_start=False)
+    server.start()
+    next_map = next_scan = 0.0
+    wall0 = time.perf_counter()
+    rospy.loginfo(f"explorl ros sim: {robot.world.name}, {p['rate']:g}x real time")
+    while not rospy.is_shutdown():
+        with lock:
+            robot.step()
+            t = robot.t
+            mp, op = robot.map_pose, robot.odom_pose
+            v, w = robot.velocity
+            grid = robot.occupancy() if t >= next_map else None
+            scan = robot.scan() if t >= next_scan else None
+        if clock_pub is not None:
+            clock_pub.publish(Clock(clock=_stamp(t)))
+        # map -> odom is the SLAM correction of the odometry: map_pose = (map->odom) o odom_pose
+        corr = mp.compose(op.inverse())
+        tfb.sendTransform(
+            [
+                _transform(fr_map, fr_odom, corr.x, corr.y, corr.yaw, t),
+                _transform(fr_odom, fr_base, op.x, op.y, op.yaw, t),
+            ]
+        )
+        od = Odometry()
+        od.header.stamp, od.header.frame_id, od.child_frame_id = _stamp(t), fr_odom, fr_base
+        od.pose.pose.position.x, od.pose.pose.position.y = op.x, op.y
+        q = yaw_to_quaternion(op.yaw)
+        o = od.pose.pose.orientation
+        o.x, o.y, o.z, o.w = q
+        od.twist.twist.linear.x, od.twist.twist.angular.z = v, w
+        odom_pub.publish(od)
+        if grid is not None:
+            next_map = t + p["map_period_s"]
+            map_pub.publish(grid_message(grid, fr_map, t))
+        if scan is not None:
+            next_scan = t + p["scan_period_s"]
+            f = scan_to_fields(scan)
+            sm = LaserScan()
+            sm.header.stamp, sm.header.frame_id = _stamp(t), fr_base
+            sm.angle_min, sm.angle_max, sm.angle_increment = f.angle_min, f.angle_max, f.angle_increment
+            sm.range_min, sm.range_max = f.range_min, f.range_max
+            sm.ranges = f.ranges.tolist()
+            scan_pub.publish(sm)
+        if p["duration_s"] > 0 and t >= p["duration_s"]:
+            break
+        lag = wall0 + t / p["rate"] - time.perf_counter()
+        if lag > 0:
+            time.sleep(lag)
+    return 0
+
+
+def _marker_array(specs: list[Any], frame: str, stamp: Any) -> Any:
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    kinds = {
+        "points": Marker.POINTS,
+        "spheres": Marker.SPHERE_LIST,
+        "sphere": Marker.SPHERE,
+        "line": Marker.LINE_STRIP,
+    }
+    arr = MarkerArray()
+    clear = Marker()
+    clear.action = Marker.DELETEALL
+    arr.markers.append(clear)
+    for s in specs:
+        if len(s.points) == 0:
+            continue
+        m = Marker()
+        m.header.frame_id, m.header.stamp = frame, stamp
+        m.ns, m.id, m.type, m.action = s.ns, s.id, kinds[s.kind], Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = s.scale
+        m.color = ColorRGBA(*s.color)
+        if s.kind == "sphere":
+            m.pose.position.x, m.pose.position.y = float(s.points[0, 0]), float(s.points[0, 1])
+        else:
+            m.points = [Point(float(x), float(y), 0.0) for x, y in s.points]
+        arr.markers.append(m)
+    return arr
+
+
+def run_explore_node(argv: list[str]) -> int:
+    """``explorl ros explore``: frontier exploration over /map and tf (or odometry), goals to move_base."""
+    require_ros()
+    import actionlib
+    import rospy
+    import tf2_ros
+    from move_base_msgs.msg import MoveBaseAction
+    from nav_msgs.msg import OccupancyGrid, Odometry
+    from visualization_msgs.msg import MarkerArray
+
+    from explorl.core.errors import ExplorlError
+    from explorl.core.fileio import atomic_write_text
+    from explorl.core.types import Pose2
+    from explorl.ros.convert import BadMessage, grid_from_fields, pose_from_parts
+    from explorl.ros.explorer import ExploreParams, Explorer
+
+    rospy.init_node("explorl_explore", argv=argv)
+    defaults = ExploreParams()
+    raw = {f.name: rospy.get_param("~" + f.name, getattr(defaults, f.name)) for f in fields(ExploreParams)}
+    try:
+        params = ExploreParams.from_mapping(raw)
+        explorer = Explorer(params)
+    except ExplorlError as exc:
+        rospy.logfatal(f"explorl ros explore: {exc}")
+        return 2
+    state: dict[str, Any] = {"grid": None, "odom_pose": None, "markers": 0}
+
+    def on_map(msg: Any) -> None:
+        try:
+            o = msg.info.origin
+            q = o.orientation
+            origin = pose_from_parts(o.position.x, o.position.y, q.x, q.y, q.z, q.w, what="map origin")
+            state["grid"] = grid_from_fields(
+                msg.info.width, msg.info.height, msg.info.resolution, origin, msg.data
+            )
+        except BadMessage as exc:
+            explorer.stats.bad_messages += 1
+            rospy.logerr(f"{params.map_topic}: message dropped: {exc}")
+
+    def on_odom(msg: Any) -> None:
+        p_ = msg.pose.pose
+        try:
+            q = p_.orientation
+            state["odom_pose"] = pose_from_parts(
+                p_.position.x, p_.position.y, q.x, q.y, q.z, q.w, what="odometry"
+            )
+        except BadMessage as exc:
+            explorer.stats.bad_messages += 1
+            rospy.logerr(f"{params.odom_topic}: message dropped: {exc}")
+
+    rospy.Subscriber(params.map_topic, OccupancyGrid, on_map, queue_size=1)
+    buf = tf2_ros.Buffer()
+    tf2_ros.TransformListener(buf)
+    if params.pose_source == "odom":
+        rospy.Subscriber(params.odom_topic, Odometry, on_odom, queue_size=1)
+    markers = rospy.Publisher("~markers", MarkerArray, queue_size=1, latch=True)
+    client = actionlib.SimpleActionClient(params.move_base, MoveBaseAction)
+
+    def robot_pose() -> Pose2 | None:
+        if params.pose_source == "odom":
+            return state["odom_pose"]
+        try:
+            tr = buf.lookup_transform(
+                params.global_frame, params.robot_frame, rospy.Time(0), rospy.Duration(1.0)
+            )
+        except (
+            tf2_ros.LookupException,
+            tf2_ros.ConnectivityException,
+            tf2_ros.ExtrapolationException,
+        ) as exc:
+            rospy.logwarn_throttle(5.0, f"tf {params.global_frame} -> {params.robot_frame}: {exc}")
+            return None
+        t_, r_ = tr.transform.translation, tr.transform.rotation
+        try:
+            return pose_from_parts(t_.x, t_.y, r_.x, r_.y, r_.z, r_.w, what="tf")
+        except BadMessage as exc:
+            explorer.stats.bad_messages += 1
+            rospy.logerr(f"tf {params.global_frame} -> {params.robot_frame}: {exc}")
+            return None
+
+    def summary() -> None:
+        if params.summary:
+            out = explorer.stats.as_dict() | {"markers_published": state["markers"], "t": rospy.get_time()}
+            atomic_write_text(params.summary, json.dumps(out, indent=2) + "\n")
+
+    rospy.on_shutdown(summary)
+    try:
+        return _explore_loop(params, explorer, state, client, robot_pose, markers, summary)
+    except rospy.ROSInterruptException:
+        return 0
+
+
+def _server_ready(client: Any) -> bool:
+    """The action server has sent a status and listens to our goals (actionlib's own test, without
+    its ROS-time timeout, which never expires when /use_sim_time is set and no /clock runs)."""
+    ac = client.action_client
+    return ac.last_status_msg is not None and ac.pub_goal.get_num_connections() > 0
+
+
+def _explore_loop(
+    params: Any,
+    explorer: Any,
+    state: dict[str, Any],
+    client: Any,
+    robot_pose: Any,
+    markers: Any,
+    summary: Any,
+) -> int:
+    import rospy
+    from actionlib_msgs.msg import GoalStatus
+    from move_base_msgs.msg import MoveBaseGoal
+
+    from explorl.ros.convert import exploration_markers
+
+    t_wait = time.monotonic()
+    while not rospy.is_shutdown() and not _server_ready(client):
+        if time.monotonic() - t_wait >= params.server_timeout_s:
+            rospy.logerr(
+                f"move_base: no action server at {params.move_base!r} after {params.server_timeout_s:g} s; "
+                "still waiting"
+            )
+            t_wait = time.monotonic()
+        time.sleep(0.05)
+    while not rospy.is_shutdown():
+        grid, pose = state["grid"], robot_pose()
+        if grid is None or pose is None:
+            rospy.logwarn_throttle(5.0, "waiting for a map and the robot pose")
+            time.sleep(0.1)
+            continue
+        d = explorer.decide(grid, pose, rospy.get_time())
+        specs = exploration_markers(
+            np.zeros((0, 2)) if d is None else d.candidates.frontier_xy,
+            np.zeros((0, 2)) if d is None else np.array([c.position for c in d.candidates.candidates]),
+            None if d is None else d.goal,
+            None if d is None else d.hallucinated,
+        )
+        markers.publish(_marker_array(specs, params.global_frame, rospy.Time.now()))
+        state["markers"] += 1
+        if d is None:
+            if explorer.finished:
+                rospy.loginfo(
+                    f"exploration complete: {explorer.stats.goals_sent} goals, "
+                    f"{explorer.stats.reached} reached, "
+                    f"{explorer.stats.aborted} aborted"
+                )
+                summary()
+                return 0
+            rospy.sleep(rospy.Duration(params.empty_wait_s))
+            continue
+        goal = MoveBaseGoal()
+        goal.target_pose.header.frame_id = params.global_frame
+        goal.target_pose.header.stamp = rospy.Time.now()
+        goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = (
+            float(d.goal[0]),
+            float(d.goal[1]),
+        )
+        yaw = math.atan2(float(d.goal[1]) - pose.y, float(d.goal[0]) - pose.x)
+        goal.target_pose.pose.orientation.z, goal.target_pose.pose.orientation.w = (
+            math.sin(yaw / 2),
+            math.cos(yaw / 2),
+        )
+        client.send_goal(goal)
+        done = client.wait_for_result(rospy.Duration(params.goal_timeout_s))
+        if rospy.is_shutdown():
+            break
+        if not done:
+            client.cancel_goal()
+            rospy.logwarn(
+                f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}): no result after {params.goal_timeout_s:g} s; "
+                "cancelled"
+            )
+            result = "timeout"
+        else:
+            result = "reached" if client.get_state() == GoalStatus.SUCCEEDED else "aborted"
+            if result == "aborted":
+                rospy.logwarn(
+                    f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}) aborted: {client.get_goal_status_text()}"
+                )
+        explorer.outcome(result, robot_pose() or pose)
+    return 0

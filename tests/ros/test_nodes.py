@@ -1,0 +1,175 @@
+"""The ROS nodes against a real ROS master on a free loopback port, each node its own process.
+
+Skipped without ROS (a laptop); with REQUIRE_ROS=1 (CI, after `.ci/run` installs Debian's ROS
+packages) a missing ROS fails instead. Every process is killed with its process group at the end.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import xmlrpc.client
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.usefixtures("ros")
+
+EXPLORL = str(Path(sys.executable).with_name("explorl"))
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Ros:
+    """A private ROS master and the processes started against it."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self.port = _free_port()
+        self.uri = f"http://127.0.0.1:{self.port}"
+        self.env = os.environ | {
+            "ROS_MASTER_URI": self.uri,
+            "ROS_IP": "127.0.0.1",
+            "ROS_HOME": str(root / "home"),
+            "ROS_LOG_DIR": str(root / "log"),
+            "ROS_PACKAGE_PATH": str(REPO / "ros"),
+            "PYTHONUNBUFFERED": "1",
+        }
+        self.env.pop("ROS_HOSTNAME", None)
+        self.procs: list[tuple[subprocess.Popen[bytes], Path]] = []
+
+    def start(self, name: str, *cmd: str) -> tuple[subprocess.Popen[bytes], Path]:
+        log = self.root / f"{name}.log"
+        with open(log, "wb") as fh:
+            p = subprocess.Popen(
+                cmd, env=self.env, stdout=fh, stderr=subprocess.STDOUT, start_new_session=True
+            )
+        self.procs.append((p, log))
+        return p, log
+
+    def wait_master(self) -> None:
+        proxy = xmlrpc.client.ServerProxy(self.uri)
+        for _ in range(100):
+            try:
+                proxy.getSystemState("/test")
+                proxy.setParam("/test", "/use_sim_time", True)
+                return
+            except OSError:
+                time.sleep(0.1)
+        raise RuntimeError(f"no ROS master at {self.uri}")
+
+    def close(self) -> None:
+        for p, _ in reversed(self.procs):
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                    p.wait(5)
+                except (ProcessLookupError, subprocess.TimeoutExpired):
+                    os.killpg(p.pid, signal.SIGKILL)
+                    p.wait(5)
+
+
+@pytest.fixture
+def ros_master(tmp_path: Path) -> Iterator[Ros]:
+    ros = Ros(tmp_path)
+    (tmp_path / "home").mkdir()
+    (tmp_path / "log").mkdir()
+    try:
+        ros.start("master", shutil.which("rosmaster") or "/usr/bin/rosmaster", "--core", "-p", str(ros.port))
+        ros.wait_master()
+        yield ros
+    finally:
+        ros.close()
+
+
+def _explore(ros: Ros, small_map: Path, *sim_args: str, timeout: float = 150.0) -> tuple[dict, str, str]:
+    ros.start(
+        "sim", EXPLORL, "ros", "sim", f"_world:={small_map}", "_perfect_slam:=true", "_rate:=10", *sim_args
+    )
+    summary = ros.root / "summary.json"
+    echo, echo_log = ros.start("echo", "/usr/bin/rostopic", "echo", "-n", "1", "/explorl_explore/markers")
+    p, log = ros.start("explore", EXPLORL, "ros", "explore", f"_summary:={summary}", "_stop_after_empty:=2")
+    try:
+        code = p.wait(timeout)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"exploration over ROS did not finish in {timeout} s:\n{log.read_text()[-3000:]}")
+    assert code == 0, log.read_text()[-3000:]
+    try:
+        echo.wait(20)
+    except subprocess.TimeoutExpired:
+        pass
+    return json.loads(summary.read_text()), log.read_text(), echo_log.read_text()
+
+
+def test_a_small_world_is_explored_to_completion_over_ros(ros_master: Ros, small_map: Path) -> None:
+    s, log, markers = _explore(ros_master, small_map)
+    assert s["finished"] and s["stop_reason"] == "no_frontiers", s
+    assert s["goals_sent"] >= 2 and s["reached"] >= 1, s
+    assert s["markers_published"] >= s["decisions"] >= 2
+    assert "exploration complete" in log
+    # an independent subscriber saw the markers: frontier points, centroids, the goal
+    assert 'ns: "frontiers"' in markers and 'ns: "centroids"' in markers and 'ns: "goal"' in markers
+
+
+def test_a_move_base_abort_triggers_the_retry_policy(ros_master: Ros, small_map: Path) -> None:
+    s, log, _ = _explore(ros_master, small_map, "_abort_goals:=2")
+    assert s["aborted"] >= 2 and s["retries"] >= 2, s
+    assert s["finished"], s
+    assert "aborted: no path to the goal" in log or "aborted" in log
+
+
+def test_bad_input_is_logged_and_the_node_stays_alive(ros_master: Ros) -> None:
+    """No move_base at all, then a map message whose data does not match its size."""
+    summary = ros_master.root / "summary.json"
+    p, log = ros_master.start(
+        "explore", EXPLORL, "ros", "explore", "_server_timeout_s:=1.0", f"_summary:={summary}"
+    )
+    deadline = time.time() + 30
+    while "no action server" not in log.read_text() and time.time() < deadline:
+        time.sleep(0.2)
+    assert "move_base: no action server at 'move_base'" in log.read_text()
+    bad = "{info: {width: 10, height: 10, resolution: 0.1, origin: {orientation: {w: 1.0}}}, data: [0, 0, 0]}"
+    pub, _ = ros_master.start("pub", "/usr/bin/rostopic", "pub", "-1", "/map", "nav_msgs/OccupancyGrid", bad)
+    pub.wait(30)
+    deadline = time.time() + 20
+    while "message dropped" not in log.read_text() and time.time() < deadline:
+        time.sleep(0.2)
+    text = log.read_text()
+    assert "/map: message dropped: map: 3 cells for a 10 x 10 grid (100 expected)" in text, text[-2000:]
+    assert p.poll() is None, "the node died on bad input"
+    os.killpg(p.pid, signal.SIGINT)
+    assert p.wait(15) == 0
+    assert json.loads(summary.read_text())["bad_messages"] == 1
+
+
+def test_launch_files_parse_and_name_both_nodes(ros_master: Ros) -> None:
+    out = subprocess.run(
+        ["/usr/bin/roslaunch", "--nodes", "explorl_ros", "explore_sim.launch"],
+        env=ros_master.env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout.split()
+    assert out == ["/explorl_sim", "/explorl_explore"]
+    out = subprocess.run(
+        ["/usr/bin/roslaunch", "--nodes", "explorl_ros", "explore.launch"],
+        env=ros_master.env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    ).stdout.split()
+    assert out == ["/explorl_explore"]
