@@ -157,3 +157,79 @@ def run_one_with_records(cfg: EpisodeConfig) -> tuple[dict[str, Any], list[Any],
     m = dict(res.metrics)
     m.pop("config", None)
     return m, decision_rows(res), asdict(cfg)
+
+
+HELDOUT = "heldout"
+"""world-set name: seed k explores the generated world GENERATORS[k % 4]:(1000 + k), outside the
+0-999 range the online trainer draws from"""
+HELDOUT_FIRST_SEED = 1000
+
+
+def heldout_world(seed: int) -> str:
+    from explorl.world.generators import GENERATORS
+
+    kinds = sorted(GENERATORS)
+    return f"{kinds[seed % len(kinds)]}:{HELDOUT_FIRST_SEED + seed}"
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    world: str
+    selector: str
+    baseline: str
+    pairs: int
+    diff_mean_s: float
+    """mean over seeds of time(selector) - time(baseline); negative: the selector is faster"""
+    diff_ci_s: float
+    completed: int
+    baseline_completed: int
+
+    def row(self) -> tuple[str, ...]:
+        sign = (
+            "faster"
+            if self.diff_mean_s + self.diff_ci_s < 0
+            else ("slower" if self.diff_mean_s - self.diff_ci_s > 0 else "no difference")
+        )
+        return (
+            self.world,
+            self.selector,
+            self.baseline,
+            str(self.pairs),
+            f"{self.diff_mean_s:+.0f} ± {self.diff_ci_s:.0f}",
+            f"{self.completed} vs {self.baseline_completed}",
+            sign,
+        )
+
+
+PAIRED_HEADER = ["world", "selector", "vs", "pairs", "time difference [s] (95% CI)", "completed", "at 95 %"]
+
+
+def paired_differences(results: list[dict[str, Any]], subject: str) -> list[PairedDifference]:
+    """``subject`` against every other selector, seed by seed on each world (unfinished runs at the
+    budget, as in the summary)."""
+    by: dict[tuple[str, str, int], dict[str, Any]] = {
+        (m["world"], m["selector"], m["seed"]): m for m in results
+    }
+    worlds = sorted({m["world"] for m in results})
+    others = sorted({m["selector"] for m in results} - {subject})
+    out = []
+    for w in worlds:
+        for o in others:
+            seeds = sorted(k for (ww, ss, k) in by if ww == w and ss == subject and (w, o, k) in by)
+            if not seeds:
+                continue
+            d = [by[(w, subject, k)]["exploration_time"] - by[(w, o, k)]["exploration_time"] for k in seeds]
+            mean, ci = mean_ci(d)
+            out.append(
+                PairedDifference(
+                    w,
+                    subject,
+                    o,
+                    len(seeds),
+                    mean,
+                    ci,
+                    sum(bool(by[(w, subject, k)]["completed"]) for k in seeds),
+                    sum(bool(by[(w, o, k)]["completed"]) for k in seeds),
+                )
+            )
+    return out

@@ -98,19 +98,35 @@ def explore(
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
+    paired: Annotated[
+        str, typer.Option(help="also compare this selector seed by seed with every other one")
+    ] = "",
     json_out: JsonOpt = None,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """Every selector on every world over SEEDS: completions, exploration time (mean and 95 % CI,
-    unfinished runs counted at the budget), coverage, path length, wall time per 600 s simulated."""
+    unfinished runs counted at the budget), coverage, path length, wall time per 600 s simulated.
+
+    The world 'heldout' is a set: seed k explores the generated world house|office|bookstore|maze
+    (k mod 4) with generator seed 1000 + k, outside the online trainer's 0-999."""
     with user_errors():
         import json
 
         import numpy as np
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-        from explorl.bench.explore import HEADER, ORIGINAL_TIMES_S, run_many, summarise
+        from explorl.bench.explore import (
+            HEADER,
+            HELDOUT,
+            ORIGINAL_TIMES_S,
+            PAIRED_HEADER,
+            heldout_world,
+            paired_differences,
+            run_many,
+            summarise,
+        )
         from explorl.cli.common import console
+        from explorl.core.errors import ConfigError
         from explorl.core.fileio import atomic_write_text
         from explorl.decision.heuristics import SELECTORS, make_selector
         from explorl.sim.episode import EpisodeConfig
@@ -121,10 +137,13 @@ def explore(
             make_selector(s)
         world_names = [w.strip() for w in worlds.split(",") if w.strip()]
         for w in world_names:
-            load_world(w, workspace=workspace)
+            if w != HELDOUT:
+                load_world(w, workspace=workspace)
+        if paired and paired not in sel_names:
+            raise ConfigError(f"--paired: {paired!r} is not among --selectors")
         configs = [
             EpisodeConfig(
-                world=w,
+                world=heldout_world(k) if w == HELDOUT else w,
                 selector=s,
                 seed=k,
                 perfect_slam=perfect_slam,
@@ -134,6 +153,7 @@ def explore(
             for s in sel_names
             for k in _seeds(seeds)
         ]
+        world_set = [w for w in world_names for _ in sel_names for _ in _seeds(seeds)]
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
         lines: list[str] = []
         with Progress(
@@ -152,18 +172,32 @@ def explore(
                 progress.advance(task)
 
             results = run_many(configs, jobs=jobs or None, on_done=done)
+        for m, w in zip(results, world_set, strict=True):
+            m["world_spec"], m["world"] = m["world"], w
         summary = summarise(results)
         print_table(
             f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'})",
             HEADER,
             [s.row() for s in summary],
         )
+        diffs = paired_differences(results, paired) if paired else []
+        if diffs:
+            print_table(
+                f"paired by seed: {paired} minus each other selector", PAIRED_HEADER, [d.row() for d in diffs]
+            )
         console.print(
             "original on aws_house at 0.2 m/s: "
             + ", ".join(f"{k} {v:.0f} s" for k, v in ORIGINAL_TIMES_S.items())
         )
         atomic_write_text(folder / "results.jsonl", "\n".join(lines) + "\n")
-        write_json(folder / "summary.json", {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+        write_json(
+            folder / "summary.json",
+            {
+                "benchmark": "explore",
+                "summary": [asdict(s) for s in summary],
+                "paired": [asdict(d) for d in diffs],
+            },
+        )
         try:
             from explorl.viz.plots import plot_coverage
 
