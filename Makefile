@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
-EXTRAS := dev,viz,slam,rl
+EXTRAS := dev,viz,slam,rl,ray
 TORCH_PIN := torch==2.13.0
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 
@@ -20,7 +20,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 demo: setup
-	$(VENV)/bin/explorl demo
+	$(VENV)/bin/explorl reproduce --quick
 
 test: setup
 	$(PY) -m pytest -q

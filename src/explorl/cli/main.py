@@ -21,6 +21,7 @@ from explorl.cli.common import (
     user_errors,
 )
 from explorl.cli.drive import drive, run_drive
+from explorl.cli.experiment import experiment_command, reproduce_command
 from explorl.cli.explore import explore_command
 from explorl.cli.ros import ros_app
 from explorl.cli.slam import slam_command
@@ -40,6 +41,8 @@ app.command("slam")(slam_command)
 app.command("explore")(explore_command)
 app.command("train")(train_command)
 app.command("train-online")(train_online_command)
+app.command("experiment")(experiment_command)
+app.command("reproduce")(reproduce_command)
 
 
 def _version(value: bool) -> None:

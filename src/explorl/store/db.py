@@ -250,3 +250,20 @@ class Store:
     def delete_dataset(self, dataset: str) -> int:
         with self.transaction() as db:
             return int(db.execute("DELETE FROM episodes WHERE dataset = ?", (dataset,)).rowcount)
+
+    def finished_hashes(self, dataset: str) -> set[str]:
+        """Config hashes of the dataset's episodes that ran to their end (failed ones excluded)."""
+        rows = self._db.execute(
+            "SELECT config_hash, metrics_json FROM episodes WHERE dataset = ? AND config_hash IS NOT NULL",
+            (dataset,),
+        ).fetchall()
+        return {r[0] for r in rows if not (r[1] and json.loads(r[1]).get("failed"))}
+
+    def delete_failed(self, dataset: str) -> int:
+        """Drop the dataset's failed episodes (before they are run again); returns how many."""
+        q = "SELECT id, metrics_json FROM episodes WHERE dataset = ?"
+        rows = self._db.execute(q, (dataset,)).fetchall()
+        ids = [r[0] for r in rows if r[1] and json.loads(r[1]).get("failed")]
+        with self.transaction() as db:
+            db.executemany("DELETE FROM episodes WHERE id = ?", [(i,) for i in ids])
+        return len(ids)

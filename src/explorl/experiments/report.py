@@ -1,0 +1,347 @@
+"""Statistics of an experiment and its report: Markdown with PNG figures, and one self-contained HTML page.
+
+Per selector and set size: runs, completed / not completed, mean and 95 % CI of the exploration time
+over completed runs and over all runs (unfinished runs at the budget, so a policy cannot look fast by
+failing), coverage, path length, map IoU and F1 against the truth, SSIM, ATE; paired differences
+between selectors on the same seeds (largest set).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import re
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explorl.bench.explore import PAIRED_HEADER, mean_ci, paired_differences
+from explorl.core.fileio import atomic_write_bytes, atomic_write_text
+from explorl.experiments.runner import ExperimentSpec, _safe
+from explorl.store.db import EpisodeRow
+
+
+@dataclass(frozen=True)
+class SetStats:
+    selector: str
+    rounds: int
+    runs: int
+    completed: int
+    failed: int
+    time_all_mean: float
+    time_all_ci: float
+    time_completed_mean: float
+    time_completed_ci: float
+    coverage: float
+    path_m: float
+    free_iou: float
+    free_f1: float
+    ssim: float
+    ate_m: float
+
+    def row(self) -> tuple[str, ...]:
+        def f(v: float, d: int = 0) -> str:
+            return "-" if not math.isfinite(v) else f"{v:.{d}f}"
+
+        return (
+            self.selector,
+            str(self.rounds),
+            f"{self.completed}/{self.runs}" + (f" ({self.failed} failed)" if self.failed else ""),
+            f"{f(self.time_all_mean)} ± {f(self.time_all_ci)}",
+            f"{f(self.time_completed_mean)} ± {f(self.time_completed_ci)}",
+            f(100 * self.coverage, 1),
+            f(self.path_m),
+            f(self.free_iou, 3),
+            f(self.free_f1, 3),
+            f(self.ssim, 3),
+            f(self.ate_m, 3),
+        )
+
+
+STATS_HEADER = [
+    "selector",
+    "rounds",
+    "completed",
+    "time, all runs [s]",
+    "time, completed [s]",
+    "coverage %",
+    "path [m]",
+    "free IoU",
+    "free F1",
+    "SSIM",
+    "ATE [m]",
+]
+
+
+def _mean(vals: list[Any]) -> float:
+    v = [x for x in vals if x is not None and math.isfinite(x)]
+    return float(np.mean(v)) if v else math.nan
+
+
+def set_stats(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[SetStats]:
+    out = []
+    for sel in spec.selectors:
+        for n in sorted(spec.rounds):
+            seeds = set(range(spec.first_seed, spec.first_seed + n))
+            eps = [
+                e
+                for e in episodes
+                if e.seed in seeds and e.metrics.get("selector", e.selector) == _sel_name(sel, e)
+            ]
+            ok = [e for e in eps if not e.metrics.get("failed")]
+            t_all = mean_ci(e.metrics["exploration_time"] for e in ok) if ok else (math.nan, math.nan)
+            comp = [e for e in ok if e.metrics.get("completed")]
+            t_c = mean_ci(e.metrics["exploration_time"] for e in comp) if comp else (math.nan, math.nan)
+            out.append(
+                SetStats(
+                    _sel_name(sel, eps[0]) if eps else sel,
+                    n,
+                    len(ok),
+                    len(comp),
+                    len(eps) - len(ok),
+                    *t_all,
+                    *t_c,
+                    _mean([e.metrics.get("coverage") for e in ok]),
+                    _mean([e.metrics.get("path_length") for e in ok]),
+                    _mean([e.metrics.get("similarity", {}).get("free_iou") for e in ok]),
+                    _mean([e.metrics.get("similarity", {}).get("free_f1") for e in ok]),
+                    _mean([e.metrics.get("similarity", {}).get("ssim") for e in ok]),
+                    _mean([e.metrics.get("ate") for e in ok]),
+                )
+            )
+    return out
+
+
+def _sel_name(spec_selector: str, e: EpisodeRow | None = None) -> str:
+    """The stored selector name of a spec entry (``dqn:path/model.pt`` is stored as ``dqn:model.pt``)."""
+    if spec_selector.startswith("dqn:"):
+        return "dqn:" + Path(spec_selector[4:]).name
+    return spec_selector
+
+
+def _pyplot():  # type: ignore[no-untyped-def]
+    from explorl.viz.plots import _pyplot as p
+
+    return p()
+
+
+def _save(fig: Any, path: Path) -> Path:
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    _pyplot().close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def plot_times(stats: list[SetStats], path: Path, title: str) -> Path:
+    """The paper's bar chart: mean exploration time (all runs) per set size and selector, 95 % CI."""
+    plt = _pyplot()
+    sels = list(dict.fromkeys(s.selector for s in stats))
+    sizes = sorted({s.rounds for s in stats})
+    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(sizes) * len(sels) / 2), 4))
+    w = 0.8 / len(sels)
+    for i, sel in enumerate(sels):
+        ss = [next(s for s in stats if s.selector == sel and s.rounds == n) for n in sizes]
+        means, cis = [s.time_all_mean for s in ss], [s.time_all_ci for s in ss]
+        ax.bar(np.arange(len(sizes)) + i * w, means, w, yerr=cis, label=sel, capsize=3)
+    ax.set_xticks(np.arange(len(sizes)) + w * (len(sels) - 1) / 2, [f"{n} rounds" for n in sizes])
+    ax.set_ylabel("exploration time [s] (unfinished at the budget)")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_completed(stats: list[SetStats], path: Path, title: str) -> Path:
+    plt = _pyplot()
+    n = max(s.rounds for s in stats)
+    ss = [s for s in stats if s.rounds == n]
+    fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(ss)), 3.5))
+    x = np.arange(len(ss))
+    ax.bar(x, [s.completed for s in ss], label="completed", color="#4c9a2a")
+    ax.bar(
+        x,
+        [s.runs - s.completed for s in ss],
+        bottom=[s.completed for s in ss],
+        label="not completed",
+        color="#c44",
+    )
+    ax.set_xticks(x, [s.selector for s in ss], rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel(f"runs (set of {n})")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def plot_coverage_curves(spec: ExperimentSpec, episodes: list[EpisodeRow], path: Path) -> Path:
+    from explorl.viz.plots import plot_coverage
+
+    curves: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for e in episodes:
+        cc = e.metrics.get("coverage_curve")
+        if cc and not e.metrics.get("failed"):
+            curves.setdefault(e.selector, []).append((np.array(cc["t"]), np.array(cc["coverage"])))
+    budget = max((e.metrics.get("budget") or 0.0) for e in episodes) or None
+    return plot_coverage(curves, path, title=f"{spec.world}: coverage", budget_s=budget)
+
+
+def map_grid(spec: ExperimentSpec, artifacts: Path, path: Path, per_selector: int = 4) -> Path | None:
+    """A grid of finished maps: one row per selector, its first seeds."""
+    from PIL import Image
+
+    rows = []
+    for sel in spec.selectors:
+        ims = []
+        for k in spec.seeds[:per_selector]:
+            f = artifacts / "maps" / f"{_safe(sel)}_{k}.png"
+            if f.exists():
+                ims.append(Image.open(f).convert("RGB"))
+        if ims:
+            rows.append((_sel_name(sel), ims))
+    if not rows:
+        return None
+    tw = 220
+    cells = [[im.resize((tw, max(1, int(im.height * tw / im.width)))) for im in ims] for _, ims in rows]
+    th = max(im.height for r in cells for im in r)
+    canvas = Image.new("RGB", (120 + tw * per_selector, th * len(rows)), "white")
+    from PIL import ImageDraw
+
+    d = ImageDraw.Draw(canvas)
+    for i, ((sel, _), r) in enumerate(zip(rows, cells, strict=True)):
+        d.text((4, i * th + th // 2), sel[:18], fill="black")
+        for j, im in enumerate(r):
+            canvas.paste(im, (120 + j * tw, i * th))
+    import io
+
+    buf = io.BytesIO()
+    canvas.save(buf, format="PNG")
+    atomic_write_bytes(path, buf.getvalue())
+    return path
+
+
+def _md_table(header: list[str], rows: list[tuple[str, ...]]) -> str:
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def write_report(
+    spec: ExperimentSpec,
+    episodes: list[EpisodeRow],
+    artifacts: str | Path,
+    extra_sections: list[tuple[str, str]] | None = None,
+    extra_figures: list[tuple[str, Path]] | None = None,
+    command: str = "",
+) -> tuple[Path, Path, list[SetStats]]:
+    """Write ``report.md`` (+ PNGs) and a self-contained ``report.html`` into ``artifacts``."""
+    artifacts = Path(artifacts)
+    stats = set_stats(spec, episodes)
+    figs: list[tuple[str, Path]] = []
+    if any(s.runs for s in stats):
+        figs.append(("Exploration time per set size", plot_times(stats, artifacts / "times.png", spec.world)))
+        figs.append(
+            ("Completed and not completed", plot_completed(stats, artifacts / "completed.png", spec.world))
+        )
+        figs.append(("Coverage over time", plot_coverage_curves(spec, episodes, artifacts / "coverage.png")))
+        grid = map_grid(spec, artifacts, artifacts / "maps.png")
+        if grid is not None:
+            figs.append(("Finished maps (first seeds)", grid))
+    figs += extra_figures or []
+    results = [
+        {"world": spec.world, "selector": e.selector, "seed": e.seed, **e.metrics}
+        for e in episodes
+        if not e.metrics.get("failed") and e.seed is not None and e.seed < spec.first_seed + max(spec.rounds)
+    ]
+    names = [_sel_name(s, episodes[0]) if episodes else s for s in spec.selectors]
+    diffs = [
+        d
+        for i, sel in enumerate(names)
+        for d in paired_differences(results, sel)
+        if d.baseline in names[i + 1 :]
+    ]
+    failed = [e for e in episodes if e.metrics.get("failed")]
+    md = [f"# Experiment `{spec.name}`: {spec.world}", ""]
+    if command:
+        md += [f"Reproduce: `{command}`", ""]
+    md += [
+        f"Selectors: {', '.join(names)}; sets of {', '.join(map(str, sorted(spec.rounds)))} rounds "
+        f"(nested: the set of N is seeds {spec.first_seed}..{spec.first_seed}+N-1); "
+        f"{'perfect localisation' if spec.perfect_slam else 'SLAM on'}.",
+        "",
+        "## Per selector and set",
+        _md_table(STATS_HEADER, [s.row() for s in stats]),
+        "",
+    ]
+    if diffs:
+        md += [
+            "## Paired differences (same seeds, largest set)",
+            _md_table(PAIRED_HEADER, [d.row() for d in diffs]),
+            "",
+        ]
+    for title, body in extra_sections or []:
+        md += [f"## {title}", body, ""]
+    if failed:
+        md += ["## Failed episodes", ""]
+        md += [
+            f"- {e.selector} seed {e.seed}: `{e.metrics.get('error', '').strip().splitlines()[-1]}`"
+            for e in failed
+        ]
+        md += [""]
+    for title, f in figs:
+        md += [f"## {title}", f"![{title}]({f.name})", ""]
+    md_path = artifacts / "report.md"
+    text = "\n".join(md) + "\n"
+    atomic_write_text(md_path, text)
+    html_path = artifacts / "report.html"
+    atomic_write_text(html_path, _html(text, artifacts))
+    atomic_write_text(artifacts / "stats.json", json.dumps([asdict(s) for s in stats], indent=1) + "\n")
+    return md_path, html_path, stats
+
+
+def _html(md: str, folder: Path) -> str:
+    """A small Markdown -> HTML for the report's own subset (headings, tables, lists, images, code),
+    with every image inlined as base64 so the page stands alone."""
+    out = ["<!doctype html><html><head><meta charset='utf-8'><title>explorl report</title><style>",
+           "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}",
+           "table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 6px}",
+           "th{background:#eee}img{max-width:100%}code{background:#f4f4f4}</style></head><body>"]  # fmt: skip
+    lines = md.splitlines()
+    i = 0
+
+    def inline(s: str) -> str:
+        s = html.escape(s)
+        return re.sub(r"`([^`]+)`", r"<code>\1</code>", s)
+
+    while i < len(lines):
+        ln = lines[i]
+        if ln.startswith("|"):
+            rows = []
+            while i < len(lines) and lines[i].startswith("|"):
+                rows.append([c.strip() for c in lines[i].strip("|").split("|")])
+                i += 1
+            out.append("<table><tr>" + "".join(f"<th>{inline(c)}</th>" for c in rows[0]) + "</tr>")
+            out += ["<tr>" + "".join(f"<td>{inline(c)}</td>" for c in r) + "</tr>" for r in rows[2:]]
+            out.append("</table>")
+            continue
+        m = re.match(r"!\[(.*)\]\((.*)\)", ln)
+        if m:
+            f = folder / m.group(2)
+            if f.exists():
+                b64 = base64.b64encode(f.read_bytes()).decode()
+                out.append(f"<p><img alt='{html.escape(m.group(1))}' src='data:image/png;base64,{b64}'></p>")
+        elif ln.startswith("## "):
+            out.append(f"<h2>{inline(ln[3:])}</h2>")
+        elif ln.startswith("# "):
+            out.append(f"<h1>{inline(ln[2:])}</h1>")
+        elif ln.startswith("- "):
+            out.append(f"<ul><li>{inline(ln[2:])}</li></ul>")
+        elif ln.strip():
+            out.append(f"<p>{inline(ln)}</p>")
+        i += 1
+    out.append("</body></html>")
+    return "\n".join(out)

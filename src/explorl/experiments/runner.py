@@ -1,0 +1,235 @@
+"""Experiment sets: every selector over sets of rounds on one world, stored and resumable.
+
+Sets are nested, as the paper's set sizes are counts of runs: the set of N rounds is the episodes
+with seeds first_seed .. first_seed + N - 1, so each episode runs once and counts in every set that
+holds it. Every episode goes to the SQLite store (dataset ``experiment/<name>``) in one transaction,
+written by the driver as soon as the episode finishes; a config already stored is not run again, so
+an interrupted experiment (Ctrl-C, a killed worker, a crash) resumes where it stopped. A worker's
+exception is stored as a failed episode with its traceback, and run again on the next resume.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+import traceback
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from explorl.core.errors import ConfigError
+from explorl.core.fileio import atomic_write_bytes
+from explorl.sim.episode import EpisodeConfig
+from explorl.store.db import Store, config_hash
+
+
+@dataclass(frozen=True)
+class ExperimentSpec:
+    name: str
+    world: str = "aws_house"
+    selectors: tuple[str, ...] = ("explorb", "nearest")
+    rounds: tuple[int, ...] = (5, 10, 15, 20)
+    first_seed: int = 0
+    perfect_slam: bool = False
+    budget_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.name or "/" in self.name:
+            raise ConfigError(f"experiment name: {self.name!r} must be non-empty without '/'")
+        if not self.selectors:
+            raise ConfigError("selectors: give at least one")
+        if not self.rounds or min(self.rounds) < 1:
+            raise ConfigError(f"rounds: positive set sizes, got {self.rounds}")
+
+    @property
+    def dataset(self) -> str:
+        return f"experiment/{self.name}"
+
+    @property
+    def seeds(self) -> list[int]:
+        return list(range(self.first_seed, self.first_seed + max(self.rounds)))
+
+    def configs(self) -> list[EpisodeConfig]:
+        base = EpisodeConfig(world=self.world, perfect_slam=self.perfect_slam, budget_s=self.budget_s)
+        return [replace(base, selector=s, seed=k) for s in self.selectors for k in self.seeds]
+
+
+def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
+    """One episode in a worker: metrics, decision rows, map similarity and the map picture; an
+    exception comes back as ``{"failed": True, "error": traceback}`` instead of breaking the pool."""
+    try:
+        from explorl.experiments.similarity import map_similarity
+        from explorl.sim.episode import decision_rows, run_episode
+        from explorl.viz.render import render_grid
+
+        res = run_episode(cfg)
+        m = dict(res.metrics)
+        m.pop("config", None)
+        sim = map_similarity(res.grid, res.world.truth, res.world.spawn)
+        m["similarity"] = asdict(sim)
+        buf = io.BytesIO()
+        render_grid(res.grid, scale=2).image.save(buf, format="PNG")
+        return {
+            "failed": False,
+            "metrics": m,
+            "rows": decision_rows(res),
+            "config": asdict(cfg),
+            "png": buf.getvalue(),
+        }
+    except Exception:
+        return {"failed": True, "error": traceback.format_exc(), "config": asdict(cfg)}
+
+
+@dataclass
+class RunSummary:
+    total: int
+    already_done: int
+    ran: int
+    failed: int
+
+
+def run_experiment(
+    spec: ExperimentSpec,
+    store: Store,
+    artifacts: str | Path,
+    workers: int | None = None,
+    backend: str = "local",
+    address: str | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+    task: Callable[[EpisodeConfig], dict[str, Any]] = run_task,
+) -> RunSummary:
+    """Run what the store does not hold yet; returns counts (``already_done`` were skipped)."""
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"--backend: {backend!r} is not 'local' or 'ray'")
+    artifacts = Path(artifacts)
+    configs = spec.configs()
+    store.delete_failed(spec.dataset)
+    done = store.finished_hashes(spec.dataset)
+    todo = [c for c in configs if config_hash(asdict(c)) not in done]
+    summary = RunSummary(len(configs), len(configs) - len(todo), 0, 0)
+
+    def write(result: dict[str, Any]) -> None:
+        cfg = result["config"]
+        if result["failed"]:
+            store.add_episode(
+                world=cfg["world"], selector=cfg["selector"], seed=cfg["seed"], dataset=spec.dataset,
+                decisions=[], config=cfg, metrics={"failed": True, "error": result["error"]},
+            )  # fmt: skip
+            summary.failed += 1
+        else:
+            m = result["metrics"]
+            atomic_write_bytes(
+                artifacts / "maps" / f"{_safe(cfg['selector'])}_{cfg['seed']}.png", result["png"]
+            )
+            store.add_episode(
+                world=m["world"], selector=m["selector"], seed=m["seed"], dataset=spec.dataset,
+                decisions=result["rows"], config=cfg, metrics=m,
+            )  # fmt: skip
+            summary.ran += 1
+        if on_done is not None:
+            on_done(result)
+
+    if not todo:
+        return summary
+    if backend == "ray":
+        _run_ray(todo, workers, address, write, task)
+    else:
+        _run_local(todo, workers, write, task)
+    return summary
+
+
+def _safe(s: str) -> str:
+    return "".join(
+        ch if ch.isalnum() or ch in "._-" else "_"
+        for ch in (s[4:].rsplit("/", 1)[-1] if s.startswith("dqn:") else s)
+    )
+
+
+def _run_local(
+    todo: list[EpisodeConfig], workers: int | None, write: Callable[[dict[str, Any]], None], task: Callable
+) -> None:
+    import multiprocessing as mp
+
+    from explorl.bench.explore import _THREAD_VARS
+
+    workers = workers or os.cpu_count() or 1
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        os.environ[k] = "1"
+    pending = list(todo)
+    try:
+        while pending:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+                futs: dict[Future, EpisodeConfig] = {}
+                while pending and len(futs) < 2 * workers:
+                    c = pending.pop(0)
+                    futs[pool.submit(task, c)] = c
+                broken = False
+                while futs:
+                    finished, _ = wait(futs, return_when=FIRST_COMPLETED)
+                    for f in finished:
+                        c = futs.pop(f)
+                        try:
+                            write(f.result())
+                        except BrokenProcessPool:
+                            broken = True
+                            write({"failed": True, "error": "worker process died", "config": asdict(c)})
+                        except Exception as exc:  # raised by the task itself, outside run_task's guard
+                            tb = "".join(traceback.format_exception(exc))
+                            write({"failed": True, "error": tb, "config": asdict(c)})
+                        if not broken and pending:
+                            c2 = pending.pop(0)
+                            futs[pool.submit(task, c2)] = c2
+                    if broken:
+                        for c in futs.values():
+                            write({"failed": True, "error": "worker process died", "config": asdict(c)})
+                        futs.clear()
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _run_ray(
+    todo: list[EpisodeConfig],
+    workers: int | None,
+    address: str | None,
+    write: Callable[[dict[str, Any]], None],
+    task: Callable,
+) -> None:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--backend ray: ray is not installed (pip install 'explorl[ray]')") from None
+    os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, include_dashboard=False)
+        else:
+            ray.init(
+                num_cpus=workers or os.cpu_count() or 1,
+                _node_ip_address="127.0.0.1",
+                include_dashboard=False,
+                object_store_memory=200 * 1024 * 1024,
+            )
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(task)
+        refs = {remote.remote(c): c for c in todo}
+        while refs:
+            ready, _ = ray.wait(list(refs), num_returns=1)
+            for r in ready:
+                c = refs.pop(r)
+                try:
+                    write(ray.get(r))
+                except Exception as exc:  # the task's process died (ray raises on get)
+                    write({"failed": True, "error": f"{type(exc).__name__}: {exc}", "config": asdict(c)})
+    finally:
+        if started:
+            ray.shutdown()

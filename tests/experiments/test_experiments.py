@@ -1,0 +1,131 @@
+"""Experiment sets: resume after a kill, failures recorded, the Ray backend, the report, similarity."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from explorl.core.types import CellState, Pose2
+from explorl.experiments.report import write_report
+from explorl.experiments.runner import ExperimentSpec, run_experiment, run_task
+from explorl.experiments.similarity import map_similarity, ssim
+from explorl.sim.episode import EpisodeConfig
+from explorl.store.db import Store
+from explorl.world.gridmap import GridMap
+from explorl.world.map_io import save_map
+
+from ..ros.conftest import two_rooms
+
+EXPLORL = str(Path(sys.executable).with_name("explorl"))
+
+
+@pytest.fixture(scope="module")
+def rooms_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("rooms")
+    save_map(two_rooms().truth, folder / "map.yaml")
+    return folder / "map.yaml"
+
+
+def fail_on_seed_1(cfg: EpisodeConfig) -> dict:
+    """A task whose worker raises for seed 1 (top level: the process pool pickles it)."""
+    if cfg.seed == 1:
+        raise RuntimeError("boom in the worker")
+    return run_task(cfg)
+
+
+def test_a_worker_exception_is_a_failed_episode_and_is_rerun_on_resume(
+    tmp_path: Path, rooms_map: Path
+) -> None:
+    spec = ExperimentSpec("fail", str(rooms_map), ("nearest",), (2,), perfect_slam=True, budget_s=300.0)
+    with Store(tmp_path / "db.sqlite") as store:
+        s = run_experiment(spec, store, tmp_path / "art", workers=2, task=fail_on_seed_1)
+        assert (s.total, s.ran, s.failed) == (2, 1, 1)
+        eps = store.episodes(spec.dataset)
+        failed = [e for e in eps if e.metrics.get("failed")]
+        assert len(failed) == 1 and failed[0].seed == 1
+        assert "RuntimeError: boom in the worker" in failed[0].metrics["error"]
+        assert (tmp_path / "art" / "maps" / "nearest_0.png").exists()
+        # the report lists it; the resume runs only the failed one, with the working task
+        md, html, stats = write_report(spec, eps, tmp_path / "art")
+        assert "boom in the worker" in md.read_text()
+        s2 = run_experiment(spec, store, tmp_path / "art", workers=1)
+        assert (s2.already_done, s2.ran, s2.failed) == (1, 1, 0)
+        eps = store.episodes(spec.dataset)
+        assert len(eps) == 2 and not any(e.metrics.get("failed") for e in eps)
+
+
+def test_killed_experiment_resumes_without_repeating_work(tmp_path: Path, rooms_map: Path) -> None:
+    ws = tmp_path / "ws"
+    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest,random", "--rounds", "1,3",
+           "--perfect-slam", "--budget", "300", "--workers", "1", "--name", "k", "-w", str(ws)]  # fmt: skip
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    db = ws / "explorl.db"
+    deadline = time.time() + 120
+    n = 0
+    while time.time() < deadline and p.poll() is None:
+        if db.exists():
+            try:
+                with sqlite3.connect(db) as c:
+                    n = c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0]
+            except sqlite3.OperationalError:
+                n = 0
+            if n >= 2:
+                break
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGKILL)  # the driver and its workers, mid-experiment
+    p.wait(10)
+    assert 2 <= n < 6, n
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=True).stdout
+    with sqlite3.connect(db) as c:
+        rows = c.execute("SELECT config_hash FROM episodes").fetchall()
+    assert len(rows) == 6 == len(set(rows))  # every config once, none repeated
+    done_before = int(out.split("already in the store")[0].rsplit(",", 1)[1])
+    assert done_before >= n
+    assert f"{6 - done_before} run now" in out
+    report = ws / "experiments" / "k" / "report.html"
+    assert "data:image/png;base64," in report.read_text()
+
+
+def test_ray_backend_runs_the_same_experiment(tmp_path: Path, rooms_map: Path) -> None:
+    pytest.importorskip("ray")
+    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+    spec = ExperimentSpec("ray", str(rooms_map), ("nearest",), (2,), perfect_slam=True, budget_s=300.0)
+    with Store(tmp_path / "db.sqlite") as store:
+        s = run_experiment(spec, store, tmp_path / "art", workers=2, backend="ray")
+        assert (s.ran, s.failed) == (2, 0)
+        ray_times = sorted((e.seed, e.exploration_time) for e in store.episodes(spec.dataset))
+    local = replace(spec, name="local")
+    with Store(tmp_path / "db2.sqlite") as store:
+        run_experiment(local, store, tmp_path / "art2", workers=1)
+        local_times = sorted((e.seed, e.exploration_time) for e in store.episodes(local.dataset))
+    assert ray_times == local_times  # same seeds, same results, whichever backend ran them
+
+
+def test_map_similarity_measures() -> None:
+    rng = np.random.default_rng(0)
+    a = rng.random((40, 50))
+    assert ssim(a, a) == pytest.approx(1.0)
+    assert ssim(a, 1 - a) < 0.2
+    world = two_rooms()
+    truth = world.truth
+    # a perfect map in the map frame = the truth resampled, with the world spawn at the origin
+    est = GridMap(
+        truth.data.copy(),
+        truth.resolution,
+        (truth.origin[0] - world.spawn.x, truth.origin[1] - world.spawn.y, 0.0),
+    )
+    full = map_similarity(est, truth, world.spawn)
+    assert full.free_iou == pytest.approx(1.0) and full.free_f1 == pytest.approx(1.0) and full.ssim > 0.99
+    half = est.copy()
+    half.data[:, half.width // 2 :] = CellState.UNKNOWN
+    part = map_similarity(half, truth, Pose2(world.spawn.x, world.spawn.y, 0.0))
+    assert 0.3 < part.free_f1 < 0.9 and part.free_iou < full.free_iou and part.ssim < full.ssim
