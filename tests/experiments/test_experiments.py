@@ -55,7 +55,7 @@ def test_a_worker_exception_is_a_failed_episode_and_is_rerun_on_resume(
         assert "RuntimeError: boom in the worker" in failed[0].metrics["error"]
         assert (tmp_path / "art" / "maps" / "nearest_0.png").exists()
         # the report lists it; the resume runs only the failed one, with the working task
-        md, html, stats = write_report(spec, eps, tmp_path / "art")
+        md, _, _ = write_report(spec, eps, tmp_path / "art")
         assert "boom in the worker" in md.read_text()
         s2 = run_experiment(spec, store, tmp_path / "art", workers=1)
         assert (s2.already_done, s2.ran, s2.failed) == (1, 1, 0)
@@ -65,8 +65,20 @@ def test_a_worker_exception_is_a_failed_episode_and_is_rerun_on_resume(
 
 def test_killed_experiment_resumes_without_repeating_work(tmp_path: Path, rooms_map: Path) -> None:
     ws = tmp_path / "ws"
-    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest,random", "--rounds", "1,3",
-           "--perfect-slam", "--budget", "300", "--workers", "1", "--name", "k", "-w", str(ws)]  # fmt: skip
+    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest,random"]
+    cmd += [
+        "--rounds",
+        "1,3",
+        "--perfect-slam",
+        "--budget",
+        "300",
+        "--workers",
+        "1",
+        "--name",
+        "k",
+        "-w",
+        str(ws),
+    ]
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     db = ws / "explorl.db"
     deadline = time.time() + 120
