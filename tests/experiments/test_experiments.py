@@ -141,3 +141,18 @@ def test_map_similarity_measures() -> None:
     half.data[:, half.width // 2 :] = CellState.UNKNOWN
     part = map_similarity(half, truth, Pose2(world.spawn.x, world.spawn.y, 0.0))
     assert 0.3 < part.free_f1 < 0.9 and part.free_iou < full.free_iou and part.ssim < full.ssim
+
+
+def test_bench_experiment_reports_scaling_and_memory(tmp_path: Path, rooms_map: Path) -> None:
+    import json
+
+    out = tmp_path / "fig.json"
+    subprocess.run(
+        [EXPLORL, "bench", "experiment", "--world", str(rooms_map), "--rounds", "1", "--long-run", "3",
+         "--json", str(out)],
+        check=True, capture_output=True, timeout=300,
+    )  # fmt: skip
+    fig = json.loads(out.read_text())
+    assert fig["workers_1"]["wall_s"] > 0 and fig["workers_2"]["episodes_per_hour_per_core"] > 0
+    drv, wrk = fig["memory"]["driver_rss_mb"], fig["memory"]["worker_rss_mb"]
+    assert 10 < drv[0] <= drv[1] and 10 < wrk[0] <= wrk[1]

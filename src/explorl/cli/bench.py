@@ -218,3 +218,65 @@ def explore(
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+
+
+@app.command("experiment")
+def experiment_bench(
+    world: Annotated[str, typer.Option(help="world spec")] = "aws_house",
+    rounds: Annotated[int, typer.Option(help="rounds of the timed set", min=1)] = 20,
+    long_run: Annotated[int, typer.Option(help="episodes of the memory run (0: skip)", min=0)] = 200,
+    selector: Annotated[str, typer.Option(help="selector of every episode")] = "nearest",
+    json_out: JsonOpt = None,
+) -> None:
+    """Experiment throughput and memory: a ROUNDS-round set with 1 and with 2 workers (wall time,
+    episodes per hour per core), then LONG_RUN episodes with 2 workers, reporting the driver's and the
+    workers' resident memory after the first 20 episodes and at the end."""
+    with user_errors():
+        import tempfile
+        import time
+
+        from explorl.experiments.runner import ExperimentSpec, rss_mb, run_experiment
+        from explorl.store.db import Store
+
+        rows = []
+        figures: dict = {}
+        with tempfile.TemporaryDirectory() as tmp:
+            for workers in (1, 2):
+                spec = ExperimentSpec(f"w{workers}", world, (selector,), (rounds,))
+                with Store(Path(tmp) / f"w{workers}.db") as store:
+                    t0 = time.perf_counter()
+                    run_experiment(spec, store, Path(tmp) / f"w{workers}", workers=workers)
+                    wall = time.perf_counter() - t0
+                per_core = rounds / wall * 3600 / workers
+                figures[f"workers_{workers}"] = {"wall_s": wall, "episodes_per_hour_per_core": per_core}
+                rows.append(
+                    (
+                        f"{rounds} rounds, {workers} worker(s)",
+                        f"{wall:.1f} s",
+                        f"{per_core:.0f} episodes/h/core",
+                    )
+                )
+            if long_run:
+                seen: list[tuple[int, float, float]] = []
+
+                def note(r: dict) -> None:
+                    if not r["failed"]:
+                        seen.append((len(seen) + 1, rss_mb(), r["worker"]["rss_mb"]))
+
+                spec = ExperimentSpec("long", world, (selector,), (long_run,))
+                with Store(Path(tmp) / "long.db") as store:
+                    run_experiment(spec, store, Path(tmp) / "long", workers=2, on_done=note)
+                k20 = min(20, len(seen)) - 1
+                first, last = seen[: k20 + 1], seen
+                drv20, drv_end = max(d for _, d, _ in first), max(d for _, d, _ in last)
+                wrk20, wrk_end = max(w for _, _, w in first), max(w for _, _, w in last)
+                figures["memory"] = {"driver_rss_mb": [drv20, drv_end], "worker_rss_mb": [wrk20, wrk_end]}
+                rows.append(
+                    (f"driver RSS after 20 / {len(seen)} episodes", f"{drv20:.0f} / {drv_end:.0f} MB", "")
+                )
+                rows.append(
+                    (f"worker RSS after 20 / {len(seen)} episodes", f"{wrk20:.0f} / {wrk_end:.0f} MB", "")
+                )
+        print_table(f"experiment runner on {world} ({selector})", ["", "", ""], rows)
+        if json_out is not None:
+            write_json(json_out, {"benchmark": "experiment", **figures})

@@ -78,9 +78,22 @@ def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
             "rows": decision_rows(res),
             "config": asdict(cfg),
             "png": buf.getvalue(),
+            "worker": {"pid": os.getpid(), "rss_mb": rss_mb()},
         }
     except Exception:
         return {"failed": True, "error": traceback.format_exc(), "config": asdict(cfg)}
+
+
+def rss_mb() -> float:
+    """This process's resident set size [MB] (Linux /proc; NaN elsewhere)."""
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
 
 
 @dataclass
