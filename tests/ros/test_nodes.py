@@ -94,13 +94,17 @@ def ros_master(tmp_path: Path) -> Iterator[Ros]:
         ros.close()
 
 
-def _explore(ros: Ros, small_map: Path, *sim_args: str, timeout: float = 150.0) -> tuple[dict, str, str]:
+def _explore(
+    ros: Ros, small_map: Path, *sim_args: str, explore_args: tuple[str, ...] = (), timeout: float = 150.0
+) -> tuple[dict, str, str]:
     ros.start(
         "sim", EXPLORL, "ros", "sim", f"_world:={small_map}", "_perfect_slam:=true", "_rate:=10", *sim_args
     )
     summary = ros.root / "summary.json"
     echo, echo_log = ros.start("echo", "/usr/bin/rostopic", "echo", "-n", "1", "/explorl_explore/markers")
-    p, log = ros.start("explore", EXPLORL, "ros", "explore", f"_summary:={summary}", "_stop_after_empty:=2")
+    p, log = ros.start(
+        "explore", EXPLORL, "ros", "explore", f"_summary:={summary}", "_stop_after_empty:=2", *explore_args
+    )
     try:
         code = p.wait(timeout)
     except subprocess.TimeoutExpired:
@@ -128,6 +132,13 @@ def test_a_move_base_abort_triggers_the_retry_policy(ros_master: Ros, small_map:
     assert s["aborted"] >= 2 and s["retries"] >= 2, s
     assert s["finished"], s
     assert "aborted: no path to the goal" in log or "aborted" in log
+
+
+def test_a_move_base_that_never_answers_gets_its_goal_cancelled(ros_master: Ros, small_map: Path) -> None:
+    s, log, _ = _explore(ros_master, small_map, "_stall_goals:=1", explore_args=("_goal_timeout_s:=60",))
+    assert s["timeouts"] == 1 and s["aborted"] >= 1, s
+    assert "no result after 60 s; cancelled" in log
+    assert s["finished"], s  # the node carried on and explored the rest
 
 
 def test_bad_input_is_logged_and_the_node_stays_alive(ros_master: Ros) -> None:

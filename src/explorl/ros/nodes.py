@@ -26,13 +26,15 @@ SIM_DEFAULTS: dict[str, Any] = {
     "map_period_s": 1.0,
     "scan_period_s": 0.2,
     "abort_goals": 0,
+    "stall_goals": 0,
     "map_frame": "map",
     "odom_frame": "odom",
     "robot_frame": "base_footprint",
     "duration_s": 0.0,
 }
 """``explorl ros sim``'s parameters (``rate``: simulated seconds per wall second; ``duration_s`` 0 runs
-until shut down; ``abort_goals``: abort the first N goals, to exercise a client's retry policy)"""
+until shut down; ``abort_goals``: abort the first N goals, to exercise a client's retry policy;
+``stall_goals``: accept the next N goals and never answer them, as a hung move_base)"""
 
 
 def _params(defaults: dict[str, Any]) -> dict[str, Any]:
@@ -128,6 +130,7 @@ def run_sim_node(argv: list[str]) -> int:
     scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
     tfb = tf2_ros.TransformBroadcaster()
     fr_map, fr_odom, fr_base = p["map_frame"], p["odom_frame"], p["robot_frame"]
+    stalls = [0]
 
     def execute(goal: Any) -> None:
         tp = goal.target_pose
@@ -143,6 +146,12 @@ def run_sim_node(argv: list[str]) -> int:
             return
         if tp.header.frame_id not in ("", fr_map):
             server.set_aborted(text=f"move_base goal: frame {tp.header.frame_id!r}, expected {fr_map!r}")
+            return
+        stalls[0] += 1
+        if stalls[0] <= p["stall_goals"]:  # a hung move_base: no feedback, no result, until cancelled
+            while not rospy.is_shutdown() and not server.is_preempt_requested():
+                time.sleep(0.02)
+            server.set_preempted()
             return
         with lock:
             ok = robot.set_goal(g.x, g.y)
