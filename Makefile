@@ -3,8 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 PIP := $(PY) -m pip
-EXTRAS := dev,viz,slam,rl,ray
-TORCH_PIN := torch==2.13.0
+EXTRAS := dev,viz,slam,rl,ray,similarity
+# torch with the torchvision it imports beside (the CNN map similarity runs in the tests); both lie on
+# these machines' disk (~5.6 GB, ~90 s). Without torchvision, torch==2.13.0 (the CPU wheel) is enough.
+TORCH_PIN := torch==2.14.1 torchvision==0.29.1
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 
 .PHONY: setup demo test test-fast check lint typecheck bench bench-full clean

@@ -81,6 +81,10 @@ def experiment_command(
     address: Annotated[str, typer.Option(help="Ray cluster address (with --backend ray)")] = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     budget: Annotated[float, typer.Option(help="simulated-time budget [s] (0: the world's)", min=0)] = 0.0,
+    cnn_similarity: Annotated[
+        str,
+        typer.Option(help="also score maps with these CNNs (inception_v3,vgg16,resnet50; needs torchvision)"),
+    ] = "",
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """Run every selector over sets of rounds; every episode goes to the store as it finishes, and the
@@ -106,7 +110,15 @@ def experiment_command(
         ws = Path(workspace)
         episodes, _ = run_spec(spec, ws, workers, backend, address or None, f"[bold]{name}")
         cmd = "explorl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-        md, html, stats = write_report(spec, episodes, ws / "experiments" / name, command=cmd)
+        extra = []
+        if cnn_similarity:
+            from explorl.experiments.report import cnn_section
+
+            models = tuple(m.strip() for m in cnn_similarity.split(",") if m.strip())
+            extra.append(cnn_section(spec, ws / "experiments" / name, models))
+        md, html, stats = write_report(
+            spec, episodes, ws / "experiments" / name, extra_sections=extra, command=cmd
+        )
         print_table(f"{name} ({world})", STATS_HEADER, [s.row() for s in stats])
         console.print(f"report: {md} and {html}")
 

@@ -345,3 +345,42 @@ def _html(md: str, folder: Path) -> str:
         i += 1
     out.append("</body></html>")
     return "\n".join(out)
+
+
+def cnn_section(spec: ExperimentSpec, artifacts: str | Path, models: tuple[str, ...]) -> tuple[str, str]:
+    """The paper's CNN similarity of every finished map against the truth rendered on the same grid
+    (``reference.png``): mean score and share >= 75 per selector and model."""
+    from PIL import Image
+
+    from explorl.core.errors import ExplorlError
+    from explorl.experiments.cnn_similarity import SIMILAR_THRESHOLD, CnnSimilarity
+
+    artifacts = Path(artifacts)
+    ref_path = artifacts / "reference.png"
+    if not ref_path.exists():
+        raise ExplorlError(f"{ref_path}: no reference map (run the experiment first)")
+    ref = np.asarray(Image.open(ref_path).convert("RGB"))
+    cnn = CnnSimilarity(models)
+    rows: list[tuple[str, ...]] = []
+    raw: dict[str, dict[str, list[float]]] = {}
+    for sel in spec.selectors:
+        scores: dict[str, list[float]] = {m: [] for m in models}
+        for k in spec.seeds:
+            f = artifacts / "maps" / f"{_safe(sel)}_{k}.png"
+            if f.exists():
+                for m, v in cnn.score(np.asarray(Image.open(f).convert("RGB")), ref).items():
+                    scores[m].append(v)
+        raw[_sel_name(sel)] = scores
+        cells = []
+        for m in models:
+            vals = scores[m]
+            share = 100 * float(np.mean(np.array(vals) >= SIMILAR_THRESHOLD)) if vals else 0.0
+            cells.append("-" if not vals else f"{np.mean(vals):.1f} ({share:.0f} %)")
+        rows.append((_sel_name(sel), *cells))
+    atomic_write_text(artifacts / "cnn_similarity.json", json.dumps(raw, indent=1) + "\n")
+    body = (
+        "Cosine similarity x 100 of un-pooled ImageNet features, each finished map against the truth "
+        f"drawn on the same grid; in brackets the share >= {SIMILAR_THRESHOLD:.0f} "
+        "(the paper's 'similar').\n\n"
+    )
+    return "Map similarity (CNN features, the paper's measure)", body + _md_table(["selector", *models], rows)

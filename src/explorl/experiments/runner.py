@@ -70,14 +70,23 @@ def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
         m.pop("config", None)
         sim = map_similarity(res.grid, res.world.truth, res.world.spawn)
         m["similarity"] = asdict(sim)
+        from explorl.slam.metrics import truth_on_grid
+        from explorl.world.gridmap import GridMap
+
         buf = io.BytesIO()
         render_grid(res.grid, scale=2).image.save(buf, format="PNG")
+        truth = truth_on_grid(res.world.truth, res.grid, res.world.spawn)
+        ref_buf = io.BytesIO()
+        render_grid(GridMap(truth, res.grid.resolution, res.grid.origin), scale=2).image.save(
+            ref_buf, format="PNG"
+        )
         return {
             "failed": False,
             "metrics": m,
             "rows": decision_rows(res),
             "config": asdict(cfg),
             "png": buf.getvalue(),
+            "reference_png": ref_buf.getvalue(),
             "worker": {"pid": os.getpid(), "rss_mb": rss_mb()},
         }
     except Exception:
@@ -137,6 +146,8 @@ def run_experiment(
             atomic_write_bytes(
                 artifacts / "maps" / f"{_safe(cfg['selector'])}_{cfg['seed']}.png", result["png"]
             )
+            if not (artifacts / "reference.png").exists():  # the truth on the map grid, for similarity
+                atomic_write_bytes(artifacts / "reference.png", result["reference_png"])
             store.add_episode(
                 world=m["world"], selector=m["selector"], seed=m["seed"], dataset=spec.dataset,
                 decisions=result["rows"], config=cfg, metrics=m,
