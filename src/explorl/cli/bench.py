@@ -139,8 +139,10 @@ def explore(
         for w in world_names:
             if w != HELDOUT:
                 load_world(w, workspace=workspace)
-        if paired and paired not in sel_names:
+        result_names = {s: make_selector(s).name for s in sel_names}  # dqn:PATH is stored as dqn:FILE
+        if paired and paired not in sel_names and paired not in result_names.values():
             raise ConfigError(f"--paired: {paired!r} is not among --selectors")
+        paired = result_names.get(paired, paired)
         configs = [
             EpisodeConfig(
                 world=heldout_world(k) if w == HELDOUT else w,

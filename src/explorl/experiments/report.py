@@ -208,7 +208,7 @@ def map_grid(spec: ExperimentSpec, artifacts: Path, path: Path, per_selector: in
     tw = 220
     cells = [[im.resize((tw, max(1, int(im.height * tw / im.width)))) for im in ims] for _, ims in rows]
     th = max(im.height for r in cells for im in r)
-    canvas = Image.new("RGB", (120 + tw * per_selector, th * len(rows)), "white")
+    canvas = Image.new("RGB", (120 + tw * max(len(r) for r in cells), th * len(rows)), "white")
     from PIL import ImageDraw
 
     d = ImageDraw.Draw(canvas)
