@@ -144,16 +144,19 @@ def plot_times(stats: list[SetStats], path: Path, title: str) -> Path:
     plt = _pyplot()
     sels = list(dict.fromkeys(s.selector for s in stats))
     sizes = sorted({s.rounds for s in stats})
-    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(sizes) * len(sels) / 2), 4))
+    fig, ax = plt.subplots(figsize=(min(16.0, max(6.0, 0.3 * len(sizes) * len(sels))), 4.5))
     w = 0.8 / len(sels)
+    cmap = plt.get_cmap("tab20" if len(sels) > 10 else "tab10")
     for i, sel in enumerate(sels):
         ss = [next(s for s in stats if s.selector == sel and s.rounds == n) for n in sizes]
         means, cis = [s.time_all_mean for s in ss], [s.time_all_ci for s in ss]
-        ax.bar(np.arange(len(sizes)) + i * w, means, w, yerr=cis, label=sel, capsize=3)
+        ax.bar(
+            np.arange(len(sizes)) + i * w, means, w, yerr=cis, label=sel, capsize=2, color=cmap(i % cmap.N)
+        )
     ax.set_xticks(np.arange(len(sizes)) + w * (len(sels) - 1) / 2, [f"{n} rounds" for n in sizes])
     ax.set_ylabel("exploration time [s] (unfinished at the budget)")
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 + len(sels) // 12)
     return _save(fig, path)
 
 
@@ -161,7 +164,7 @@ def plot_completed(stats: list[SetStats], path: Path, title: str) -> Path:
     plt = _pyplot()
     n = max(s.rounds for s in stats)
     ss = [s for s in stats if s.rounds == n]
-    fig, ax = plt.subplots(figsize=(max(5, 0.9 * len(ss)), 3.5))
+    fig, ax = plt.subplots(figsize=(min(16.0, max(5.0, 0.6 * len(ss))), 3.5))
     x = np.arange(len(ss))
     ax.bar(x, [s.completed for s in ss], label="completed", color="#4c9a2a")
     ax.bar(
