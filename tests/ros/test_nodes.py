@@ -184,3 +184,19 @@ def test_launch_files_parse_and_name_both_nodes(ros_master: Ros) -> None:
         check=True,
     ).stdout.split()
     assert out == ["/explorl_explore"]
+
+
+def test_no_master_and_a_bad_world_are_one_line_errors(ros_master: Ros) -> None:
+    env = ros_master.env | {"ROS_MASTER_URI": f"http://127.0.0.1:{_free_port()}"}
+    out = subprocess.run([EXPLORL, "ros", "sim"], env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2
+    assert "no ROS master answers" in out.stderr + out.stdout and "Traceback" not in out.stderr
+    out = subprocess.run(
+        [EXPLORL, "ros", "sim", "_world:=no_such_world"],
+        env=ros_master.env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2
+    assert "unknown world 'no_such_world'" in out.stderr + out.stdout

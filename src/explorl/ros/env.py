@@ -43,3 +43,26 @@ def require_ros() -> None:
             "python3-tf2-ros python3-nav-msgs python3-sensor-msgs python3-visualization-msgs "
             "ros-move-base-msgs (see docs/ros.md)"
         )
+
+
+def require_master() -> None:
+    """A one-line error when no ROS master answers at ``ROS_MASTER_URI`` (rospy would raise a raw
+    socket error from deep inside ``init_node``)."""
+    import xmlrpc.client
+
+    from explorl.core.errors import ExplorlError
+
+    uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311/")
+    try:
+        import socket
+
+        old = socket.getdefaulttimeout()
+        socket.setdefaulttimeout(3.0)
+        try:
+            xmlrpc.client.ServerProxy(uri).getPid("/explorl")
+        finally:
+            socket.setdefaulttimeout(old)
+    except (OSError, xmlrpc.client.Error) as exc:
+        raise ExplorlError(
+            f"ROS_MASTER_URI={uri}: no ROS master answers ({exc}); start roscore first"
+        ) from None

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from explorl.ros.env import require_ros
+from explorl.ros.env import require_master, require_ros
 
 SIM_DEFAULTS: dict[str, Any] = {
     "world": "aws_house",
@@ -115,6 +115,7 @@ def run_sim_node(argv: list[str]) -> int:
     from explorl.sim.episode_config import EpisodeConfig
     from explorl.sim.sim_robot import SimRobot
 
+    require_master()
     rospy.init_node("explorl_sim", argv=argv, disable_signals=False)
     p = _params(SIM_DEFAULTS)
     cfg = EpisodeConfig(world=p["world"], seed=p["seed"], perfect_slam=p["perfect_slam"])
@@ -278,6 +279,7 @@ def run_explore_node(argv: list[str]) -> int:
     from explorl.ros.convert import BadMessage, grid_from_fields, pose_from_parts
     from explorl.ros.explorer import ExploreParams, Explorer
 
+    require_master()
     rospy.init_node("explorl_explore", argv=argv)
     defaults = ExploreParams()
     raw = {f.name: rospy.get_param("~" + f.name, getattr(defaults, f.name)) for f in fields(ExploreParams)}
