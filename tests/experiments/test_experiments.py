@@ -156,3 +156,19 @@ def test_bench_experiment_reports_scaling_and_memory(tmp_path: Path, rooms_map: 
     assert fig["workers_1"]["wall_s"] > 0 and fig["workers_2"]["episodes_per_hour_per_core"] > 0
     drv, wrk = fig["memory"]["driver_rss_mb"], fig["memory"]["worker_rss_mb"]
     assert 10 < drv[0] <= drv[1] and 10 < wrk[0] <= wrk[1]
+
+
+def test_sets_are_nested_over_the_first_seeds() -> None:
+    from explorl.core.errors import ConfigError
+
+    spec = ExperimentSpec("s", "aws_house", ("nearest", "random"), (2, 3), seed_list=(5, 3, 9))
+    assert spec.seeds == [5, 3, 9] and spec.set_seeds(2) == [5, 3]
+    assert [(c.selector, c.seed) for c in spec.configs()][:3] == [
+        ("nearest", 5),
+        ("nearest", 3),
+        ("nearest", 9),
+    ]
+    assert len(spec.configs()) == 6
+    assert ExperimentSpec("d", rounds=(5, 10), first_seed=7).set_seeds(5) == [7, 8, 9, 10, 11]
+    with pytest.raises(ConfigError, match="2 seeds for a set of 3"):
+        ExperimentSpec("s", rounds=(3,), seed_list=(1, 2))

@@ -75,6 +75,9 @@ def experiment_command(
     ] = "explorb,nearest",
     rounds: Annotated[str, typer.Option(help="set sizes (nested sets of seeds)")] = "5,10,15,20",
     first_seed: Annotated[int, typer.Option(help="seed of the first round")] = 0,
+    seeds: Annotated[
+        str, typer.Option(help="explicit seeds of the rounds, e.g. 0-19 or 3,5,8 (overrides --first-seed)")
+    ] = "",
     name: Annotated[str, typer.Option(help="experiment name (default: from the world and options)")] = "",
     workers: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
     backend: Annotated[str, typer.Option(help="local (process pool) or ray")] = "local",
@@ -102,11 +105,14 @@ def experiment_command(
         load_world(world, workspace=workspace)
         rr = _ints(rounds, "--rounds")
         if not name:
-            key = f"{sels}{rr}{first_seed}{perfect_slam}{budget}"
+            key = f"{sels}{rr}{first_seed}{seeds}{perfect_slam}{budget}"
             name = (
                 f"{world.replace(':', '_').replace('/', '_')}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
             )
-        spec = ExperimentSpec(name, world, sels, rr, first_seed, perfect_slam, budget or None)
+        from explorl.cli.bench import _seeds
+
+        seed_list = tuple(_seeds(seeds)) if seeds else ()
+        spec = ExperimentSpec(name, world, sels, rr, first_seed, perfect_slam, budget or None, seed_list)
         ws = Path(workspace)
         episodes, _ = run_spec(spec, ws, workers, backend, address or None, f"[bold]{name}")
         cmd = "explorl " + " ".join(shlex.quote(a) for a in sys.argv[1:])

@@ -86,7 +86,7 @@ def set_stats(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[SetStats
     out = []
     for sel in spec.selectors:
         for n in sorted(spec.rounds):
-            seeds = set(range(spec.first_seed, spec.first_seed + n))
+            seeds = set(spec.set_seeds(n))
             eps = [
                 e
                 for e in episodes
@@ -258,7 +258,7 @@ def write_report(
     results = [
         {"world": spec.world, "selector": e.selector, "seed": e.seed, **e.metrics}
         for e in episodes
-        if not e.metrics.get("failed") and e.seed is not None and e.seed < spec.first_seed + max(spec.rounds)
+        if not e.metrics.get("failed") and e.seed in set(spec.seeds)
     ]
     names = [_sel_name(s, episodes[0]) if episodes else s for s in spec.selectors]
     diffs = [
@@ -273,7 +273,7 @@ def write_report(
         md += [f"Reproduce: `{command}`", ""]
     md += [
         f"Selectors: {', '.join(names)}; sets of {', '.join(map(str, sorted(spec.rounds)))} rounds "
-        f"(nested: the set of N is seeds {spec.first_seed}..{spec.first_seed}+N-1); "
+        f"(nested: the set of N is the first N of seeds {_seed_text(spec.seeds)}); "
         f"{'perfect localisation' if spec.perfect_slam else 'SLAM on'}.",
         "",
         "## Per selector and set",
@@ -387,3 +387,9 @@ def cnn_section(spec: ExperimentSpec, artifacts: str | Path, models: tuple[str, 
         "(the paper's 'similar').\n\n"
     )
     return "Map similarity (CNN features, the paper's measure)", body + _md_table(["selector", *models], rows)
+
+
+def _seed_text(seeds: list[int]) -> str:
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(map(str, seeds))

@@ -1,9 +1,9 @@
 """Experiment sets: every selector over sets of rounds on one world, stored and resumable.
 
 Sets are nested, as the paper's set sizes are counts of runs: the set of N rounds is the episodes
-with seeds first_seed .. first_seed + N - 1, so each episode runs once and counts in every set that
-holds it. Every episode goes to the SQLite store (dataset ``experiment/<name>``) in one transaction,
-written by the driver as soon as the episode finishes; a config already stored is not run again, so
+with the first N seeds (first_seed .. first_seed + N - 1, or the first N of an explicit list), so
+each episode runs once and counts in every set that holds it. Every episode goes to the SQLite store
+(dataset ``experiment/<name>``) in one transaction, written by the driver as soon as the episode finishes; a config already stored is not run again, so
 an interrupted experiment (Ctrl-C, a killed worker, a crash) resumes where it stopped. A worker's
 exception is stored as a failed episode with its traceback, and run again on the next resume.
 """
@@ -35,8 +35,14 @@ class ExperimentSpec:
     first_seed: int = 0
     perfect_slam: bool = False
     budget_s: float | None = None
+    seed_list: tuple[int, ...] = ()
+    """explicit seeds of the rounds, in order (the set of N is the first N); empty: first_seed on"""
 
     def __post_init__(self) -> None:
+        if self.seed_list and len(self.seed_list) < max(self.rounds or (1,)):
+            raise ConfigError(f"seeds: {len(self.seed_list)} seeds for a set of {max(self.rounds)} rounds")
+        if len(set(self.seed_list)) != len(self.seed_list):
+            raise ConfigError("seeds: repeated seed")
         if not self.name or "/" in self.name:
             raise ConfigError(f"experiment name: {self.name!r} must be non-empty without '/'")
         if not self.selectors:
@@ -50,7 +56,13 @@ class ExperimentSpec:
 
     @property
     def seeds(self) -> list[int]:
+        if self.seed_list:
+            return list(self.seed_list[: max(self.rounds)])
         return list(range(self.first_seed, self.first_seed + max(self.rounds)))
+
+    def set_seeds(self, n: int) -> list[int]:
+        """The seeds of the set of ``n`` rounds (the first ``n``)."""
+        return self.seeds[:n]
 
     def configs(self) -> list[EpisodeConfig]:
         base = EpisodeConfig(world=self.world, perfect_slam=self.perfect_slam, budget_s=self.budget_s)
