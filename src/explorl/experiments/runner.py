@@ -3,9 +3,10 @@
 Sets are nested, as the paper's set sizes are counts of runs: the set of N rounds is the episodes
 with the first N seeds (first_seed .. first_seed + N - 1, or the first N of an explicit list), so
 each episode runs once and counts in every set that holds it. Every episode goes to the SQLite store
-(dataset ``experiment/<name>``) in one transaction, written by the driver as soon as the episode finishes; a config already stored is not run again, so
-an interrupted experiment (Ctrl-C, a killed worker, a crash) resumes where it stopped. A worker's
-exception is stored as a failed episode with its traceback, and run again on the next resume.
+(dataset ``experiment/<name>``) in one transaction, written by the driver as soon as the episode
+finishes; a config already stored is not run again, so an interrupted experiment (Ctrl-C, a killed
+worker, a crash) resumes where it stopped. A worker's exception is stored as a failed episode with
+its traceback, and run again on the next resume.
 """
 
 from __future__ import annotations
