@@ -55,8 +55,14 @@ def test_a_worker_exception_is_a_failed_episode_and_is_rerun_on_resume(
         assert "RuntimeError: boom in the worker" in failed[0].metrics["error"]
         assert (tmp_path / "art" / "maps" / "nearest_0.png").exists()
         # the report lists it; the resume runs only the failed one, with the working task
-        md, _, _ = write_report(spec, eps, tmp_path / "art")
+        elsewhere = tmp_path / "other" / "loss.png"
+        elsewhere.parent.mkdir()
+        elsewhere.write_bytes((tmp_path / "art" / "maps" / "nearest_0.png").read_bytes())
+        md, html, _ = write_report(spec, eps, tmp_path / "art", extra_figures=[("a loss", elsewhere)])
         assert "boom in the worker" in md.read_text()
+        assert "![a loss](loss.png)" in md.read_text() and (tmp_path / "art" / "loss.png").exists()
+        n_figs = md.read_text().count("![")
+        assert html.read_text().count("data:image/png;base64,") == n_figs >= 4
         s2 = run_experiment(spec, store, tmp_path / "art", workers=1)
         assert (s2.already_done, s2.ran, s2.failed) == (1, 1, 0)
         eps = store.episodes(spec.dataset)

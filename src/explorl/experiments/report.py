@@ -254,7 +254,11 @@ def write_report(
         grid = map_grid(spec, artifacts, artifacts / "maps.png")
         if grid is not None:
             figs.append(("Finished maps (first seeds)", grid))
-    figs += extra_figures or []
+    for title, f in extra_figures or []:  # figures made elsewhere (the loss curves) go beside the report
+        local = artifacts / f.name
+        if f.resolve() != local.resolve():
+            atomic_write_bytes(local, f.read_bytes())
+        figs.append((title, local))
     results = [
         {"world": spec.world, "selector": e.selector, "seed": e.seed, **e.metrics}
         for e in episodes
