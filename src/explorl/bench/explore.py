@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -48,25 +49,32 @@ def run_many(
         return out
     import multiprocessing as mp
 
-    # one BLAS / numba thread per worker: with a thread per core in every worker the workers fight
-    # over the cores, and the ExplORB decisions (Cholesky of the pose graph) ran 5-10x slower
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    for k in _THREAD_VARS:
-        os.environ[k] = "1"
-    try:
+    with single_threaded_workers():
         with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
             futs = {pool.submit(fn, c): i for i, c in enumerate(configs)}
             for f in as_completed(futs):
                 out[futs[f]] = f.result()
                 if on_done:
                     on_done(out[futs[f]])
+    return out
+
+
+@contextmanager
+def single_threaded_workers() -> Iterator[None]:
+    """One BLAS / numba thread per worker process started inside (the variables are inherited): with
+    a thread per core in every worker the workers fight over the cores, and the ExplORB decisions
+    (Cholesky of the pose graph) ran 5-10x slower."""
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    for k in _THREAD_VARS:
+        os.environ[k] = "1"
+    try:
+        yield
     finally:
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return out
 
 
 _THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")

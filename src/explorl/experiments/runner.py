@@ -190,14 +190,11 @@ def _run_local(
 ) -> None:
     import multiprocessing as mp
 
-    from explorl.bench.explore import _THREAD_VARS
+    from explorl.bench.explore import single_threaded_workers
 
     workers = workers or os.cpu_count() or 1
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    for k in _THREAD_VARS:
-        os.environ[k] = "1"
     pending = list(todo)
-    try:
+    with single_threaded_workers():
         while pending:
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
                 futs: dict[Future, EpisodeConfig] = {}
@@ -224,12 +221,6 @@ def _run_local(
                         for c in futs.values():
                             write({"failed": True, "error": "worker process died", "config": asdict(c)})
                         futs.clear()
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
 
 
 def _run_ray(
