@@ -14,6 +14,7 @@ from explorl.cli.common import (
     SeedOpt,
     WorkspaceOpt,
     print_table,
+    sim_progress,
     user_errors,
     write_json,
 )
@@ -113,7 +114,6 @@ def explore(
         import json
 
         import numpy as np
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
         from explorl.bench.explore import (
             HEADER,
@@ -158,16 +158,8 @@ def explore(
         world_set = [w for w in world_names for _ in sel_names for _ in _seeds(seeds)]
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
         lines: list[str] = []
-        with Progress(
-            TextColumn("[bold]episodes"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-            disable=not console.is_terminal,
-        ) as progress:
-            task = progress.add_task("", total=len(configs))
+        with sim_progress("[bold]episodes", counts=True) as progress:
+            task = progress.add_task("", total=len(configs), status="")
 
             def done(m: dict) -> None:
                 lines.append(json.dumps({k: v for k, v in m.items() if k != "coverage_curve"}))

@@ -12,7 +12,7 @@ from typing import Annotated, Any, TypeVar
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from explorl.core.errors import ExplorlError
@@ -68,12 +68,14 @@ def is_tty() -> bool:
     return sys.stderr.isatty()
 
 
-def sim_progress(label: str) -> Progress:
-    """The progress bar of a simulated run (label, bar, a status field, elapsed time); silent when the
-    output is not a terminal. Use as a context manager; tasks take ``status=""``."""
+def sim_progress(label: str, counts: bool = False) -> Progress:
+    """The progress bar of a simulated run (label, bar, ``counts``: done / total, a status field,
+    elapsed time); silent when the output is not a terminal. Use as a context manager; tasks take
+    ``status=""``."""
     return Progress(
         TextColumn(label),
         BarColumn(),
+        *([MofNCompleteColumn()] if counts else []),
         TextColumn("{task.fields[status]}"),
         TimeElapsedColumn(),
         console=console,

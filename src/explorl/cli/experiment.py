@@ -11,7 +11,14 @@ from typing import Annotated, Any
 
 import typer
 
-from explorl.cli.common import DEFAULT_WORKSPACE, WorkspaceOpt, console, print_table, user_errors
+from explorl.cli.common import (
+    DEFAULT_WORKSPACE,
+    WorkspaceOpt,
+    console,
+    print_table,
+    sim_progress,
+    user_errors,
+)
 
 
 def _ints(text: str, what: str) -> tuple[int, ...]:
@@ -26,28 +33,13 @@ def _ints(text: str, what: str) -> tuple[int, ...]:
     return out
 
 
-def _progress(label: str) -> Any:
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    return Progress(
-        TextColumn(label),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[status]}"),
-        TimeElapsedColumn(),
-        console=console,
-        transient=True,
-        disable=not console.is_terminal,
-    )
-
-
 def run_spec(spec: Any, workspace: Path, workers: int, backend: str, address: str | None, label: str) -> Any:
     """Run an experiment spec with a progress bar; returns (store episodes, summary)."""
     from explorl.experiments.runner import run_experiment
     from explorl.store.db import Store
 
     with Store(workspace / "explorl.db") as store:
-        with _progress(label) as bar:
+        with sim_progress(label, counts=True) as bar:
             task = bar.add_task("", total=len(spec.configs()), status="")
             failed = 0
 

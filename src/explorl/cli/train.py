@@ -7,7 +7,14 @@ from typing import Annotated
 
 import typer
 
-from explorl.cli.common import DEFAULT_WORKSPACE, WorkspaceOpt, console, print_table, user_errors
+from explorl.cli.common import (
+    DEFAULT_WORKSPACE,
+    WorkspaceOpt,
+    console,
+    print_table,
+    sim_progress,
+    user_errors,
+)
 
 
 def train_command(
@@ -92,8 +99,6 @@ def train_online_command(
     """Train a DQN-family frontier selector online in explorl/FrontierExploration-v0 over generated
     worlds (TensorBoard logs in OUT/tb; resumable checkpoint); use it as --selector dqn:OUT/model.pt."""
     with user_errors():
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
         from explorl.core.errors import ConfigError
         from explorl.rl.online import OnlineConfig, save_online_model, train_online
 
@@ -111,16 +116,7 @@ def train_online_command(
             seed=seed,
         )
         folder = out if out is not None else Path(workspace) / "models" / f"online_{algo}"
-        with Progress(
-            TextColumn("training"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TextColumn("{task.fields[status]}"),
-            TimeElapsedColumn(),
-            console=console,
-            transient=True,
-            disable=not console.is_terminal,
-        ) as bar:
+        with sim_progress("training", counts=True) as bar:
             task = bar.add_task("train", total=steps, status="")
 
             def on_step(done: int, st: dict[str, float]) -> None:
