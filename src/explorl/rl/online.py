@@ -14,7 +14,6 @@ carries the elapsed time.
 from __future__ import annotations
 
 import copy
-import hashlib
 import io
 import time
 from collections.abc import Callable
@@ -325,23 +324,17 @@ def _save_checkpoint(
 
 def save_online_model(result: OnlineResult, path: str | Path) -> str:
     """The trained network with its config (formulation "explore"); returns the sha256 (also beside it)."""
-    buf = io.BytesIO()
-    torch.save(
-        {
-            "formulation": "explore",
-            "algo": result.config.algo,
-            "config": _plain(asdict(result.config)),
-            "state_dict": result.net.state_dict(),
-            "steps": result.steps,
-            "episodes": result.episodes,
-        },
-        buf,
-    )
-    payload = buf.getvalue()
-    digest = hashlib.sha256(payload).hexdigest()
-    atomic_write_bytes(path, payload)
-    atomic_write_bytes(Path(str(path) + ".sha256"), f"{digest}  {Path(path).name}\n".encode())
-    return digest
+    from explorl.rl.paper import write_model_blob
+
+    blob = {
+        "formulation": "explore",
+        "algo": result.config.algo,
+        "config": _plain(asdict(result.config)),
+        "state_dict": result.net.state_dict(),
+        "steps": result.steps,
+        "episodes": result.episodes,
+    }
+    return write_model_blob(blob, path)
 
 
 def config_from_dict(d: dict[str, Any]) -> OnlineConfig:

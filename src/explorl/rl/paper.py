@@ -273,19 +273,23 @@ def accuracy(net: nn.Module, data: Transitions) -> float:
 
 def save_model(result: TrainResult, path: str | Path, extra: dict | None = None) -> str:
     """Write the model with its config; returns the file's sha256 (also written beside it)."""
+    blob = {
+        "algo": result.config.algo,
+        "config": asdict(result.config),
+        "state_dict": result.net.state_dict(),
+        "losses": result.losses,
+        **(extra or {}),
+    }
+    return write_model_blob(blob, path)
+
+
+def write_model_blob(blob: dict, path: str | Path) -> str:
+    """``torch.save`` of ``blob``, written atomically with ``PATH.sha256`` beside it (which
+    :func:`read_model_blob` checks); returns the sha256."""
     import io
 
     buf = io.BytesIO()
-    torch.save(
-        {
-            "algo": result.config.algo,
-            "config": asdict(result.config),
-            "state_dict": result.net.state_dict(),
-            "losses": result.losses,
-            **(extra or {}),
-        },
-        buf,
-    )
+    torch.save(blob, buf)
     payload = buf.getvalue()
     digest = hashlib.sha256(payload).hexdigest()
     atomic_write_bytes(path, payload)
