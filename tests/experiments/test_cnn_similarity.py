@@ -84,7 +84,7 @@ def test_the_report_section_scores_every_finished_map_against_the_truth(hub: Pat
     from explorl.store.db import Store
     from explorl.world.map_io import save_map
 
-    from ..ros.conftest import two_rooms
+    from ..worlds import two_rooms
 
     save_map(two_rooms().truth, tmp_path / "map.yaml")
     _checkpoint("resnet50")

@@ -23,7 +23,7 @@ from explorl.store.db import Store
 from explorl.world.gridmap import GridMap
 from explorl.world.map_io import save_map
 
-from ..ros.conftest import two_rooms
+from ..worlds import two_rooms
 
 EXPLORL = str(Path(sys.executable).with_name("explorl"))
 

@@ -25,7 +25,7 @@ from explorl.sim.episode_config import EpisodeConfig
 from explorl.sim.sim_robot import SimRobot
 from explorl.world.gridmap import GridMap
 
-from .conftest import two_rooms
+from ..worlds import two_rooms
 
 
 def test_quaternions_round_trip_and_bad_ones_are_refused() -> None:
