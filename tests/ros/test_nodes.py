@@ -166,24 +166,19 @@ def test_bad_input_is_logged_and_the_node_stays_alive(ros_master: Ros) -> None:
 
 
 def test_launch_files_parse_and_name_both_nodes(ros_master: Ros) -> None:
-    out = subprocess.run(
-        ["/usr/bin/roslaunch", "--nodes", "explorl_ros", "explore_sim.launch"],
-        env=ros_master.env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    ).stdout.split()
-    assert out == ["/explorl_sim", "/explorl_explore"]
-    out = subprocess.run(
-        ["/usr/bin/roslaunch", "--nodes", "explorl_ros", "explore.launch"],
-        env=ros_master.env,
-        capture_output=True,
-        text=True,
-        timeout=60,
-        check=True,
-    ).stdout.split()
-    assert out == ["/explorl_explore"]
+    for launch, nodes in (
+        ("explore_sim.launch", ["/explorl_sim", "/explorl_explore"]),
+        ("explore.launch", ["/explorl_explore"]),
+    ):
+        out = subprocess.run(
+            ["/usr/bin/roslaunch", "--nodes", "explorl_ros", launch],
+            env=ros_master.env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+            check=True,
+        ).stdout.split()
+        assert out == nodes, launch
 
 
 def test_no_master_and_a_bad_world_are_one_line_errors(ros_master: Ros) -> None:
