@@ -109,7 +109,7 @@ def test_explore_writes_metrics_map_trajectory_and_gif(tmp_path):
     assert r.exit_code == 0, r.output
     m = json.loads((out / "metrics.json").read_text())
     assert m["exploration_time"] == 40.0 and m["selector"] == "nearest" and m["seed"] == 2
-    assert 0.0 < m["coverage"] < 1.0
+    assert 0.0 < m["coverage_free"] < 1.0
     for name in ("map.png", "map.yaml", "map.pgm", "trajectory.csv", "explore.gif"):
         assert (out / name).stat().st_size > 100, name
     rows = (out / "trajectory.csv").read_text().splitlines()
@@ -162,4 +162,4 @@ def test_explore_any_map_server_yaml(tmp_path):
     )
     assert r.exit_code == 0, r.output
     m = json.loads((out / "metrics.json").read_text())
-    assert m["exploration_time"] == 30.0 and m["coverage"] > 0.0
+    assert m["exploration_time"] == 30.0 and m["coverage_free"] > 0.0

@@ -10,7 +10,8 @@ import pytest
 
 from explorl.core.errors import ConfigError
 from explorl.core.types import CellState, Pose2
-from explorl.decision import Candidate, DecisionContext, make_selector
+from explorl.cycle.registry import make_selector
+from explorl.decision import Candidate, DecisionContext
 from explorl.decision.dopt import (
     DoptConfig,
     RealGraph,
@@ -117,7 +118,7 @@ def test_utility_rewards_loop_closures() -> None:
     def cand(goal: tuple[float, float]) -> Candidate:
         start = poses[-1, :2]
         path = np.linspace(start, goal, 40)
-        return Candidate(np.array(goal), 1.0, 0.5, 10, path, float(np.hypot(*(np.array(goal) - start))))
+        return Candidate(np.array(goal), np.array(goal), 1.0, 0.5, 10, path, float(np.hypot(*(np.array(goal) - start))))
 
     towards = cand((6.0, 1.5))  # ends facing the landmarks: loop closures
     away = cand((3.0, 1.0 - 3.0))  # same-ish distance, facing away
@@ -136,13 +137,15 @@ def test_utility_rewards_loop_closures() -> None:
     for name in ("explorb_paper", "explorb"):
         sel = make_selector(name)
         assert sel.name == name
-        assert sel.select(ctx) == 1
-        assert ctx.utilities is not None and len(ctx.utilities) == 2
-    assert make_selector("explorb_paper").select(ctx) == 1
-    assert ctx.utilities[1] == pytest.approx(h_towards.utility)
-    make_selector("explorb").select(ctx)
+        choice = sel.select(ctx)
+        assert choice.index == 1
+        assert choice.scores is not None and len(choice.scores) == 2
+    choice = make_selector("explorb_paper").select(ctx)
+    assert choice.index == 1
+    assert choice.scores is not None and choice.scores[1] == pytest.approx(h_towards.utility)
+    choice = make_selector("explorb").select(ctx)
     gain = h_towards.log_trees - real.logdet
-    assert ctx.utilities[1] == pytest.approx(gain / (towards.path_length + 2.0))
+    assert choice.scores[1] == pytest.approx(gain / (towards.path_length + 2.0))
 
 
 def test_paper_utility_prefers_long_paths_and_the_rate_does_not() -> None:
@@ -159,7 +162,7 @@ def test_paper_utility_prefers_long_paths_and_the_rate_does_not() -> None:
         path = np.column_stack(
             [np.arange(start[0], x + 1e-9, 0.1), np.full(round((x - start[0]) / 0.1) + 1, 3.0)]
         )
-        return Candidate(np.array([x, 3.0]), 1.0, 0.5, 10, path, x - start[0])
+        return Candidate(np.array([x, 3.0]), np.array([x, 3.0]), 1.0, 0.5, 10, path, x - start[0])
 
     near, far = cand(5.0), cand(17.0)
     no_lms: list[np.ndarray] = [np.zeros(0, dtype=np.int64) for _ in range(k)]
@@ -169,8 +172,8 @@ def test_paper_utility_prefers_long_paths_and_the_rate_does_not() -> None:
         np.zeros(0, np.int64),
         np.zeros((0, 2)),
     )
-    assert make_selector("explorb_paper").select(ctx) == 0
-    assert make_selector("explorb").select(ctx) == 1
+    assert make_selector("explorb_paper").select(ctx).index == 0
+    assert make_selector("explorb").select(ctx).index == 1
 
 
 def test_rate_score_orders_by_distance_for_gains_and_losses() -> None:
@@ -208,6 +211,6 @@ def test_visibility_of_a_hallucinated_node() -> None:
 def test_one_candidate_is_sent_and_none_without_candidates() -> None:
     sel = make_selector("explorb")
     grid = GridMap(np.zeros((10, 10), dtype=np.int8), 0.1)
-    c = Candidate(np.array([0.5, 0.5]), 1.0, 0.5, 5, np.array([[0.0, 0.0], [0.5, 0.5]]), 0.7)
-    assert sel.select(DecisionContext(0.0, Pose2(0, 0, 0), [c], grid)) == 0
-    assert sel.select(DecisionContext(0.0, Pose2(0, 0, 0), [], grid)) is None
+    c = Candidate(np.array([0.5, 0.5]), np.array([0.5, 0.5]), 1.0, 0.5, 5, np.array([[0.0, 0.0], [0.5, 0.5]]), 0.7)
+    assert sel.select(DecisionContext(0.0, Pose2(0, 0, 0), [c], grid)).index == 0
+    assert sel.select(DecisionContext(0.0, Pose2(0, 0, 0), [], grid)).index is None

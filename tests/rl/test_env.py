@@ -88,12 +88,12 @@ def test_first_slot_policy_is_the_nearest_selector_and_rewards_telescope() -> No
     assert env.result is not None
     m = env.result.metrics
     ref = run_episode(EpisodeConfig(world="maze:1", seed=4, selector="nearest")).metrics
-    assert m["exploration_time"] == ref["exploration_time"]
-    assert m["path_length"] == pytest.approx(ref["path_length"])
-    assert m["completed"] and last["terminated"]
+    assert m.exploration_time == ref.exploration_time
+    assert m.path_length == pytest.approx(ref.path_length)
+    assert m.completed and last["terminated"]
     grid = env.result.grid
     area = float(np.count_nonzero(grid.data != -1)) * grid.resolution**2
-    expect = cfg.area_weight * (area - area0) - cfg.time_cost * (m["exploration_time"] - t0)
+    expect = cfg.area_weight * (area - area0) - cfg.time_cost * (m.exploration_time - t0)
     assert sum(rewards) == pytest.approx(expect, rel=1e-9, abs=1e-9)
 
 
@@ -111,7 +111,7 @@ def _rollout_from(env: FrontierExplorationEnv, info: dict) -> tuple[int, list[fl
 def test_online_trainer_learns_checkpoints_resumes_and_the_model_drives(tmp_path) -> None:
     pytest.importorskip("torch")
     pytest.importorskip("tensorboard")
-    from explorl.decision import make_selector
+    from explorl.cycle.registry import make_selector
     from explorl.rl.online import OnlineConfig, save_online_model, train_online
 
     cfg = OnlineConfig(
@@ -142,7 +142,7 @@ def test_online_trainer_learns_checkpoints_resumes_and_the_model_drives(tmp_path
     m = run_episode(
         EpisodeConfig(world="maze:3", selector=f"dqn:{model}", budget_s=120.0), selector=sel
     ).metrics
-    assert m["decisions"] >= 2 and m["path_length"] > 1.0
+    assert m.decisions >= 2 and m.path_length > 1.0
 
 
 def test_maskable_ppo_trains_on_the_env() -> None:

@@ -94,7 +94,7 @@ def test_bad_config() -> None:
 
 
 def test_a_trained_model_selects_inside_an_episode(tmp_path) -> None:
-    from explorl.decision import make_selector
+    from explorl.cycle.registry import make_selector
     from explorl.sim.episode import EpisodeConfig, run_episode
     from tests.sim.test_episode import two_rooms
 
@@ -105,8 +105,8 @@ def test_a_trained_model_selects_inside_an_episode(tmp_path) -> None:
     sel = make_selector(f"dqn:{path}")
     assert sel.name == "dqn:m.pt"
     out = run_episode(EpisodeConfig(world="two_rooms", budget_s=300.0), world=two_rooms(), selector=sel)
-    assert out.metrics["selector"] == "dqn:m.pt"
-    assert out.metrics["coverage"] > 0.8
+    assert out.metrics.selector == "dqn:m.pt"
+    assert out.metrics.coverage_free > 0.8
     with pytest.raises(ExplorlError, match="cannot read"):
         make_selector(f"dqn:{tmp_path / 'missing.pt'}")
 

@@ -110,7 +110,7 @@ def test_explorer_explores_the_simulated_robot_world_and_retries_aborts() -> Non
     explorer = Explorer(ExploreParams(selector="nearest"))
     _drive(robot, explorer, 600.0)
     s = explorer.stats
-    assert s.finished and s.stop_reason == "no_frontiers"
+    assert s.finished and s.stop_reason in ("no_frontiers", "frontiers_exhausted")
     assert s.aborted >= 2 and s.retries >= 2  # the first two goals aborted where they were sent
     assert s.reached >= 2
     known = np.count_nonzero(robot.occupancy().data != CellState.UNKNOWN) * 0.01

@@ -14,7 +14,7 @@ from ..worlds import two_rooms
 METRIC_KEYS = {
     "exploration_time",
     "completed",
-    "coverage",
+    "coverage_free",
     "t90",
     "t95",
     "t99",
@@ -42,15 +42,15 @@ def small_run():
 def test_small_world_is_explored_and_the_episode_stops_by_itself(small_run) -> None:
     _, res = small_run
     m = res.metrics
-    assert METRIC_KEYS <= set(m)
-    assert m["stop_reason"] == "no_frontiers"
-    assert m["completed"] and m["coverage"] >= 0.95
-    assert m["t90"] <= m["t95"] <= m["exploration_time"] < 400.0
-    assert m["path_length"] > 4.0  # it went through the door
-    assert m["decisions"] >= 2 and m["decision_ms_median"] > 0
-    assert m["map_iou"]["free"] > 0.9
-    curve = np.array(m["coverage_curve"]["coverage"])
-    assert curve[-1] == pytest.approx(m["coverage"], abs=1e-4)
+    assert METRIC_KEYS <= set(m.to_dict())
+    assert m.stop_reason == "no_frontiers"
+    assert m.completed and m.coverage_free >= 0.95
+    assert m.t90 <= m.t95 <= m.exploration_time < 400.0
+    assert m.path_length > 4.0  # it went through the door
+    assert m.decisions >= 2 and m.decision_ms_median > 0
+    assert m.map_iou["free"] > 0.9
+    curve = np.array(m.coverage_curve["coverage"])
+    assert curve[-1] == pytest.approx(m.coverage_free, abs=1e-4)
     assert np.all(np.diff(curve) > -0.01)  # known space does not shrink (rebuilds may wobble a little)
 
 
@@ -64,24 +64,24 @@ def test_same_seed_same_episode() -> None:
     cfg = EpisodeConfig(world="two_rooms", selector="random", seed=4, budget_s=120.0)
     a = run_episode(cfg, world=world).metrics
     b = run_episode(cfg, world=world).metrics
-    for key in ("exploration_time", "coverage", "path_length", "decisions", "ate"):
-        assert a[key] == b[key], key
-    assert a["coverage_curve"] == b["coverage_curve"]
+    for key in ("exploration_time", "coverage_free", "path_length", "decisions", "ate"):
+        assert getattr(a, key) == getattr(b, key), key
+    assert a.coverage_curve == b.coverage_curve
 
 
 def test_budget_ends_the_episode_and_counts_as_unfinished() -> None:
     world = two_rooms()
     m = run_episode(EpisodeConfig(world="two_rooms", budget_s=20.0), world=world).metrics
-    assert m["stop_reason"] == "budget" and not m["completed"]
-    assert m["exploration_time"] == 20.0
-    assert m["coverage"] < 0.95
+    assert m.stop_reason == "budget" and not m.completed
+    assert m.exploration_time == 20.0
+    assert m.coverage_free < 0.95
 
 
 def test_perfect_localisation_episode() -> None:
     world = two_rooms()
     m = run_episode(EpisodeConfig(world="two_rooms", perfect_slam=True, budget_s=400.0), world=world).metrics
-    assert m["slam"] == "perfect" and m["ate"] == 0.0
-    assert m["completed"]
+    assert m.slam == "perfect" and m.ate == 0.0
+    assert m.completed
 
 
 def test_default_budgets() -> None:
@@ -96,7 +96,7 @@ def test_fixed_rate_redecision_decides_more_often() -> None:
     rate = run_episode(
         EpisodeConfig(world="two_rooms", budget_s=60.0, decide_every_s=2.0), world=world
     ).metrics
-    assert rate["decisions"] > blocking["decisions"]
+    assert rate.decisions > blocking.decisions
 
 
 @pytest.mark.slow
@@ -105,9 +105,9 @@ def test_nearest_completes_aws_house_in_19_of_20_seeds() -> None:
     from explorl.bench.explore import run_many
 
     results = run_many([EpisodeConfig(world="aws_house", selector="nearest", seed=s) for s in range(20)])
-    done = sum(m["completed"] for m in results)
-    assert done >= 19, [(m["seed"], m["coverage"], m["stop_reason"]) for m in results]
-    assert all(math.isfinite(m["ate"]) for m in results)
+    done = sum(m.completed for m in results)
+    assert done >= 19, [(m.seed, m.coverage_free, m.stop_reason) for m in results]
+    assert all(math.isfinite(m.ate) for m in results)
 
 
 def test_the_top_level_api() -> None:
@@ -115,7 +115,7 @@ def test_the_top_level_api() -> None:
 
     res = explorl.run_episode(explorl.EpisodeConfig(world="two_rooms", budget_s=10.0), world=two_rooms())
     assert isinstance(res, explorl.EpisodeResult)
-    assert res.metrics["exploration_time"] == 10.0
+    assert res.metrics.exploration_time == 10.0
 
 
 def test_rrt_detectors_explore_too() -> None:
@@ -123,8 +123,8 @@ def test_rrt_detectors_explore_too() -> None:
     m = run_episode(
         EpisodeConfig(world="two_rooms", detectors=("grid", "rrt"), budget_s=400.0), world=world
     ).metrics
-    assert m["completed"]
-    assert m["wall_breakdown"]["rrt"] > 0
+    assert m.completed
+    assert m.wall_breakdown["rrt"] > 0
 
 
 def test_bad_detector_is_refused() -> None:
@@ -137,7 +137,7 @@ def test_bad_detector_is_refused() -> None:
 def test_explorb_explores_the_small_world_and_records_utilities() -> None:
     world = two_rooms()
     res = run_episode(EpisodeConfig(world="two_rooms", selector="explorb", budget_s=400.0), world=world)
-    assert res.metrics["completed"]
+    assert res.metrics.completed
     scored = [d for d in res.decisions if d.utilities is not None and d.candidates > 1]
     assert scored
     for d in scored:
@@ -150,4 +150,4 @@ def test_parity_mode_sends_the_second_best_after_an_abort() -> None:
     m = run_episode(
         EpisodeConfig(world="two_rooms", selector="explorb", parity=True, budget_s=400.0), world=world
     ).metrics
-    assert m["coverage"] > 0.8
+    assert m.coverage_free > 0.8

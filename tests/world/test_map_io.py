@@ -1,4 +1,6 @@
 import numpy as np
+
+from explorl.core.types import Pose2
 import pytest
 import yaml
 from PIL import Image
@@ -125,9 +127,15 @@ def test_world_needs_free_cell_and_free_start(tmp_path):
     path = _write(tmp_path, np.full((40, 40), 254), origin=[-1.0, -1.0, 0.0])
     world_from_map_file(path)  # (0, 0) lies inside
     path = _write(tmp_path, np.full((40, 40), 254), origin=[5.0, 5.0, 0.0])
+    w = world_from_map_file(path)  # (0, 0) lies outside: the default start, with clearance
+    assert w.start_source == "default" and w.clearance_at(w.spawn.x, w.spawn.y) >= 0.25
     with pytest.raises(MapFormatError) as exc:
-        world_from_map_file(path)
+        world_from_map_file(path, spawn=Pose2(5.02, 5.02, 0.0))  # inside, but 0.02 m from the edge
     assert exc.value.field == "start"
+    corridor = np.full((40, 40), 0)
+    corridor[18:21, :] = 254  # a 0.15 m wide corridor: no cell has the robot's clearance
+    with pytest.raises(MapFormatError, match="clearance"):
+        world_from_map_file(_write(tmp_path, corridor, origin=[0.0, 0.0, 0.0]))
 
 
 @pytest.mark.shared

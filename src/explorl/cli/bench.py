@@ -128,11 +128,11 @@ def explore(
         from explorl.cli.common import console
         from explorl.core.errors import ConfigError
         from explorl.core.fileio import atomic_write_text
-        from explorl.decision.heuristics import SELECTORS, make_selector
+        from explorl.cycle.registry import builtin_names, make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
 
-        sel_names = sorted(SELECTORS) if selectors == "all" else [s.strip() for s in selectors.split(",")]
+        sel_names = builtin_names() if selectors == "all" else [s.strip() for s in selectors.split(",")]
         for s in sel_names:
             make_selector(s)
         world_names = [w.strip() for w in worlds.split(",") if w.strip()]

@@ -27,6 +27,39 @@ WorkspaceOpt = Annotated[
 SeedOpt = Annotated[int, typer.Option("--seed", help="seed of every random stream of the run", min=0)]
 JsonOpt = Annotated[Path | None, typer.Option("--json", help="also write the figures to this JSON file")]
 DEFAULT_WORKSPACE = Path("explorl-runs")
+StartOpt = Annotated[
+    str,
+    typer.Option(
+        "--start",
+        help="start pose X,Y[,YAW] in the world's frame [m, rad] (default: the world's; a map file gets a "
+        "free cell with clearance near the map origin)",
+    ),
+]
+BudgetOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--budget",
+        help="simulated-time budget [s] (default: 900 aws_house, 1800 aws_bookstore, else 12 s per m^2 of "
+        "reachable free space, at least 600)",
+    ),
+]
+
+
+def parse_start(text: str) -> tuple[float, float, float] | None:
+    """``--start X,Y[,YAW]`` -> (x, y, yaw), None for ''; ConfigError naming the option otherwise."""
+    import math
+
+    from explorl.core.errors import ConfigError
+
+    if not text.strip():
+        return None
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"--start: expected X,Y or X,Y,YAW in metres and radians, got {text!r}") from None
+    if len(vals) not in (2, 3) or not all(math.isfinite(v) for v in vals):
+        raise ConfigError(f"--start: expected two or three finite numbers X,Y[,YAW], got {text!r}")
+    return (vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0)
 
 F = TypeVar("F", bound=Callable[..., Any])
 

@@ -31,7 +31,7 @@ def collect(
     """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each."""
     with user_errors():
         from explorl.bench.explore import run_many, run_one_with_records
-        from explorl.decision.heuristics import make_selector
+        from explorl.cycle.registry import make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
 

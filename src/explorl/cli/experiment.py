@@ -86,7 +86,7 @@ def experiment_command(
     same command resumes an interrupted experiment without repeating work. Writes a report (Markdown,
     PNGs, HTML) to WORKSPACE/experiments/NAME."""
     with user_errors():
-        from explorl.decision.heuristics import make_selector
+        from explorl.cycle.registry import make_selector
         from explorl.experiments.report import STATS_HEADER, write_report
         from explorl.experiments.runner import ExperimentSpec
         from explorl.world.registry import load_world

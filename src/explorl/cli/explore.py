@@ -12,9 +12,13 @@ from typing import Annotated
 import typer
 
 from explorl.cli.common import (
+    console,
     DEFAULT_WORKSPACE,
+    BudgetOpt,
     SeedOpt,
+    StartOpt,
     WorkspaceOpt,
+    parse_start,
     print_table,
     sim_progress,
     user_errors,
@@ -29,9 +33,8 @@ def explore_command(
     out: Annotated[
         Path | None, typer.Option(help="output folder (default: WORKSPACE/explore/WORLD_SELECTOR_SEED)")
     ] = None,
-    budget: Annotated[
-        float | None, typer.Option(help="simulated-time budget [s] (default 900 house, 1800 else)")
-    ] = None,
+    budget: BudgetOpt = None,
+    start: StartOpt = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     decide_every: Annotated[
         float | None, typer.Option(help="re-decide at this period [s] instead of blocking goals")
@@ -47,25 +50,32 @@ def explore_command(
     """Explore WORLD with SELECTOR until no frontier is left or the budget runs out."""
     with user_errors():
         from explorl.core.fileio import atomic_write_text
-        from explorl.decision.heuristics import make_selector
-        from explorl.sim.episode import EpisodeConfig, Frame, run_episode
+        from explorl.cycle.registry import make_selector
+        from explorl.sim.episode import EpisodeConfig, Frame, prepare_world, run_episode
         from explorl.viz.render import render_exploration_frame, save_gif, save_png
         from explorl.world.map_io import save_map
         from explorl.world.registry import load_world
 
         sel = make_selector(selector)  # bad names fail before any work
-        w = load_world(world, seed=seed, workspace=workspace)
         cfg = EpisodeConfig(
             world=world,
             selector=selector,
             seed=seed,
             budget_s=budget,
+            start=parse_start(start),
             perfect_slam=perfect_slam,
             decide_every_s=decide_every,
             detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
             parity=parity,
         )
-        total = cfg.budget_for(w.name)
+        w = prepare_world(cfg, load_world(world, seed=seed, workspace=workspace))
+        total = cfg.budget_for(w.name, w.reachable_area_m2(), builtin=w.layout is not None)
+        console.print(
+            f"start ({w.spawn.x:.2f}, {w.spawn.y:.2f}, {w.spawn.yaw:.2f}), {w.start_source}; "
+            f"budget {total:.0f} s",
+            highlight=False,
+            markup=False,
+        )
         # a dqn:PATH selector names its model file, not the path: no '/' in the folder name
         sel_tag = re.sub(r"[^A-Za-z0-9_.:-]+", "_", sel_name_for_folder(selector))
         folder = out if out is not None else Path(workspace) / "explore" / f"{w.name}_{sel_tag}_{seed}"
@@ -83,7 +93,7 @@ def explore_command(
                     f.grid,
                     f.pose,
                     frontier_xy=f.frontier_xy,
-                    centroids=np.array([c.position for c in f.candidates]).reshape(-1, 2),
+                    centroids=np.array([c.centroid for c in f.candidates]).reshape(-1, 2),
                     goal=f.goal,
                     path=f.path,
                     keyframes=f.keyframes,
@@ -102,8 +112,9 @@ def explore_command(
             result = run_episode(cfg, world=w, selector=sel, on_frame=on_frame, on_progress=on_progress)
         m = result.metrics
         folder.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(folder / "metrics.json", json.dumps(m, indent=2) + "\n")
+        atomic_write_text(folder / "metrics.json", json.dumps(m.to_dict(), indent=2) + "\n")
         save_map(result.grid, folder / "map.yaml")
+        save_map(result.world_grid(), folder / "map_world.yaml")  # in the truth map's frame
         save_png(
             render_exploration_frame(
                 result.grid,
@@ -124,37 +135,36 @@ def explore_command(
         atomic_write_text(folder / "trajectory.csv", buf.getvalue())
         if gif and frames:
             save_gif(frames, folder / "explore.gif", frame_ms=120)
-        iou = m["map_iou"]
+        iou = m.map_iou
+        left = f", {m.frontiers_left} frontiers left" if m.frontiers_left else ""
         print_table(
-            f"explore {w.name} with {selector} (seed {seed}, {m['slam']})",
+            f"explore {w.name} with {selector} (seed {seed}, {m.slam})",
             ["metric", "value"],
             [
+                ("stopped", f"{m.stop_reason} at {m.exploration_time:.0f} s (budget {m.budget:.0f} s){left}"),
+                ("completed", f"{m.completed} (coverage_free >= {100 * cfg.coverage_threshold:.0f} %)"),
                 (
-                    "stopped",
-                    f"{m['stop_reason']} at {m['exploration_time']:.0f} s (budget {m['budget']:.0f} s)",
+                    "coverage_free",
+                    f"{100 * m.coverage_free:.1f} %  (t90 {_t(m.t90)}, t95 {_t(m.t95)}, t99 {_t(m.t99)}); "
+                    f"known {100 * m.coverage_known:.1f} % of {m.reachable_area_m2:.0f} m^2",
                 ),
-                ("completed", str(m["completed"])),
-                (
-                    "coverage",
-                    f"{100 * m['coverage']:.1f} %  "
-                    f"(t90 {_t(m['t90'])}, t95 {_t(m['t95'])}, t99 {_t(m['t99'])})",
-                ),
-                ("path length", f"{m['path_length']:.1f} m"),
+                ("start", f"({m.start[0]:.2f}, {m.start[1]:.2f}, {m.start[2]:.2f}), {m.start_source}"),
+                ("path length", f"{m.path_length:.1f} m"),
                 (
                     "decisions",
-                    f"{m['decisions']} ({m['goals_reached']} goals reached, {m['aborts']} aborted), "
-                    f"median {m['decision_ms_median'] or 0:.1f} ms",
+                    f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, {m.sweeps} sweeps), "
+                    f"median {m.decision_ms_median or 0:.1f} ms",
                 ),
                 (
                     "SLAM",
-                    f"ATE {m['ate'] if m['ate'] is not None else float('nan'):.3f} m, "
-                    f"{m['loop_closures']} loop closures, lost {m['tracking_lost']} times",
+                    f"ATE {m.ate if m.ate is not None else float('nan'):.3f} m, "
+                    f"{m.loop_closures} loop closures, lost {m.tracking_lost} times",
                 ),
                 ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
-                ("SLAM-lost recoveries", f"{m['recoveries']} ({m['recovered']} back on track)"),
+                ("SLAM-lost recoveries", f"{m.recoveries} ({m.recovered} back on track)"),
                 (
                     "wall time",
-                    f"{m['wall_time']:.2f} s ({m['real_time_factor']:.0f}x real time"
+                    f"{m.wall_time:.2f} s ({m.real_time_factor or 0:.0f}x real time"
                     + (", drawing the GIF frames included)" if gif else ")"),
                 ),
                 ("written to", str(folder)),

@@ -63,6 +63,10 @@ def main(
 ) -> None:
     """Common options; see each command's --help."""
     setup_logging(verbose, quiet)
+    # every command runs episodes or trains one process per core: one BLAS / numba thread each
+    from explorl.core.threads import pin_threads
+
+    pin_threads(1)
 
 
 @app.command()

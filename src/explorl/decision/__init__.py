@@ -1,13 +1,9 @@
-"""Frontier selection: the selector protocol, the decision context, heuristic selectors."""
+"""Frontier selection: the selector protocol, the decision context, heuristic selectors.
 
-from explorl.decision.base import Candidate, DecisionContext, FrontierSelector
-from explorl.decision.heuristics import SELECTORS, make_selector, register_selector
+Selectors by name: :func:`explorl.cycle.registry.make_selector` (one layer up).
+"""
 
-__all__ = [
-    "SELECTORS",
-    "Candidate",
-    "DecisionContext",
-    "FrontierSelector",
-    "make_selector",
-    "register_selector",
-]
+from explorl.decision.base import Candidate, Choice, DecisionContext, FrontierSelector
+from explorl.decision.heuristics import HEURISTICS
+
+__all__ = ["HEURISTICS", "Candidate", "Choice", "DecisionContext", "FrontierSelector"]

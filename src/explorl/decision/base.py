@@ -1,7 +1,9 @@
 """The one selector protocol every frontier selector implements, heuristic or learned.
 
 A selector sees what the robot knows (estimated pose and map, candidates, the pose graph), never the
-ground truth, and returns the index of the candidate to visit, or None for no goal.
+ground truth, and returns a :class:`Choice`: the index of the candidate to visit (or None for no goal)
+and, when it scores every candidate, the scores. What it needs beyond the candidates is declared:
+``needs_graph`` asks for the pose graph and the landmarks. Nothing is written back into the context.
 """
 
 from __future__ import annotations
@@ -18,10 +20,13 @@ from explorl.world.gridmap import GridMap
 
 @dataclass(frozen=True, eq=False)
 class Candidate:
-    """A frontier centroid the robot could drive to (map frame)."""
+    """A frontier the robot could drive to (map frame): its centroid and the reachable goal."""
 
-    position: np.ndarray
-    """(x, y) [m]"""
+    centroid: np.ndarray
+    """(x, y) of the frontier cluster's centre [m] (what the original records)"""
+    goal: np.ndarray
+    """(x, y) the robot is sent to [m]: the end of ``path``; the centroid itself unless it lies in an
+    inscribed or lethal cell, when it is the nearest free frontier cell of the same cluster"""
     gain: float
     """unknown area within 1.0 m [m^2] (the original's information gain)"""
     novelty: float
@@ -32,8 +37,6 @@ class Candidate:
     """planned path [M, 2] from the robot"""
     path_length: float
     """[m]"""
-    utility: float | None = None
-    """a selector's score, when it computes one (e.g. ExplORB's D-opt utility)"""
 
     @property
     def euclidean_distance(self) -> float:
@@ -59,8 +62,18 @@ class DecisionContext:
     landmark_ids: np.ndarray | None = None
     landmark_xy: np.ndarray | None = None
     """estimated positions of the mapped landmarks (map frame)"""
-    utilities: list[float] | None = None
-    """filled by selectors that score every candidate (recorded with the decision)"""
+
+
+@dataclass(frozen=True, eq=False)
+class Choice:
+    """A selector's answer: the chosen candidate and, when it scores every candidate, the scores."""
+
+    index: int | None
+    """the candidate to visit, or None for no goal"""
+    scores: tuple[float, ...] | None = None
+    """one per candidate, the score that was maximised (recorded with the decision)"""
+    overlays: tuple[np.ndarray, ...] = ()
+    """optional points per candidate to draw (ExplORB's hallucinated nodes), for markers and pictures"""
 
 
 @runtime_checkable
@@ -68,5 +81,15 @@ class FrontierSelector(Protocol):
     name: str
     clustering: str
     """'mean_shift' (the original's filter) or 'components' (explore_lite)"""
+    needs_graph: bool
+    """whether the context must carry the pose graph and the landmarks"""
 
-    def select(self, ctx: DecisionContext) -> int | None: ...
+    def select(self, ctx: DecisionContext) -> Choice: ...
+
+
+def best_of(scores: list[float] | np.ndarray) -> Choice:
+    """The argmax of ``scores`` as a Choice that carries them (None when empty)."""
+    if len(scores) == 0:
+        return Choice(None)
+    arr = np.asarray(scores, dtype=float)
+    return Choice(int(np.argmax(arr)), tuple(float(v) for v in arr))

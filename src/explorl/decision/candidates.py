@@ -4,7 +4,12 @@ Centroids are dropped when closer than 0.25 m to the robot, in inscribed or leth
 information gain below 0.5 m^2, or unreachable; each survivor gets its planned path. A centroid that
 falls in an inscribed or lethal cell first moves to the nearest frontier cell of its own cluster that
 does not (a frontier along a wall has its mean-shift centre next to the wall); it is dropped only when
-no such cell exists.
+no such cell exists. The candidate keeps both points: ``centroid`` (the cluster's centre, what the
+original records) and ``goal`` (the moved point, the end of its path: what every front end sends).
+
+Centroids inside a blacklisted disc are not dropped silently: when reachable, they come back as
+``CandidateSet.blacklisted`` (planned like the others), so the exploration policy can tell "nothing
+left" from "only regions that failed before" and retry those before it stops.
 """
 
 from __future__ import annotations
@@ -54,6 +59,8 @@ class CandidateSet:
     clusters: list[Cluster]
     frontier_xy: np.ndarray
     dropped: dict[str, int] = field(default_factory=dict)
+    blacklisted: list[Candidate] = field(default_factory=list)
+    """reachable candidates inside a blacklisted disc (counted in ``dropped['blacklisted']``)"""
 
 
 def find_candidates(
@@ -90,6 +97,7 @@ def find_candidates(
     nov = novelty(grid, centres, c.novelty_radius_m)
     reach = planner.cost_to(centres)
     out: list[Candidate] = []
+    black: list[Candidate] = []
     for k, cl in enumerate(clusters):
         x, y = float(cl.centre[0]), float(cl.centre[1])
         if origin_filter and abs(x) + abs(y) < 0.1:
@@ -114,9 +122,6 @@ def find_candidates(
         if gains[k] < c.min_gain_m2:
             dropped["gain"] += 1
             continue
-        if blacklist and any(np.hypot(x - bx, y - by) <= br for bx, by, br in blacklist):
-            dropped["blacklisted"] += 1
-            continue
         if not np.isfinite(reach[k]):
             dropped["unreachable"] += 1
             continue
@@ -124,10 +129,21 @@ def find_candidates(
         if path is None:
             dropped["unreachable"] += 1
             continue
-        out.append(
-            Candidate(cl.centre.copy(), float(gains[k]), float(nov[k]), cl.size, path, path_length(path))
+        cand = Candidate(
+            cl.centre.copy(),
+            path[-1].copy(),
+            float(gains[k]),
+            float(nov[k]),
+            cl.size,
+            path,
+            path_length(path),
         )
-    return CandidateSet(out, clusters, pts, dropped)
+        if blacklist and any(np.hypot(x - bx, y - by) <= br for bx, by, br in blacklist):
+            dropped["blacklisted"] += 1
+            black.append(cand)
+            continue
+        out.append(cand)
+    return CandidateSet(out, clusters, pts, dropped, black)
 
 
 def _free_member(cluster: Cluster, costmap: Costmap, max_cost: int) -> tuple[float, float] | None:

@@ -31,7 +31,7 @@ import scipy.linalg as sla
 
 from explorl.core.errors import ConfigError
 from explorl.core.types import CellState
-from explorl.decision.base import Candidate, DecisionContext
+from explorl.decision.base import Candidate, Choice, DecisionContext
 from explorl.sensors.raycast import points_in_view
 from explorl.slam.covisibility import CovisibilityGraph, bearing_range_jacobians
 from explorl.world.gridmap import GridMap
@@ -357,8 +357,8 @@ class ExplorbSelector:
     """ExplORB-SLAM's decision: the candidate whose hallucinated pose graph is most D-optimal.
 
     ``DoptConfig.score`` says what "most" means: the paper's utility ('paper'), or its rise per metre
-    of travel ('rate', the default). ``ctx.utilities`` receives the score that was maximised, so the
-    recorded best centroid is the chosen one.
+    of travel ('rate', the default). The Choice carries the score that was maximised, so the recorded
+    best centroid is the chosen one, and the hallucinated nodes of every candidate as overlays.
 
     One candidate: sent as is. No graph edge yet (fewer than two keyframes): the nearest candidate,
     which moves the robot as the original's nudge does.
@@ -371,33 +371,30 @@ class ExplorbSelector:
     def __init__(self, config: DoptConfig | None = None, name: str = "explorb"):
         self.config = config or DoptConfig()
         self.name = name
-        self.last: list[Hallucination] = []
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         cands = ctx.candidates
-        self.last = []
         if not cands:
-            return None
+            return Choice(None)
         if len(cands) == 1:
-            ctx.utilities = [float("nan")]
-            return 0
+            return Choice(0, (float("nan"),))
         g = ctx.graph
         if g is None or g.n_nodes < 2 or ctx.keyframe_landmarks is None or ctx.landmark_xy is None:
-            return int(np.argmin([c.path_length for c in cands]))
+            return Choice(int(np.argmin([c.path_length for c in cands])))
         assert ctx.landmark_ids is not None
         real = prepare_graph(
             g, ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy, self.config.last_edge
         )
         solid = solid_from_grid(ctx.grid)
-        self.last = [hallucinate(real, c, ctx.grid, solid, self.config, ctx.rng) for c in cands]
+        hals = [hallucinate(real, c, ctx.grid, solid, self.config, ctx.rng) for c in cands]
         if self.config.score == "paper":
-            ctx.utilities = [hal.utility for hal in self.last]
+            scores = [hal.utility for hal in hals]
         else:
-            ctx.utilities = [
+            scores = [
                 rate_score(hal.log_trees - real.logdet, c.path_length, self.config.rate_offset_m)
-                for hal, c in zip(self.last, cands, strict=True)
+                for hal, c in zip(hals, cands, strict=True)
             ]
-        return int(np.argmax(ctx.utilities))
+        return Choice(int(np.argmax(scores)), tuple(float(v) for v in scores), tuple(h.nodes for h in hals))
 
 
 def rate_score(gain: float, path_length: float, offset: float) -> float:

@@ -7,8 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from explorl.core.errors import ConfigError
-from explorl.decision.base import DecisionContext, FrontierSelector
+from explorl.decision.base import Choice, DecisionContext, FrontierSelector
 
 
 class Nearest:
@@ -16,11 +15,12 @@ class Nearest:
 
     name = "nearest"
     clustering = "mean_shift"
+    needs_graph = False
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
-            return None
-        return int(np.argmin([c.path_length for c in ctx.candidates]))
+            return Choice(None)
+        return Choice(int(np.argmin([c.path_length for c in ctx.candidates])))
 
 
 class GreedyGain:
@@ -28,12 +28,13 @@ class GreedyGain:
 
     name = "greedy_gain"
     clustering = "mean_shift"
+    needs_graph = False
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
-            return None
+            return Choice(None)
         keys = [(-c.gain, c.path_length) for c in ctx.candidates]
-        return min(range(len(keys)), key=keys.__getitem__)
+        return Choice(min(range(len(keys)), key=keys.__getitem__))
 
 
 @dataclass
@@ -50,8 +51,9 @@ class ExploreLite:
     min_frontier_size_m: float = 0.75
     name: str = "explore_lite"
     clustering: str = "components"
+    needs_graph: bool = False
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         res = ctx.grid.resolution
         best, best_cost = None, np.inf
         for i, c in enumerate(ctx.candidates):
@@ -60,7 +62,7 @@ class ExploreLite:
             cost = self.potential_scale * c.path_length - self.gain_scale * c.size * res
             if cost < best_cost:
                 best, best_cost = i, cost
-        return best
+        return Choice(best)
 
 
 @dataclass
@@ -73,16 +75,17 @@ class RrtRevenue:
     hysteresis_gain: float = 2.0
     name: str = "rrt_revenue"
     clustering: str = "mean_shift"
+    needs_graph: bool = False
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
-            return None
+            return Choice(None)
         rev = []
         for c in ctx.candidates:
-            d = float(np.hypot(c.position[0] - ctx.pose.x, c.position[1] - ctx.pose.y))
+            d = float(np.hypot(c.centroid[0] - ctx.pose.x, c.centroid[1] - ctx.pose.y))
             gain = c.gain * (self.hysteresis_gain if d <= self.hysteresis_radius_m else 1.0)
             rev.append(gain * self.info_multiplier - d)
-        return int(np.argmax(rev))
+        return Choice(int(np.argmax(rev)))
 
 
 class RandomFrontier:
@@ -90,50 +93,20 @@ class RandomFrontier:
 
     name = "random"
     clustering = "mean_shift"
+    needs_graph = False
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
-            return None
-        return int(ctx.rng.integers(len(ctx.candidates)))
+            return Choice(None)
+        return Choice(int(ctx.rng.integers(len(ctx.candidates))))
 
 
-SELECTORS: dict[str, Callable[[], FrontierSelector]] = {
+HEURISTICS: dict[str, Callable[[], FrontierSelector]] = {
     "nearest": Nearest,
     "greedy_gain": GreedyGain,
     "explore_lite": ExploreLite,
     "rrt_revenue": RrtRevenue,
     "random": RandomFrontier,
 }
-
-
-def _explorb() -> FrontierSelector:
-    from explorl.decision.dopt import ExplorbSelector
-
-    return ExplorbSelector()
-
-
-def _explorb_paper() -> FrontierSelector:
-    from explorl.decision.dopt import DoptConfig, ExplorbSelector
-
-    return ExplorbSelector(DoptConfig(score="paper"), name="explorb_paper")
-
-
-SELECTORS["explorb"] = _explorb
-SELECTORS["explorb_paper"] = _explorb_paper
-
-
-def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> None:
-    """Make a selector available by name (the ExplORB and learned selectors register themselves)."""
-    SELECTORS[name] = factory
-
-
-def make_selector(name: str) -> FrontierSelector:
-    if name.startswith("dqn:"):
-        from explorl.rl.selector import make_dqn_selector  # needs torch (the rl extra)
-
-        return make_dqn_selector(name[4:])
-    try:
-        factory = SELECTORS[name]
-    except KeyError:
-        raise ConfigError(f"selector: unknown {name!r}; choose from {', '.join(sorted(SELECTORS))}") from None
-    return factory()
+"""the hand-written selectors by name (the registry, :mod:`explorl.cycle.registry`, adds ExplORB's and
+the learned ones)"""

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from explorl.bench.explore import PAIRED_HEADER, mean_ci, paired_differences
+from explorl.experiments.stats import PAIRED_HEADER, mean_ci, paired_differences
 from explorl.core.fileio import atomic_write_bytes, atomic_write_text
 from explorl.experiments.runner import ExperimentSpec, _safe
 from explorl.store.db import EpisodeRow
@@ -68,7 +68,7 @@ STATS_HEADER = [
     "completed",
     "time, all runs [s]",
     "time, completed [s]",
-    "coverage %",
+    "coverage_free %",
     "path [m]",
     "free IoU",
     "free F1",
@@ -105,7 +105,7 @@ def set_stats(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[SetStats
                     len(eps) - len(ok),
                     *t_all,
                     *t_c,
-                    _mean([e.metrics.get("coverage") for e in ok]),
+                    _mean([e.metrics.get("coverage_free", e.metrics.get("coverage")) for e in ok]),
                     _mean([e.metrics.get("path_length") for e in ok]),
                     _mean([e.metrics.get("similarity", {}).get("free_iou") for e in ok]),
                     _mean([e.metrics.get("similarity", {}).get("free_f1") for e in ok]),

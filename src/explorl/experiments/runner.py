@@ -79,8 +79,7 @@ def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
         from explorl.viz.render import render_grid
 
         res = run_episode(cfg)
-        m = dict(res.metrics)
-        m.pop("config", None)
+        m = res.metrics.to_dict(with_config=False)
         sim = map_similarity(res.grid, res.world.truth, res.world.spawn)
         m["similarity"] = asdict(sim)
         from explorl.slam.metrics import truth_on_grid
@@ -190,7 +189,7 @@ def _run_local(
 ) -> None:
     import multiprocessing as mp
 
-    from explorl.bench.explore import single_threaded_workers
+    from explorl.core.threads import single_threaded_workers
 
     workers = workers or os.cpu_count() or 1
     pending = list(todo)

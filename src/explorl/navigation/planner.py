@@ -2,7 +2,10 @@
 
 Step cost = step length x (1 + 3 x cost / 252) for inflated cells; inscribed and lethal cells are
 impassable, as in navfn, except inscribed cells within ``escape_m`` of the start (cost x
-``inscribed_factor``), so a robot whose estimate puts it inside the inflation can still get out.
+``inscribed_factor``), so a robot whose estimate puts it inside the inflation can still get out. The
+escape only leads outward: a step into an inscribed cell must not bring the path closer to the nearest
+obstacle (clearance non-decreasing), so it cannot cut through the halo of an obstacle next to the
+robot (a bumper contact, a box corner) and drive into it again.
 One Dijkstra from the robot gives the path length to every candidate at once; A* (Euclidean
 heuristic, admissible) replans a single goal.
 """
@@ -64,6 +67,7 @@ def _search(
     goal: int,
     inscribed_factor: float,
     escape2: float,
+    clearance: np.ndarray,
     dist: np.ndarray,
     parent: np.ndarray,
 ) -> bool:
@@ -112,6 +116,8 @@ def _search(
             if c >= 253:
                 if (vx - sx) * (vx - sx) + (vy - sy) * (vy - sy) > escape2:
                     continue
+                if clearance[vy, vx] < clearance[uy, ux]:
+                    continue  # the escape leads away from obstacles only
                 f = inscribed_factor
             else:
                 f = 1.0 + 3.0 * c / 252.0
@@ -157,6 +163,7 @@ class Planner:
         self.dist = np.empty((h, w), dtype=np.float64)
         self.parent = np.empty((h, w), dtype=np.int64)
         self._start: int | None = None
+        self._clear = np.ascontiguousarray(costmap.clearance_m, dtype=np.float64)
 
     def _cell(self, x: float, y: float) -> int | None:
         cell = self.costmap.grid.cell_index(x, y)
@@ -168,7 +175,7 @@ class Planner:
         if s is None:
             return False
         self._start = s
-        _search(self.costmap.cost, s, -1, self.inscribed_factor, self._escape2, self.dist, self.parent)
+        _search(self.costmap.cost, s, -1, self.inscribed_factor, self._escape2, self._clear, self.dist, self.parent)
         return True
 
     def cost_to(self, points: np.ndarray) -> np.ndarray:
@@ -195,7 +202,14 @@ class Planner:
             return None
         self._start = None
         if not _search(
-            self.costmap.cost, s, gcell, self.inscribed_factor, self._escape2, self.dist, self.parent
+            self.costmap.cost,
+            s,
+            gcell,
+            self.inscribed_factor,
+            self._escape2,
+            self._clear,
+            self.dist,
+            self.parent,
         ):
             return None
         self._start = s

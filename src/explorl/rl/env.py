@@ -22,8 +22,9 @@ from gymnasium import spaces
 
 from explorl.core.errors import ConfigError
 from explorl.core.types import CellState, wrap_angle
-from explorl.decision.base import Candidate, DecisionContext
+from explorl.decision.base import Candidate, Choice, DecisionContext
 from explorl.sim.episode import EpisodeConfig, EpisodeResult, episode_steps
+from explorl.sim.episode_metrics import STOPPED_BY_ITSELF
 
 CANDIDATE_FEATURES = (
     "valid",
@@ -71,7 +72,7 @@ class _AgentSelector:
     def __init__(self, needs_graph: bool) -> None:
         self.needs_graph = needs_graph
 
-    def select(self, ctx: DecisionContext) -> int | None:  # pragma: no cover - never called
+    def select(self, ctx: DecisionContext) -> Choice:  # pragma: no cover - never called
         raise AssertionError("the environment decides")
 
 
@@ -198,7 +199,7 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
             area = float(np.count_nonzero(res.grid.data != CellState.UNKNOWN)) * res.grid.resolution**2
             t_end = float(res.coverage_t[-1])
             reward = self._reward(area, t_end)
-            terminated = res.metrics["stop_reason"] == "no_frontiers"
+            terminated = res.metrics.stop_reason in STOPPED_BY_ITSELF
             self._steps, self._ctx = None, None
             self._mask = np.zeros_like(self._mask)
             obs = np.zeros(self._obs_dim, np.float32)
@@ -221,7 +222,7 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
         img[data == CellState.FREE] = 255
         img[data == CellState.OCCUPIED] = 0
         for slot, idx in enumerate(self._order):
-            cx, cy = ctx.grid.world_to_cell(*ctx.candidates[idx].position)
+            cx, cy = ctx.grid.world_to_cell(*ctx.candidates[idx].centroid)
             if ctx.grid.in_bounds(cx, cy):
                 img[int(cy), int(cx)] = (230, 120, 0) if slot else (200, 0, 0)
         rx, ry = ctx.grid.world_to_cell(ctx.pose.x, ctx.pose.y)
@@ -277,7 +278,7 @@ class Observer:
         return self.config.dopt
 
     def note_choice(self, cand: Candidate) -> None:
-        self.goals.append(np.asarray(cand.position, float).copy())
+        self.goals.append(np.asarray(cand.centroid, float).copy())
         self.decisions += 1
 
     def observe(self, ctx: DecisionContext) -> tuple[np.ndarray, np.ndarray, list[int]]:
@@ -289,10 +290,8 @@ class Observer:
         mask[: len(order)] = True
         dopt = np.zeros(len(cands))
         if self._scorer is not None and len(cands) > 1 and ctx.graph is not None:
-            saved = ctx.utilities
-            self._scorer.select(ctx)
-            u = np.asarray(ctx.utilities if ctx.utilities is not None else np.zeros(len(cands)), float)
-            ctx.utilities = saved
+            scores = self._scorer.select(ctx).scores
+            u = np.asarray(scores if scores is not None else np.zeros(len(cands)), float)
             u = np.where(np.isfinite(u), u, 0.0)
             top = float(np.max(np.abs(u))) if len(u) else 0.0
             dopt = np.clip(u / top, 0.0, 1.0) if top > 0 else dopt
@@ -308,7 +307,7 @@ class Observer:
                 c.novelty,
                 dopt[i],
                 _heading_change(ctx, c) / math.pi,
-                sum(np.hypot(*(g - c.position)) <= cfg.visit_radius_m for g in self.goals) / 3.0,
+                sum(np.hypot(*(g - c.centroid)) <= cfg.visit_radius_m for g in self.goals) / 3.0,
             )
         glob = np.array(
             [
@@ -331,7 +330,7 @@ def _heading_change(ctx: DecisionContext, c: Candidate) -> float:
     """|turn| from the robot's heading to the direction of the first metre of the path [rad]."""
     p = c.path
     if len(p) < 2:
-        d = c.position - np.array([ctx.pose.x, ctx.pose.y])
+        d = c.centroid - np.array([ctx.pose.x, ctx.pose.y])
     else:
         far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
         d = p[far[0] if len(far) else -1] - p[0]
@@ -341,8 +340,16 @@ def _heading_change(ctx: DecisionContext, c: Candidate) -> float:
 
 
 def _short_metrics(res: EpisodeResult) -> dict[str, Any]:
-    keys = ("world", "seed", "completed", "exploration_time", "coverage", "path_length", "decisions")
-    return {k: res.metrics[k] for k in keys}
+    m = res.metrics
+    return {
+        "world": m.world,
+        "seed": m.seed,
+        "completed": m.completed,
+        "exploration_time": m.exploration_time,
+        "coverage_free": m.coverage_free,
+        "path_length": m.path_length,
+        "decisions": m.decisions,
+    }
 
 
 def register() -> None:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from explorl.decision.base import DecisionContext
+from explorl.decision.base import Choice, DecisionContext
 from explorl.decision.dopt import ExplorbSelector
 from explorl.rl.encoding import encode
 from explorl.rl.networks import masked_argmax
@@ -34,21 +34,22 @@ class DqnSelector:
         self.name = f"dqn:{Path(model_path).name}"
         self._scorer = ExplorbSelector()
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
-            return None
+            return Choice(None)
         best = self._scorer.select(ctx)
-        if len(ctx.candidates) == 1 or ctx.utilities is None or len(ctx.utilities) != len(ctx.candidates):
+        u = best.scores
+        if len(ctx.candidates) == 1 or u is None or len(u) != len(ctx.candidates):
             return best
         cands = tuple(
-            CandidateRow(float(c.position[0]), float(c.position[1]), float(u))
-            for c, u in zip(ctx.candidates, ctx.utilities, strict=True)
+            CandidateRow(float(c.centroid[0]), float(c.centroid[1]), float(v))
+            for c, v in zip(ctx.candidates, u, strict=True)
         )
         row = DecisionRow(ctx.t, ctx.pose.x, ctx.pose.y, ctx.pose.yaw, cands, None)
         state, mask, order = encode(row, self.config.normalise)
         with torch.no_grad():
             k = int(masked_argmax(self.net(torch.from_numpy(state[None])), torch.from_numpy(mask[None]))[0])
-        return int(order[k]) if k < len(order) else int(np.argmax(ctx.utilities))
+        return Choice(int(order[k]) if k < len(order) else int(np.argmax(u)), u, best.overlays)
 
 
 class ExploreDqnSelector:
@@ -68,15 +69,16 @@ class ExploreDqnSelector:
         self.observer = Observer(self.config.env)
         self.needs_graph = self.observer.needs_graph
 
-    def select(self, ctx: DecisionContext) -> int | None:
+    def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
-            return None
+            return Choice(None)
         obs, mask, order = self.observer.observe(ctx)
         with torch.no_grad():
-            k = int(masked_argmax(self.net(torch.from_numpy(obs[None])), torch.from_numpy(mask[None]))[0])
+            q = self.net(torch.from_numpy(obs[None]))
+            k = int(masked_argmax(q, torch.from_numpy(mask[None]))[0])
         idx = order[k]
         self.observer.note_choice(ctx.candidates[idx])
-        return idx
+        return Choice(int(idx))
 
 
 def make_dqn_selector(model_path: str | Path) -> DqnSelector | ExploreDqnSelector:

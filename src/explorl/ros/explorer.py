@@ -1,15 +1,15 @@
 """The exploration node's decisions without ROS: candidates on a map, a selector, the abort policy.
 
 :class:`Explorer` is what ``explorl ros explore`` runs on every map and pose it receives; it has no
-ROS import, so it is tested like the rest of the exploration loop. The policy is the episode's:
-after an abort within ``retry_radius_m`` of where the goal was sent, the next decision excludes that
-goal (the next best is tried); a region that failed or was visited ``blacklist_after`` times is
-blacklisted; ``stop_after_empty`` decisions in a row without a candidate end the exploration.
+ROS import, so it is tested like the rest of the exploration loop. The policy is the episode's own
+:class:`~explorl.cycle.policy.ExplorationPolicy` (retry, blacklist, final sweep, stop rule), and the
+goal sent is the candidate's reachable goal, as in the simulator.
 """
 
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -17,11 +17,12 @@ import numpy as np
 
 from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2
-from explorl.decision.base import DecisionContext, FrontierSelector
-from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
-from explorl.decision.heuristics import make_selector
-from explorl.navigation.costmap import CostmapConfig, build_costmap
-from explorl.navigation.planner import Planner
+from explorl.cycle.executor import Outcome
+from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats
+from explorl.cycle.registry import make_selector
+from explorl.decision.base import Choice, DecisionContext, FrontierSelector
+from explorl.decision.candidates import CandidateSet, FrontierConfig
+from explorl.navigation.costmap import CostmapConfig
 from explorl.world.gridmap import GridMap
 
 
@@ -85,32 +86,17 @@ class ExploreParams:
 @dataclass
 class Decision:
     goal: np.ndarray
-    """(x, y) in the map frame"""
+    """(x, y) in the map frame: the candidate's reachable goal (the end of its path)"""
     index: int
     candidates: CandidateSet
     hallucinated: list[np.ndarray] = field(default_factory=list)
     """ExplORB's hallucinated nodes per candidate, for the markers"""
 
 
-@dataclass
-class ExploreStats:
-    decisions: int = 0
-    goals_sent: int = 0
-    reached: int = 0
-    aborted: int = 0
-    timeouts: int = 0
-    retries: int = 0
-    empty: int = 0
-    bad_messages: int = 0
-    blacklisted: int = 0
-    finished: bool = False
-    stop_reason: str = ""
-
-    def as_dict(self) -> dict[str, Any]:
-        return dict(vars(self))
-
-
 class Explorer:
+    """The ROS node's side of the decision cycle: the shared :class:`ExplorationPolicy` on the maps and
+    poses the node receives, with move_base as the goal executor."""
+
     def __init__(
         self,
         params: ExploreParams,
@@ -120,69 +106,46 @@ class Explorer:
     ) -> None:
         self.params = params
         self.selector = selector or make_selector(params.selector)
-        self.frontiers = frontiers or FrontierConfig()
-        self.costmap = costmap or CostmapConfig()
         self.rng = np.random.default_rng(params.seed)
-        self.stats = ExploreStats()
-        self.empty_cycles = 0
-        self.failures: list[tuple[float, float]] = []
-        self.blacklist: list[tuple[float, float, float]] = []
-        self.exclude: list[tuple[float, float, float]] = []
+        self.policy = ExplorationPolicy(
+            PolicyConfig(
+                retry_radius_m=params.retry_radius_m,
+                blacklist_after=params.blacklist_after,
+                blacklist_radius_m=params.blacklist_radius_m,
+                stop_after_empty=params.stop_after_empty,
+            ),
+            frontiers,
+            costmap,
+            self.selector.clustering,
+        )
         self.last: Decision | None = None
-        self.sent_from: Pose2 | None = None
+
+    @property
+    def stats(self) -> PolicyStats:
+        return self.policy.stats
 
     @property
     def finished(self) -> bool:
-        return self.empty_cycles >= self.params.stop_after_empty
+        return self.policy.finished
 
     def decide(self, grid: GridMap, pose: Pose2, t: float) -> Decision | None:
         """The next goal, or None (no candidate: counts towards the stop rule)."""
-        cm = build_costmap(grid, None, self.costmap)
-        planner = Planner(cm)
-        planner.from_robot(pose.x, pose.y)
-        cset = find_candidates(
-            grid, pose, cm, planner, self.selector.clustering, self.frontiers, self.blacklist + self.exclude
-        )
-        self.exclude = []
-        self.stats.decisions += 1
-        if not cset.candidates:
-            self.empty_cycles += 1
-            self.stats.empty += 1
-            if self.finished:
-                self.stats.finished = True
-                self.stats.stop_reason = "no_frontiers"
+        t0 = time.perf_counter()
+        cset, _ = self.policy.candidates(grid, pose)
+        ctx = DecisionContext(t, pose, cset.candidates, grid, None, None, self.rng)
+        t1 = time.perf_counter()
+        choice = self.policy.adjust(self.selector.select(ctx)) if cset.candidates else Choice(None)
+        t2 = time.perf_counter()
+        cand = self.policy.commit(t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3)
+        if cand is None or choice.index is None:
             self.last = None
             return None
-        self.empty_cycles = 0
-        ctx = DecisionContext(t, pose, cset.candidates, grid, None, None, self.rng)
-        idx = self.selector.select(ctx)
-        if idx is None:
-            return None
-        hal = [h.nodes for h in getattr(self.selector, "last", [])]
-        self.last = Decision(cset.candidates[idx].position.copy(), int(idx), cset, hal)
-        self.sent_from = pose
-        self.stats.goals_sent += 1
+        self.last = Decision(cand.goal.copy(), choice.index, cset, list(choice.overlays))
         return self.last
 
-    def outcome(self, result: str, pose: Pose2) -> None:
+    def outcome(self, result: str, pose: Pose2, t: float = 0.0) -> None:
         """'reached', 'aborted' or 'timeout' for the last goal, with the robot's pose now."""
         if self.last is None:
             return
-        gx, gy = float(self.last.goal[0]), float(self.last.goal[1])
-        if result == "reached":
-            self.stats.reached += 1
-        else:
-            self.stats.aborted += 1
-            if result == "timeout":
-                self.stats.timeouts += 1
-            if self.sent_from is not None and pose.distance_to(self.sent_from) <= self.params.retry_radius_m:
-                self.exclude = [(gx, gy, 0.3)]
-                self.stats.retries += 1
-        near = [
-            f for f in self.failures if math.hypot(f[0] - gx, f[1] - gy) <= self.params.blacklist_radius_m
-        ]
-        self.failures.append((gx, gy))
-        if len(near) + 1 >= self.params.blacklist_after:
-            self.blacklist.append((gx, gy, self.params.blacklist_radius_m))
-            self.stats.blacklisted += 1
+        self.policy.outcome(Outcome(result), pose, t)
         self.last = None

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass, field, replace
+
+__all__ = ["DEFAULT_BUDGETS_S", "EpisodeConfig", "NavigationConfig", "PolicyConfig", "budget_from_area"]
 
 from explorl.core.config import (
     OdometryNoiseConfig,
@@ -11,45 +14,28 @@ from explorl.core.config import (
     SimConfig,
     SlamConfig,
 )
+from explorl.core.errors import ConfigError
+from explorl.cycle.executor import NavigationConfig
+from explorl.cycle.policy import PolicyConfig
 from explorl.decision.candidates import FrontierConfig
 from explorl.navigation.costmap import CostmapConfig
 from explorl.navigation.follower import FollowerConfig
 
 DEFAULT_BUDGETS_S = {"aws_house": 900.0, "aws_bookstore": 1800.0}
-"""simulated-time budgets of the study; other worlds get ``fallback_budget_s``"""
+"""the study's simulated-time budgets for the built-in AWS worlds; every other world gets
+:func:`budget_from_area`"""
+
+BUDGET_S_PER_M2 = 12.0
+"""budget per m^2 of reachable free space: at 0.2 m/s and a 4 m depth range a careful run covers
+about 1 m^2 every 4-6 s (the AWS worlds: 154 m^2 in 550-900 s), so 12 s/m^2 leaves room for the slow
+selectors; a 150 m^2 generated world keeps the old 1800 s"""
+MIN_BUDGET_S = 600.0
 
 
-@dataclass(frozen=True)
-class NavigationConfig:
-    lidar_interval_s: float = 0.5
-    """the lidar feeds the costmap and the blocked-path check this often [s]"""
-    replan_period_s: float = 10.0
-    """the path to the goal is replanned on the current map this often [s]"""
-    progress_timeout_s: float = 30.0
-    """abort when the remaining path has not shrunk by ``progress_m`` for this long [s] (explore_lite)"""
-    progress_m: float = 0.25
-    stuck_timeout_s: float = 3.0
-    """abort after this long in continuous contact [s]"""
-    recovery_turn_s: float = 3.0
-    """after a stuck abort, turn in place this long before the next decision [s]"""
-    retry_radius_m: float = 2.0
-    """on abort within this distance of where the goal was sent, try the next-best candidate [m]"""
-    blacklist_after: int = 2
-    """failures of goals within ``blacklist_radius_m`` of each other that blacklist the region"""
-    blacklist_radius_m: float = 0.75
-    block_clearance_m: float = 0.2
-    """a lidar hit this close to the next 1.5 m of path blocks it [m]"""
-    recovery_turn_rate_rps: float = 0.3
-    """turn rate of the SLAM-lost recovery (below the camera's 0.35 rad/s blur onset) [rad/s]"""
-    escape_m: float = 0.3
-    """the planner may cross inscribed cells this close to the robot [m]"""
-    clearing_escape_m: float = 0.6
-    """... and this close when every candidate was unreachable (after clearing the bumper layer) [m]"""
-    recovery_grace_m: float = 1.5
-    """no new recovery until the robot has driven this far since the last one [m]: a goal beyond a blank
-    wall would otherwise loop (turn to it, get lost, turn back, relocalise, turn to it...)"""
-    recovery_keyframe_radius_m: float = 2.0
-    """the recovery drives to the keyframe within this distance that observed the most landmarks [m]"""
+def budget_from_area(reachable_free_m2: float) -> float:
+    """The rule for worlds without a study budget: 12 s per m^2 of free space reachable from the start,
+    rounded up to 100 s, at least 600 s."""
+    return max(MIN_BUDGET_S, 100.0 * math.ceil(BUDGET_S_PER_M2 * reachable_free_m2 / 100.0))
 
 
 @dataclass(frozen=True)
@@ -59,14 +45,15 @@ class EpisodeConfig:
     selector: str = "nearest"
     seed: int = 0
     budget_s: float | None = None
-    """simulated-time budget [s]; None = 900 s house, 1800 s bookstore, ``fallback_budget_s`` else"""
-    fallback_budget_s: float = 1800.0
+    """simulated-time budget [s]; None = 900 s aws_house, 1800 s aws_bookstore, else
+    :func:`budget_from_area` of the world's reachable free space"""
+    start: tuple[float, float, float] | None = None
+    """start pose (x, y, yaw) in the world's frame [m, rad]; None = the world's own (a built-in or
+    generated world's spawn, or a map file's default start, see ``World.default_start``)"""
     perfect_slam: bool = False
     """perfect localisation (the SLAM estimate is the ground truth)"""
     coverage_threshold: float = 0.95
-    """an episode is completed when it stops by itself within the budget with this coverage"""
-    stop_after_empty: int = 3
-    """stop after this many consecutive decision cycles without a valid candidate"""
+    """an episode is completed when it stops by itself within the budget with this ``coverage_free``"""
     empty_turn_s: float = 4.0
     """an empty decision cycle turns in place this long before deciding again [s]"""
     decide_every_s: float | None = None
@@ -95,17 +82,33 @@ class EpisodeConfig:
     costmap: CostmapConfig = field(default_factory=CostmapConfig)
     follower: FollowerConfig = field(default_factory=FollowerConfig)
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
 
     def __post_init__(self) -> None:
-        from explorl.core.errors import ConfigError
-
+        if self.costmap.robot_radius_m != self.robot.radius_m:
+            # one robot radius: the costmap follows the robot
+            object.__setattr__(self, "costmap", replace(self.costmap, robot_radius_m=self.robot.radius_m))
+        if self.budget_s is not None and not (math.isfinite(self.budget_s) and self.budget_s > 0):
+            raise ConfigError(f"budget: must be a positive number of seconds, got {self.budget_s!r}")
+        if self.decide_every_s is not None and not (
+            math.isfinite(self.decide_every_s) and self.decide_every_s > 0
+        ):
+            raise ConfigError(f"decide_every: must be a positive number of seconds, got {self.decide_every_s!r}")
+        if self.start is not None and (len(self.start) != 3 or not all(math.isfinite(v) for v in self.start)):
+            raise ConfigError(f"start: must be three finite numbers x, y, yaw, got {self.start!r}")
         bad = [d for d in self.detectors if d not in ("grid", "rrt")]
         if bad or not self.detectors:
             raise ConfigError(
                 f"EpisodeConfig.detectors: choose from grid, rrt; got {','.join(self.detectors)!r}"
             )
 
-    def budget_for(self, world_name: str) -> float:
+    def budget_for(self, world_name: str, reachable_free_m2: float | None = None, builtin: bool = True) -> float:
+        """The budget: ``budget_s`` when given, the study's for a built-in AWS world, else the area rule
+        (``reachable_free_m2`` required then)."""
         if self.budget_s is not None:
             return self.budget_s
-        return DEFAULT_BUDGETS_S.get(world_name, self.fallback_budget_s)
+        if builtin and world_name in DEFAULT_BUDGETS_S:
+            return DEFAULT_BUDGETS_S[world_name]
+        if reachable_free_m2 is None:
+            raise ConfigError(f"budget: world {world_name!r} needs its reachable free area for the budget rule")
+        return budget_from_area(reachable_free_m2)

@@ -3,38 +3,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from explorl.core.types import Pose2
+from explorl.cycle.records import DecisionRecord
 from explorl.decision.base import Candidate
 from explorl.sim.episode_config import EpisodeConfig
+from explorl.sim.episode_metrics import EpisodeMetrics
 from explorl.slam.system import Slam
 from explorl.store.db import CandidateRow, DecisionRow
 from explorl.world.gridmap import GridMap
 from explorl.world.world import World
-
-
-@dataclass(frozen=True)
-class DecisionRecord:
-    t: float
-    pose: Pose2
-    candidates: int
-    chosen: int | None
-    goal: tuple[float, float] | None
-    decision_ms: float
-    """the whole cycle: map, costmap, Dijkstra, frontiers, selection"""
-    selector_ms: float
-    kind: str
-    """'decide' | 'retry' (next-best after an abort) | 'empty'"""
-    candidate_xy: tuple[tuple[float, float], ...] = ()
-    """every candidate's position"""
-    utilities: tuple[float, ...] | None = None
-    """every candidate's score, when the selector computes them (ExplORB's D-opt utility)"""
-    gains: tuple[float, ...] = ()
-    novelties: tuple[float, ...] = ()
-    path_lengths: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -56,7 +36,7 @@ class Frame:
 
 @dataclass
 class EpisodeResult:
-    metrics: dict[str, Any]
+    metrics: EpisodeMetrics
     coverage_t: np.ndarray
     coverage: np.ndarray
     true_trajectory: np.ndarray
@@ -71,6 +51,17 @@ class EpisodeResult:
     world: World
     slam: Slam
     config: EpisodeConfig
+
+    def world_grid(self) -> GridMap:
+        """The explored map in the world's frame (the truth map's), for comparing with outside tools:
+        the same cells, the origin moved by the start pose."""
+        return grid_in_world(self.grid, self.world.spawn)
+
+
+def grid_in_world(grid: GridMap, start: Pose2) -> GridMap:
+    """``grid`` (map frame = the start pose) with its origin expressed in the world frame."""
+    o = start.compose(Pose2(*grid.origin))
+    return GridMap(grid.data, grid.resolution, (o.x, o.y, o.yaw))
 
 
 def decision_rows(result: EpisodeResult) -> list[DecisionRow]:

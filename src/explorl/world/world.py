@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
+from explorl.core.config import RobotConfig
 from explorl.core.errors import ExplorlError, MapFormatError
 from explorl.core.types import CellState, Pose2
 from explorl.world.gridmap import GridMap
@@ -27,6 +28,8 @@ class World:
     layout: Layout | None = None
     source: str = ""
     """where the world came from (builtin name, generator spec or file path)"""
+    start_source: str = "world"
+    """'world' (a layout's spawn), 'default' (:func:`default_start` of a map file) or 'given'"""
 
     @cached_property
     def solid(self) -> np.ndarray:
@@ -60,15 +63,59 @@ class World:
     def free_area_m2(self) -> float:
         return self.truth.free_area_m2()
 
+    def reachable_area_m2(self) -> float:
+        """Free space reachable from the spawn [m^2] (the budget rule's and coverage's reference)."""
+        return float(np.count_nonzero(self.reachable_free(0.0))) * self.truth.resolution**2
+
+    def with_start(self, pose: Pose2) -> World:
+        """The same world with another start (checked against the robot radius)."""
+        from dataclasses import replace
+
+        w = replace(self, spawn=pose, start_source="given")
+        check_start(w, pose)
+        return w
+
+
+START_MARGIN_M = 0.1
+"""the default start keeps this much more than the robot radius from every solid cell [m]"""
+
+
+def default_start(truth: GridMap, robot_radius_m: float | None = None, margin_m: float = START_MARGIN_M) -> Pose2:
+    """The start a map file gets when none is given: among the cells with clearance >= robot radius +
+    ``margin_m``, those of the largest connected region (the robot's main free space, not a closet or a
+    speck outside the walls), the one nearest the map frame's origin (where map_server maps usually put
+    the robot); yaw 0. Deterministic; raises MapFormatError when no cell has that clearance."""
+    r = (robot_radius_m if robot_radius_m is not None else RobotConfig().radius_m) + margin_m
+    clear = truth.clearance_m()
+    ok = clear >= r
+    labels, n = ndimage.label(ok)
+    if n == 0:
+        raise MapFormatError("map", "start", f"no free cell has {r:.2f} m of clearance for the robot")
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    iy, ix = np.nonzero(labels == int(np.argmax(sizes)))
+    x, y = truth.cell_to_world(ix, iy)
+    k = int(np.argmin(np.hypot(x, y) + 1e-9 * np.arange(len(x))))
+    return Pose2(float(x[k]), float(y[k]), 0.0)
+
+
+def check_start(world: World, pose: Pose2, robot_radius_m: float | None = None, source: str | Path = "") -> None:
+    """Raise MapFormatError when the robot's footprint at ``pose`` touches a solid cell."""
+    r = robot_radius_m if robot_radius_m is not None else RobotConfig().radius_m
+    clear = world.clearance_at(pose.x, pose.y)
+    if world.truth.value_at(pose.x, pose.y) != CellState.FREE or clear < r:
+        raise MapFormatError(
+            source or world.name,
+            "start",
+            f"start pose ({pose.x:.2f}, {pose.y:.2f}) has {clear:.2f} m of clearance, the robot needs {r:.2f} m",
+        )
+
 
 def validate_world(world: World, source: str | Path) -> None:
-    """Raise MapFormatError when the world has no free cell or its spawn is not in free space."""
+    """Raise MapFormatError when the world has no free cell or the robot does not fit at its spawn."""
     if not world.truth.free.any():
         raise MapFormatError(source, "image", "the map has no free cell")
-    if world.truth.value_at(world.spawn.x, world.spawn.y) != CellState.FREE:
-        raise MapFormatError(
-            source, "start", f"start pose ({world.spawn.x:.2f}, {world.spawn.y:.2f}) is outside free space"
-        )
+    check_start(world, world.spawn, source=source)
 
 
 def world_from_layout(
@@ -95,16 +142,25 @@ def world_from_map_file(
     landmark_config: LandmarkConfig | None = None,
     name: str | None = None,
 ) -> World:
-    """A world from any map_server YAML; unknown cells are solid; spawn defaults to (0, 0, 0)."""
+    """A world from any map_server YAML; unknown cells are solid; without ``spawn`` the start is
+    :func:`default_start` (``world.start_source`` says which)."""
     path = Path(path)
     grid, _ = load_map(path)
     truth = as_ground_truth(grid)
+    if spawn is None:
+        try:
+            spawn, how = default_start(truth), "default"
+        except MapFormatError as exc:
+            raise MapFormatError(path, "start", exc.detail) from None
+    else:
+        how = "given"
     world = World(
         name=name or (path.parent.name if path.stem == "map" and path.parent.name else path.stem),
         truth=truth,
         landmarks=place_landmarks(truth, seed, landmark_config),
-        spawn=spawn or Pose2(0.0, 0.0, 0.0),
+        spawn=spawn,
         source=str(path),
+        start_source=how,
     )
     validate_world(world, path)
     return world

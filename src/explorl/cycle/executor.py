@@ -1,0 +1,165 @@
+"""Driving to one goal: follow the path, replan, and give up with a reason.
+
+:class:`GoalExecutor` is move_base for the simulator (the episode and ``explorl ros sim``'s action
+server): it follows the planned path, replans every ``replan_period_s`` or when the lidar blocks the
+next stretch, and ends the goal with one :class:`Outcome`: reached, no path, stuck (continuous contact
+for ``stuck_timeout_s``) or no progress (the remaining path has not shrunk by ``progress_m`` for
+``progress_timeout_s``, explore_lite's timeout).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from explorl.core.config import RobotConfig
+from explorl.core.types import Pose2
+from explorl.navigation.costmap import CostmapConfig, build_costmap
+from explorl.navigation.follower import FollowerConfig, PathFollower
+from explorl.navigation.planner import Planner
+from explorl.world.gridmap import GridMap
+
+
+class Outcome(str, Enum):
+    """How a goal ended."""
+
+    REACHED = "reached"
+    NO_PATH = "no_path"
+    STUCK = "stuck"
+    NO_PROGRESS = "no_progress"
+    TIMEOUT = "timeout"
+    """no result from an external executor (move_base) in time"""
+    ABORTED = "aborted"
+    """an external executor gave up without saying why"""
+    CANCELLED = "cancelled"
+    """taken away by the SLAM-lost recovery"""
+    REPLACED = "replaced"
+    """a fixed-rate re-decision sent another goal"""
+    UNFINISHED = "unfinished"
+    """still active when the episode ended"""
+
+    @property
+    def failed(self) -> bool:
+        """Whether the goal was given up (counts towards the retry and blacklist rules)."""
+        return self in (Outcome.NO_PATH, Outcome.STUCK, Outcome.NO_PROGRESS, Outcome.TIMEOUT, Outcome.ABORTED)
+
+
+@dataclass(frozen=True)
+class NavigationConfig:
+    lidar_interval_s: float = 0.5
+    """the lidar feeds the costmap and the blocked-path check this often [s]"""
+    replan_period_s: float = 10.0
+    """the path to the goal is replanned on the current map this often [s]"""
+    progress_timeout_s: float = 30.0
+    """abort when the remaining path has not shrunk by ``progress_m`` for this long [s] (explore_lite)"""
+    progress_m: float = 0.25
+    stuck_timeout_s: float = 3.0
+    """abort after this long in continuous contact [s]"""
+    recovery_turn_s: float = 3.0
+    """after a stuck abort, turn in place this long before the next decision [s]"""
+    block_clearance_m: float = 0.2
+    """a lidar hit this close to the next 1.5 m of path blocks it [m]"""
+    recovery_turn_rate_rps: float = 0.3
+    """turn rate of the SLAM-lost recovery (below the camera's 0.35 rad/s blur onset) [rad/s]"""
+    escape_m: float = 0.3
+    """the planner may cross inscribed cells this close to the robot, outward only [m]"""
+    clearing_escape_m: float = 0.6
+    """... and this close when every candidate was unreachable (after clearing the bumper layer) [m]"""
+    recovery_grace_m: float = 1.5
+    """no new recovery until the robot has driven this far since the last one [m]: a goal beyond a blank
+    wall would otherwise loop (turn to it, get lost, turn back, relocalise, turn to it...)"""
+    recovery_keyframe_radius_m: float = 2.0
+    """the recovery drives to the keyframe within this distance that observed the most landmarks [m]"""
+    recovery_timeout_s: float = 30.0
+    """the recovery's drive to the keyframe ends after this long [s]"""
+
+
+class GoalExecutor:
+    """Follows one goal at a time; :meth:`command` every step, :meth:`check` at the lidar rate."""
+
+    def __init__(
+        self,
+        nav: NavigationConfig,
+        robot: RobotConfig,
+        follower: FollowerConfig,
+        costmap: CostmapConfig,
+    ) -> None:
+        self.nav, self.robot, self.follower_cfg, self.costmap_cfg = nav, robot, follower, costmap
+        self.follower: PathFollower | None = None
+        self.sent_from: Pose2 | None = None
+        self._best_remaining = math.inf
+        self._progress_t = 0.0
+        self._replan_t = 0.0
+        self._stuck_since: float | None = None
+
+    @property
+    def active(self) -> bool:
+        return self.follower is not None
+
+    @property
+    def goal(self) -> np.ndarray | None:
+        return None if self.follower is None else self.follower.goal
+
+    @property
+    def path(self) -> np.ndarray | None:
+        return None if self.follower is None else self.follower.path
+
+    def start(self, path: np.ndarray, pose: Pose2, t: float) -> None:
+        self.follower = PathFollower(path, self.robot, self.follower_cfg)
+        self.sent_from = pose
+        self._best_remaining, self._progress_t, self._replan_t = self.follower.remaining_m(), t, t
+        self._stuck_since = None
+
+    def stop(self) -> None:
+        self.follower = None
+
+    def command(self, pose: Pose2) -> tuple[float, float] | Outcome:
+        """The velocity command toward the goal, or ``Outcome.REACHED`` (the goal is then cleared)."""
+        assert self.follower is not None
+        if self.follower.reached(pose):
+            self.follower = None
+            return Outcome.REACHED
+        return self.follower.command(pose)
+
+    def replan(self, grid: GridMap, pose: Pose2, obstacles: np.ndarray | None) -> np.ndarray | None:
+        goal = self.goal
+        assert goal is not None
+        planner = Planner(build_costmap(grid, obstacles, self.costmap_cfg), escape_m=self.nav.escape_m)
+        return planner.plan((pose.x, pose.y), (float(goal[0]), float(goal[1])))
+
+    def check(
+        self,
+        t: float,
+        pose: Pose2,
+        grid: GridMap,
+        lidar_xy: np.ndarray,
+        obstacles: np.ndarray | None,
+        collided: bool,
+    ) -> Outcome | None:
+        """Progress, blocked path, replan and contact checks; an Outcome when the goal is given up."""
+        f = self.follower
+        if f is None:
+            return None
+        nav = self.nav
+        self._stuck_since = (self._stuck_since if self._stuck_since is not None else t) if collided else None
+        rem = f.remaining_m()
+        if rem < self._best_remaining - nav.progress_m:
+            self._best_remaining, self._progress_t = rem, t
+        if f.blocked_by(lidar_xy, nav.block_clearance_m) or t - self._replan_t >= nav.replan_period_s:
+            path = self.replan(grid, pose, obstacles)
+            self._replan_t = t
+            if path is None:
+                self.follower = None
+                return Outcome.NO_PATH
+            self.follower = PathFollower(path, self.robot, self.follower_cfg)
+            self._best_remaining = min(self._best_remaining, self.follower.remaining_m())
+        if self._stuck_since is not None and t - self._stuck_since >= nav.stuck_timeout_s:
+            self.follower = None
+            return Outcome.STUCK
+        if t - self._progress_t >= nav.progress_timeout_s:
+            self.follower = None
+            return Outcome.NO_PROGRESS
+        return None

@@ -1,0 +1,302 @@
+"""The exploration policy: which candidates a decision sees, what a goal's outcome changes, when to stop.
+
+One object for every front end: the simulator episode, the Gymnasium env (both through
+``sim.episode``) and the ROS node (``ros.nodes``), so the rules cannot drift apart:
+
+- **Retry**: a goal given up within ``retry_radius_m`` of where it was sent is excluded (a
+  ``retry_exclusion_m`` disc) from the next decision, which is marked ``retry`` (the next best).
+- **Blacklist**: ``blacklist_after`` goals within ``blacklist_radius_m`` of each other that failed or
+  were reached without their frontier going away blacklist that disc.
+- **Final sweep**: when no candidate is left outside the blacklist but reachable ones remain inside
+  it, those are offered again (a decision marked ``sweep``); each blacklisted region is swept at most
+  ``sweep_retries`` times (a failure there inherits the count), so the sweep ends.
+- **Stop rule**: ``stop_after_empty`` decision cycles in a row without a candidate end the run:
+  ``no_frontiers`` when no reachable frontier remained at all, ``frontiers_exhausted`` when the only
+  reachable ones lay in regions whose sweeps were used up (reported, never counted as explored).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from explorl.core.errors import ConfigError
+from explorl.core.types import Pose2
+from explorl.cycle.executor import Outcome
+from explorl.cycle.records import DecisionRecord
+from explorl.decision.base import Candidate, Choice
+from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
+from explorl.navigation.costmap import CostmapConfig, build_costmap
+from explorl.navigation.planner import Planner
+from explorl.world.gridmap import GridMap
+
+
+@dataclass(frozen=True)
+class PolicyConfig:
+    retry_radius_m: float = 2.0
+    """a goal given up within this distance of where it was sent is retried with the next best [m]"""
+    retry_exclusion_m: float = 0.3
+    """... by excluding this disc around the failed goal from the next decision [m]"""
+    blacklist_after: int = 2
+    """failures (or visits) of goals within ``blacklist_radius_m`` of each other that blacklist it"""
+    blacklist_radius_m: float = 0.75
+    sweep_retries: int = 2
+    """how often a blacklisted region is offered again once nothing else is left"""
+    stop_after_empty: int = 3
+    """stop after this many consecutive decision cycles without a candidate"""
+
+    def __post_init__(self) -> None:
+        for name in ("retry_radius_m", "retry_exclusion_m", "blacklist_radius_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(f"PolicyConfig.{name}: must be a positive number, got {v!r}")
+        if self.stop_after_empty < 1 or self.blacklist_after < 1 or self.sweep_retries < 0:
+            raise ConfigError("PolicyConfig: stop_after_empty and blacklist_after >= 1, sweep_retries >= 0")
+
+
+@dataclass
+class BlacklistEntry:
+    x: float
+    y: float
+    radius: float
+    sweeps: int = 0
+    """times a goal in this disc was sent by the final sweep"""
+
+    def covers(self, xy: np.ndarray) -> bool:
+        return math.hypot(float(xy[0]) - self.x, float(xy[1]) - self.y) <= self.radius
+
+
+@dataclass
+class PolicyStats:
+    decisions: int = 0
+    goals_sent: int = 0
+    reached: int = 0
+    aborted: int = 0
+    timeouts: int = 0
+    retries: int = 0
+    sweeps: int = 0
+    empty: int = 0
+    blacklisted: int = 0
+    costmap_clearings: int = 0
+    bad_messages: int = 0
+    finished: bool = False
+    stop_reason: str = ""
+    abort_reasons: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(vars(self))
+
+
+class ExplorationPolicy:
+    """``candidates`` -> (a selector chooses) -> ``commit`` or ``empty``; ``outcome`` when the goal ends.
+
+    ``clustering``/``use_grid``/``origin_filter`` are passed to :func:`find_candidates`; ``escape_m``
+    and ``clearing_escape_m`` to the planner (the second after clearing the bumper layer, when every
+    candidate was unreachable).
+    """
+
+    def __init__(
+        self,
+        config: PolicyConfig | None = None,
+        frontiers: FrontierConfig | None = None,
+        costmap: CostmapConfig | None = None,
+        clustering: str = "mean_shift",
+        use_grid: bool = True,
+        origin_filter: bool = False,
+        escape_m: float = 0.3,
+        clearing_escape_m: float = 0.6,
+        parity: bool = False,
+    ) -> None:
+        self.config = config or PolicyConfig()
+        self.frontiers = frontiers or FrontierConfig()
+        self.costmap = costmap or CostmapConfig()
+        self.clustering, self.use_grid, self.origin_filter = clustering, use_grid, origin_filter
+        self.escape_m, self.clearing_escape_m, self.parity = escape_m, clearing_escape_m, parity
+        self.stats = PolicyStats()
+        self.records: list[DecisionRecord] = []
+        self.outcomes: dict[int, tuple[str, float, float]] = {}
+        """decision index -> (outcome, travel time [s], newly mapped area [m^2])"""
+        self.failures: list[tuple[float, float]] = []
+        self.blacklist: list[BlacklistEntry] = []
+        self.exclude: list[tuple[float, float, float]] = []
+        self.next_kind = "decide"
+        self.empty_cycles = 0
+        self.exhausted = 0
+        """reachable candidates left in regions whose sweeps are used up (last empty decision)"""
+        self.goal: Candidate | None = None
+        self.sent_from: Pose2 | None = None
+        self._open: tuple[int, float, float] | None = None
+        self._sweeping = False
+
+    # -- the decision -----------------------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.empty_cycles >= self.config.stop_after_empty
+
+    @property
+    def stop_reason(self) -> str:
+        return "no_frontiers" if self.exhausted == 0 else "frontiers_exhausted"
+
+    def candidates(
+        self,
+        grid: GridMap,
+        pose: Pose2,
+        obstacles: np.ndarray | None = None,
+        fallback_obstacles: np.ndarray | None = None,
+        detector_points: np.ndarray | None = None,
+    ) -> tuple[CandidateSet, bool]:
+        """The decision's candidate set and whether the bumper layer was cleared to get it.
+
+        Blacklisted and excluded centroids are left out; when that leaves nothing, the blacklisted ones
+        with sweeps left are offered (the final sweep). When every candidate was unreachable and
+        ``fallback_obstacles`` is given, the set is rebuilt on those with ``clearing_escape_m``
+        (move_base's clearing recovery); the caller then drops what only ``obstacles`` held.
+        """
+        discs = [(b.x, b.y, b.radius) for b in self.blacklist] + self.exclude
+        cset = self._find(grid, pose, obstacles, self.escape_m, discs, detector_points)
+        cleared = False
+        if not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0):
+            if fallback_obstacles is not None:
+                cset = self._find(grid, pose, fallback_obstacles, self.clearing_escape_m, discs, detector_points)
+                cleared = True
+                self.stats.costmap_clearings += 1
+        self.exclude = []
+        self._sweeping = False
+        self.exhausted = 0
+        # the retry exclusion is spent on this decision; only blacklisted regions are swept
+        black = [c for c in cset.blacklisted if any(b.covers(c.goal) for b in self.blacklist)]
+        if not cset.candidates and black:
+            left = [c for c in black if self._sweeps_of(c.goal) < self.config.sweep_retries]
+            self.exhausted = len(black) - len(left)
+            if left:
+                cset.candidates, self._sweeping = left, True
+        return cset, cleared
+
+    def _find(
+        self,
+        grid: GridMap,
+        pose: Pose2,
+        obstacles: np.ndarray | None,
+        escape_m: float,
+        discs: list[tuple[float, float, float]],
+        detector_points: np.ndarray | None,
+    ) -> CandidateSet:
+        costmap = build_costmap(grid, obstacles, self.costmap)
+        planner = Planner(costmap, escape_m=escape_m)
+        planner.from_robot(pose.x, pose.y)
+        return find_candidates(
+            grid,
+            pose,
+            costmap,
+            planner,
+            self.clustering,
+            self.frontiers,
+            discs,
+            detector_points=detector_points,
+            use_grid=self.use_grid,
+            origin_filter=self.origin_filter,
+        )
+
+    def adjust(self, choice: Choice) -> Choice:
+        """The original's retry bug in parity mode: after an abort it always sends the second best."""
+        if self.next_kind == "retry_second" and choice.index is not None and choice.scores and len(choice.scores) > 1:
+            return Choice(int(np.argsort(-np.asarray(choice.scores))[1]), choice.scores, choice.overlays)
+        return choice
+
+    def commit(
+        self,
+        t: float,
+        pose: Pose2,
+        cset: CandidateSet,
+        choice: Choice,
+        decision_ms: float,
+        selector_ms: float,
+        known_area_m2: float = 0.0,
+    ) -> Candidate | None:
+        """Record the decision; the candidate to drive to, or None (an empty cycle)."""
+        kind = "sweep" if self._sweeping else self.next_kind
+        self.next_kind = "decide"
+        self.stats.decisions += 1
+        if choice.index is None:
+            self.empty_cycles += 1
+            self.stats.empty += 1
+            if self.finished:
+                self.stats.finished, self.stats.stop_reason = True, self.stop_reason
+            self.records.append(
+                DecisionRecord(t, pose, len(cset.candidates), None, None, decision_ms, selector_ms, "empty")
+            )
+            return None
+        self.empty_cycles = 0
+        cand = cset.candidates[choice.index]
+        if self._sweeping:
+            self.stats.sweeps += 1
+            for b in self.blacklist:
+                if b.covers(cand.goal):
+                    b.sweeps += 1
+        self.close(Outcome.REPLACED, t, known_area_m2)
+        self.records.append(
+            DecisionRecord(
+                t,
+                pose,
+                len(cset.candidates),
+                choice.index,
+                (float(cand.goal[0]), float(cand.goal[1])),
+                decision_ms,
+                selector_ms,
+                kind,
+                tuple((float(c.centroid[0]), float(c.centroid[1])) for c in cset.candidates),
+                choice.scores,
+                tuple(float(c.gain) for c in cset.candidates),
+                tuple(float(c.novelty) for c in cset.candidates),
+                tuple(float(c.path_length) for c in cset.candidates),
+            )
+        )
+        self._open = (len(self.records) - 1, t, known_area_m2)
+        self.goal, self.sent_from = cand, pose
+        self.stats.goals_sent += 1
+        return cand
+
+    # -- what happened to the goal ------------------------------------------------------------------
+    def outcome(self, what: Outcome, pose: Pose2, t: float = 0.0, known_area_m2: float = 0.0) -> None:
+        """The goal ended: ``what`` with the robot at ``pose``. Updates retry, blacklist and records."""
+        self.close(what, t, known_area_m2)
+        cand = self.goal
+        self.goal = None
+        if cand is None or what in (Outcome.CANCELLED, Outcome.REPLACED, Outcome.UNFINISHED):
+            return
+        gx, gy = float(cand.goal[0]), float(cand.goal[1])
+        if what is Outcome.REACHED:
+            self.stats.reached += 1
+        else:
+            self.stats.aborted += 1
+            self.stats.abort_reasons[what.value] = self.stats.abort_reasons.get(what.value, 0) + 1
+            if what is Outcome.TIMEOUT:
+                self.stats.timeouts += 1
+            if self.sent_from is not None and pose.distance_to(self.sent_from) <= self.config.retry_radius_m:
+                self.exclude = [(gx, gy, self.config.retry_exclusion_m)]
+                self.next_kind = "retry_second" if self.parity else "retry"
+                self.stats.retries += 1
+        # a reached goal counts too: a frontier that survives two visits cannot be observed from there
+        self._note_failure(gx, gy)
+
+    def close(self, what: Outcome, t: float, known_area_m2: float) -> None:
+        """Close the open decision's record (travel time, newly mapped area)."""
+        if self._open is not None:
+            i, t_sent, area = self._open
+            label = "aborted" if what.failed else what.value  # the recorded vocabulary of docs/records.md
+            self.outcomes[i] = (label, t - t_sent, known_area_m2 - area)
+            self._open = None
+
+    def _note_failure(self, gx: float, gy: float) -> None:
+        r = self.config.blacklist_radius_m
+        near = [f for f in self.failures if math.hypot(f[0] - gx, f[1] - gy) <= r]
+        self.failures.append((gx, gy))
+        if len(near) + 1 >= self.config.blacklist_after:
+            self.blacklist.append(BlacklistEntry(gx, gy, r, self._sweeps_of(np.array([gx, gy]))))
+            self.stats.blacklisted += 1
+
+    def _sweeps_of(self, xy: np.ndarray) -> int:
+        return max((b.sweeps for b in self.blacklist if b.covers(xy)), default=0)

@@ -1,0 +1,151 @@
+"""Statistics of episode sets: mean with a Student-t interval, per-selector summaries, paired
+seed-by-seed differences. Exploration time counts unfinished runs at the budget; ``completed`` is by
+``coverage_free``."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+
+def mean_ci(values: Iterable[float], level: float = 0.95) -> tuple[float, float]:
+    """(mean, half-width of the Student-t confidence interval); half-width 0 for fewer than 2 values."""
+    v = np.asarray(list(values), dtype=np.float64)
+    if len(v) == 0:
+        return math.nan, math.nan
+    if len(v) < 2:
+        return float(v.mean()), 0.0
+    half = float(stats.t.ppf(0.5 + level / 2, len(v) - 1) * v.std(ddof=1) / math.sqrt(len(v)))
+    return float(v.mean()), half
+
+
+@dataclass(frozen=True)
+class SelectorSummary:
+    world: str
+    selector: str
+    runs: int
+    completed: int
+    time_mean_s: float
+    time_ci_s: float
+    coverage_mean: float
+    path_mean_m: float
+    t95_mean_s: float | None
+    wall_per_600s: float
+
+    def row(self) -> tuple[str, ...]:
+        return (
+            self.world,
+            self.selector,
+            f"{self.completed}/{self.runs}",
+            f"{self.time_mean_s:.0f} ± {self.time_ci_s:.0f}",
+            f"{100 * self.coverage_mean:.1f}",
+            f"{self.path_mean_m:.0f}",
+            "-" if self.t95_mean_s is None else f"{self.t95_mean_s:.0f}",
+            f"{self.wall_per_600s:.2f}",
+        )
+
+
+HEADER = [
+    "world",
+    "selector",
+    "completed",
+    "time [s] (95% CI)",
+    "coverage_free %",
+    "path [m]",
+    "t95 [s]",
+    "wall/600 s",
+]
+
+
+def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for m in results:
+        groups.setdefault((m["world"], m["selector"]), []).append(m)
+    out = []
+    for (world, sel), ms in sorted(groups.items()):
+        tm, tci = mean_ci(m["exploration_time"] for m in ms)
+        t95 = [m["t95"] for m in ms if m["t95"] is not None]
+        wall = sum(m["wall_time"] for m in ms) / max(sum(m["exploration_time"] for m in ms), 1e-9) * 600
+        out.append(
+            SelectorSummary(
+                world,
+                sel,
+                len(ms),
+                sum(bool(m["completed"]) for m in ms),
+                tm,
+                tci,
+                float(np.mean([m["coverage_free"] for m in ms])),
+                float(np.mean([m["path_length"] for m in ms])),
+                float(np.mean(t95)) if len(t95) == len(ms) else None,
+                wall,
+            )
+        )
+    return out
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    world: str
+    selector: str
+    baseline: str
+    pairs: int
+    diff_mean_s: float
+    """mean over seeds of time(selector) - time(baseline); negative: the selector is faster"""
+    diff_ci_s: float
+    completed: int
+    baseline_completed: int
+
+    def row(self) -> tuple[str, ...]:
+        sign = (
+            "faster"
+            if self.diff_mean_s + self.diff_ci_s < 0
+            else ("slower" if self.diff_mean_s - self.diff_ci_s > 0 else "no difference")
+        )
+        return (
+            self.world,
+            self.selector,
+            self.baseline,
+            str(self.pairs),
+            f"{self.diff_mean_s:+.0f} ± {self.diff_ci_s:.0f}",
+            f"{self.completed} vs {self.baseline_completed}",
+            sign,
+        )
+
+
+PAIRED_HEADER = ["world", "selector", "vs", "pairs", "time difference [s] (95% CI)", "completed", "at 95 %"]
+
+
+def paired_differences(results: list[dict[str, Any]], subject: str) -> list[PairedDifference]:
+    """``subject`` against every other selector, seed by seed on each world (unfinished runs at the
+    budget, as in the summary)."""
+    by: dict[tuple[str, str, int], dict[str, Any]] = {
+        (m["world"], m["selector"], m["seed"]): m for m in results
+    }
+    worlds = sorted({m["world"] for m in results})
+    others = sorted({m["selector"] for m in results} - {subject})
+    out = []
+    for w in worlds:
+        for o in others:
+            seeds = sorted(k for (ww, ss, k) in by if ww == w and ss == subject and (w, o, k) in by)
+            if not seeds:
+                continue
+            d = [by[(w, subject, k)]["exploration_time"] - by[(w, o, k)]["exploration_time"] for k in seeds]
+            mean, ci = mean_ci(d)
+            out.append(
+                PairedDifference(
+                    w,
+                    subject,
+                    o,
+                    len(seeds),
+                    mean,
+                    ci,
+                    sum(bool(by[(w, subject, k)]["completed"]) for k in seeds),
+                    sum(bool(by[(w, o, k)]["completed"]) for k in seeds),
+                )
+            )
+    return out

@@ -1,0 +1,205 @@
+"""What the episode loop keeps beside its objects: the RRT detectors' feed, the coverage and
+trajectory trace (with the progress and frame callbacks), and the closing :class:`EpisodeMetrics`."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict
+
+import numpy as np
+
+from explorl.core.rng import make_rng
+from explorl.cycle.executor import GoalExecutor
+from explorl.cycle.policy import ExplorationPolicy
+from explorl.cycle.recovery import LostRecovery
+from explorl.decision.base import FrontierSelector
+from explorl.decision.candidates import CandidateSet
+from explorl.frontiers.rrt import RrtDetector
+from explorl.sim.coverage import CoverageMeter
+from explorl.sim.episode_config import EpisodeConfig
+from explorl.sim.episode_metrics import STOPPED_BY_ITSELF, EpisodeMetrics
+from explorl.sim.episode_records import EpisodeResult, Frame
+from explorl.sim.plant import Plant
+from explorl.slam.metrics import ate, map_accuracy
+from explorl.world.world import World
+
+
+class RrtFeed:
+    """The global and local RRT detectors; their frontier points of the last ``detector_window_s``."""
+
+    def __init__(self, cfg: EpisodeConfig) -> None:
+        start_xy = (0.0, 0.0)  # the map frame's origin is the start pose
+        self.cfg = cfg
+        self.detectors = [
+            RrtDetector(kind, start_xy, make_rng(cfg.seed, "rrt", kind), iterations=cfg.rrt_iterations)
+            for kind in ("global", "local")
+        ]
+        self.hits: list[tuple[float, np.ndarray]] = []
+        self._last_t = -math.inf
+
+    def step(self, plant: Plant) -> None:
+        t = plant.t
+        if t - self._last_t < self.cfg.rrt_period_s - 1e-9:
+            return
+        self._last_t = t
+        t0 = time.perf_counter()
+        grid = plant.slam.occupancy.to_gridmap()
+        for det in self.detectors:
+            found = det.step(grid, (plant.slam.pose.x, plant.slam.pose.y))
+            if len(found):
+                self.hits.append((t, found))
+        while self.hits and self.hits[0][0] < t - self.cfg.detector_window_s:
+            self.hits.pop(0)
+        plant.timers["rrt"] = plant.timers.get("rrt", 0.0) + time.perf_counter() - t0
+
+    def points(self, t: float) -> np.ndarray | None:
+        window = [p for tp, p in self.hits if tp >= t - self.cfg.detector_window_s]
+        return np.vstack(window) if window else None
+
+
+class TraceLog:
+    """Coverage (free and known), true and estimated poses once per ``coverage_every_s``; frames."""
+
+    def __init__(
+        self,
+        cfg: EpisodeConfig,
+        meter: CoverageMeter,
+        on_progress: Callable[[float, float], None] | None,
+        on_frame: Callable[[Frame], None] | None,
+        frame_every_s: float,
+    ) -> None:
+        self.meter, self.on_progress, self.on_frame, self.frame_every_s = meter, on_progress, on_frame, frame_every_s
+        self.every = max(1, round(cfg.coverage_every_s / cfg.sim.dt_s))
+        self.t: list[float] = []
+        self.free: list[float] = []
+        self.known: list[float] = []
+        self.true: list[np.ndarray] = []
+        self.est: list[np.ndarray] = []
+        self.last_cset: CandidateSet | None = None
+        self._next_k = 1
+        self._next_frame_t = 0.0
+
+    def record(self, plant: Plant) -> None:
+        t0 = time.perf_counter()
+        free, known = self.meter.measure(plant.slam.occupancy.to_gridmap())
+        self.t.append(plant.t)
+        self.free.append(free)
+        self.known.append(known)
+        self.true.append(plant.robot.pose.as_array())
+        self.est.append(plant.slam.pose.as_array())
+        plant.timers["coverage"] = plant.timers.get("coverage", 0.0) + time.perf_counter() - t0
+        if self.on_progress is not None:
+            self.on_progress(plant.t, free)
+
+    def measure(self, plant: Plant, executor: GoalExecutor) -> None:
+        if plant.k >= self._next_k:
+            self.record(plant)
+            self._next_k = plant.k + self.every
+        if self.on_frame is not None and plant.t >= self._next_frame_t:
+            self._next_frame_t = plant.t + self.frame_every_s
+            cs, slam = self.last_cset, plant.slam
+            self.on_frame(
+                Frame(
+                    plant.t,
+                    plant.robot.pose,
+                    slam.pose,
+                    slam.occupancy.to_gridmap(),
+                    cs.frontier_xy if cs is not None else np.zeros((0, 2)),
+                    cs.candidates if cs is not None else [],
+                    None if executor.goal is None else executor.goal.copy(),
+                    executor.path,
+                    slam.keyframe_estimates.copy(),
+                    self.free[-1] if self.free else 0.0,
+                    slam.state.value,
+                )
+            )
+
+
+def _first_time(ts: np.ndarray, cov: np.ndarray, level: float) -> float | None:
+    idx = np.nonzero(cov >= level)[0]
+    return float(ts[idx[0]]) if len(idx) else None
+
+
+def summarise(
+    cfg: EpisodeConfig,
+    world: World,
+    selector: FrontierSelector,
+    plant: Plant,
+    policy: ExplorationPolicy,
+    recovery: LostRecovery,
+    log: TraceLog,
+    budget: float,
+    stop_reason: str,
+    wall0: float,
+) -> EpisodeResult:
+    """The episode's result once the loop has ended."""
+    slam, end_t = plant.slam, plant.t
+    if not log.t or log.t[-1] != end_t:
+        log.record(plant)
+    grid = slam.occupancy_map()
+    wall = time.perf_counter() - wall0
+    est_kf, truth_kf = slam.keyframe_poses(), slam.keyframe_truth()
+    ts, free = np.array(log.t), np.array(log.free)
+    acc = map_accuracy(grid, world.truth, world.spawn)
+    dms = np.array([d.decision_ms for d in policy.records]) if policy.records else np.zeros(0)
+    finished = stop_reason in STOPPED_BY_ITSELF
+    st = policy.stats
+    metrics = EpisodeMetrics(
+        world=world.name,
+        selector=selector.name,
+        seed=cfg.seed,
+        slam="perfect" if slam.config.perfect else "slam",
+        budget=budget,
+        start=(world.spawn.x, world.spawn.y, world.spawn.yaw),
+        start_source=world.start_source,
+        stop_reason=stop_reason,
+        exploration_time=end_t if finished else budget,
+        completed=bool(finished and free[-1] >= cfg.coverage_threshold),
+        coverage_free=float(free[-1]),
+        coverage_known=float(log.known[-1]),
+        reachable_area_m2=log.meter.reachable_area_m2,
+        t90=_first_time(ts, free, 0.90),
+        t95=_first_time(ts, free, 0.95),
+        t99=_first_time(ts, free, 0.99),
+        path_length=plant.robot.state.odometer_m,
+        map_iou={"free": acc.free_iou, "occupied": acc.occupied_iou},
+        ate=ate(est_kf, truth_kf, world.spawn) if truth_kf is not None and len(est_kf) else None,
+        loop_closures=slam.loop_closures,
+        tracking_lost=sum(e.kind == "lost" for e in slam.events),
+        keyframes=slam.n_keyframes,
+        decisions=len(policy.records),
+        goals_reached=st.reached,
+        aborts=st.aborted,
+        sweeps=st.sweeps,
+        frontiers_left=policy.exhausted if stop_reason == "frontiers_exhausted" else 0,
+        recoveries=recovery.started,
+        recovered=recovery.recovered,
+        costmap_clearings=st.costmap_clearings,
+        abort_reasons=dict(st.abort_reasons),
+        decision_ms_median=float(np.median(dms)) if len(dms) else None,
+        decision_ms_p95=float(np.percentile(dms, 95)) if len(dms) else None,
+        wall_time=wall,
+        real_time_factor=end_t / wall if wall > 0 else None,
+        wall_breakdown={k: round(v, 4) for k, v in plant.timers.items()},
+        coverage_curve={
+            "t": [round(x, 2) for x in log.t],
+            "coverage": [round(x, 5) for x in log.free],
+            "coverage_known": [round(x, 5) for x in log.known],
+        },
+        config=asdict(cfg),
+    )
+    return EpisodeResult(
+        metrics,
+        ts,
+        free,
+        np.array(log.true),
+        np.array(log.est),
+        grid,
+        policy.records,
+        policy.outcomes,
+        world,
+        slam,
+        cfg,
+    )

@@ -1,0 +1,97 @@
+"""The plant: the robot, its odometry, sensors and SLAM, stepped together.
+
+Used by the exploration episode (and through it the Gymnasium env) and by ``explorl ros sim``: the one
+place that sets them up from an :class:`EpisodeConfig`. The lidar is read into map-frame obstacle
+points at ``lidar_interval_s``; stuck contacts are kept as a bumper layer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from explorl.core.rng import make_rng
+from explorl.core.types import Pose2
+from explorl.robot.kinematics import DiffDriveRobot, RobotState
+from explorl.robot.odometry import Odometry
+from explorl.sensors.suite import SensorSuite
+from explorl.sim.drive import LiveSensors
+from explorl.sim.episode_config import EpisodeConfig
+from explorl.sim.slam_drive import make_slam
+from explorl.slam.system import Slam, TrackingState
+from explorl.world.world import World
+
+
+class Plant:
+    """One simulated robot in ``world``; :meth:`step` advances ``config.sim.dt_s``."""
+
+    def __init__(self, config: EpisodeConfig, world: World) -> None:
+        cfg = config
+        self.config, self.world = cfg, world
+        self.suite = SensorSuite(world, cfg.sensors)
+        self.robot = DiffDriveRobot(cfg.robot, world.clearance_at, world.spawn)
+        self.odom = Odometry(cfg.odometry, world.spawn, make_rng(cfg.seed, "odometry"))
+        self.feed = LiveSensors(self.suite, make_rng(cfg.seed, "sensors"))
+        slam_cfg = cfg.slam if cfg.slam.perfect == cfg.perfect_slam else replace(cfg.slam, perfect=cfg.perfect_slam)
+        self.slam: Slam = make_slam(world, slam_cfg, odometry=cfg.odometry, sensors=cfg.sensors)
+        self.slam.start(self.odom.pose, world.spawn)
+        self.t = 0.0
+        self.k = 0
+        self.state: RobotState = self.robot.state
+        self.lidar_xy = np.zeros((0, 2))
+        self.contacts: list[tuple[float, float]] = []
+        self._last_lidar_t = -math.inf
+        self.timers: dict[str, float] = {}
+
+    # -- what the robot knows -----------------------------------------------------------------------
+    @property
+    def pose(self) -> Pose2:
+        """The SLAM estimate (map frame)."""
+        return self.slam.pose
+
+    @property
+    def tracking(self) -> TrackingState:
+        return self.slam.state
+
+    def obstacles(self) -> np.ndarray:
+        """Lidar hits and bumper contacts (map frame) for the costmap."""
+        if not self.contacts:
+            return self.lidar_xy
+        return np.vstack([self.lidar_xy, np.array(self.contacts).reshape(-1, 2)])
+
+    def add_contact(self) -> None:
+        """What the robot ran into becomes an obstacle for every later plan (the bumper layer)."""
+        p = self.slam.pose
+        reach = self.config.robot.radius_m + 0.05
+        self.contacts.append((p.x + reach * math.cos(p.yaw), p.y + reach * math.sin(p.yaw)))
+
+    def _time(self, key: str, dt: float) -> None:
+        self.timers[key] = self.timers.get(key, 0.0) + dt
+
+    # -- time ---------------------------------------------------------------------------------------
+    def step(self, v: float, w: float) -> bool:
+        """Drive with (v, w) for one step; True when the lidar was read (every ``lidar_interval_s``)."""
+        t0 = time.perf_counter()
+        self.state = self.robot.step(v, w, self.config.sim.dt_s)
+        o = self.odom.update(self.state.pose)
+        self.k += 1
+        self.t = self.k * self.config.sim.dt_s
+        self.feed.move(self.state.pose, self.state.w)
+        t1 = time.perf_counter()
+        self._time("robot", t1 - t0)
+        self.slam.step(self.t, o, self.feed, truth=self.state.pose)
+        t2 = time.perf_counter()
+        self._time("slam", t2 - t1)
+        if self.t - self._last_lidar_t < self.config.navigation.lidar_interval_s - 1e-9:
+            return False
+        scan = self.feed.lidar_scan()
+        p = self.slam.pose
+        a = p.yaw + scan.angles[scan.hit]
+        r = scan.ranges[scan.hit]
+        self.lidar_xy = np.column_stack([p.x + r * np.cos(a), p.y + r * np.sin(a)])
+        self._last_lidar_t = self.t
+        self._time("lidar", time.perf_counter() - t2)
+        return True

@@ -1,0 +1,138 @@
+"""The decision cycle's objects on their own: no episode runs here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from explorl.core.config import RobotConfig
+from explorl.core.types import CellState, Pose2
+from explorl.cycle.executor import GoalExecutor, NavigationConfig, Outcome
+from explorl.cycle.policy import ExplorationPolicy, PolicyConfig
+from explorl.cycle.registry import make_selector
+from explorl.decision.base import Choice, DecisionContext
+from explorl.decision.candidates import find_candidates
+from explorl.navigation.costmap import CostmapConfig, build_costmap
+from explorl.navigation.follower import FollowerConfig
+from explorl.navigation.planner import Planner
+from explorl.world.gridmap import GridMap
+
+
+def _room_with_unknown_strip() -> GridMap:
+    """A 6 m x 4 m walled room, known free except an unknown strip at its right end: one frontier."""
+    g = GridMap.filled(60, 40, 0.1, (-1.0, -2.0, 0.0), CellState.FREE)
+    g.data[[0, -1], :] = CellState.OCCUPIED
+    g.data[:, [0, -1]] = CellState.OCCUPIED
+    g.data[1:-1, 50:59] = CellState.UNKNOWN
+    return g
+
+
+def _decide(policy: ExplorationPolicy, grid: GridMap, pose: Pose2, t: float) -> tuple[object, str]:
+    cset, _ = policy.candidates(grid, pose)
+    sel = make_selector("nearest")
+    ctx = DecisionContext(t, pose, cset.candidates, grid)
+    choice = sel.select(ctx) if cset.candidates else Choice(None)
+    cand = policy.commit(t, pose, cset, choice, 1.0, 0.1)
+    return cand, policy.records[-1].kind
+
+
+def test_candidate_keeps_centroid_and_the_reachable_goal() -> None:
+    grid = _room_with_unknown_strip()
+    cm = build_costmap(grid)
+    planner = Planner(cm)
+    planner.from_robot(0.0, 0.0)
+    cset = find_candidates(grid, Pose2(0, 0, 0), cm, planner, "mean_shift")
+    assert len(cset.candidates) == 1
+    c = cset.candidates[0]
+    assert np.allclose(c.goal, c.path[-1])
+    assert cm.value_at(*c.goal) < 253  # the goal is a cell the robot may stand on
+    # blacklisting the region drops it from the candidates but keeps it as reachable-but-blacklisted
+    cset2 = find_candidates(grid, Pose2(0, 0, 0), cm, planner, "mean_shift", blacklist=[(*c.goal, 0.75)])
+    assert cset2.candidates == [] and len(cset2.blacklisted) == 1 and cset2.dropped["blacklisted"] == 1
+
+
+def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() -> None:
+    """The corridor case: the only frontier left lies inside a blacklisted region."""
+    grid = _room_with_unknown_strip()
+    cfg = PolicyConfig(blacklist_after=2, sweep_retries=2, stop_after_empty=1)
+    policy = ExplorationPolicy(cfg)
+    pose = Pose2(0.0, 0.0, 0.0)
+    cand, kind = _decide(policy, grid, pose, 0.0)
+    assert cand is not None and kind == "decide"
+    far = Pose2(3.0, 0.0, 0.0)  # given up far from where it was sent: no retry exclusion
+    policy.outcome(Outcome.NO_PROGRESS, far, 30.0)
+    cand, kind = _decide(policy, grid, pose, 31.0)
+    assert kind == "decide"
+    policy.outcome(Outcome.REACHED, far, 60.0)  # reached, yet the frontier is still there
+    assert len(policy.blacklist) == 1
+    sweeps = 0
+    for k in range(5):
+        cand, kind = _decide(policy, grid, pose, 100.0 + k)
+        if cand is None:
+            break
+        assert kind == "sweep"
+        sweeps += 1
+        policy.outcome(Outcome.NO_PATH, far, 101.0 + k)
+    assert sweeps == cfg.sweep_retries  # offered again, a bounded number of times
+    assert policy.finished and policy.stop_reason == "frontiers_exhausted" and policy.exhausted == 1
+    # with nothing left at all the same rule says no_frontiers
+    done = _room_with_unknown_strip()
+    done.data[done.data == CellState.UNKNOWN] = CellState.FREE
+    p2 = ExplorationPolicy(cfg)
+    assert _decide(p2, done, pose, 0.0)[0] is None
+    assert p2.finished and p2.stop_reason == "no_frontiers"
+
+
+def test_retry_excludes_the_failed_goal_only_for_the_next_decision() -> None:
+    grid = _room_with_unknown_strip()
+    policy = ExplorationPolicy(PolicyConfig(stop_after_empty=3))
+    pose = Pose2(0.0, 0.0, 0.0)
+    cand, _ = _decide(policy, grid, pose, 0.0)
+    policy.outcome(Outcome.STUCK, pose, 5.0)  # given up where it was sent: the next best, excluding it
+    assert policy.next_kind == "retry" and policy.stats.retries == 1
+    cand2, kind = _decide(policy, grid, pose, 6.0)
+    assert cand2 is None and kind == "empty"  # the only frontier was excluded
+    cand3, kind = _decide(policy, grid, pose, 10.0)
+    assert cand3 is not None and kind == "decide"  # back once the exclusion is spent
+    assert policy.outcomes[0][0] == "aborted"
+
+
+def test_the_executor_reports_no_progress_and_reached() -> None:
+    grid = GridMap.filled(50, 50, 0.1, (-2.5, -2.5, 0.0), CellState.FREE)
+    ex = GoalExecutor(NavigationConfig(progress_timeout_s=5.0), RobotConfig(), FollowerConfig(), CostmapConfig())
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    ex.start(path, Pose2(0, 0, 0), 0.0)
+    none = np.zeros((0, 2))
+    assert ex.check(1.0, Pose2(0, 0, 0), grid, none, None, False) is None
+    assert ex.check(6.0, Pose2(0, 0, 0), grid, none, None, False) is Outcome.NO_PROGRESS
+    assert not ex.active
+    ex.start(path, Pose2(0, 0, 0), 10.0)
+    assert ex.command(Pose2(2.0, 0.05, 0.0)) is Outcome.REACHED
+    ex.start(path, Pose2(0, 0, 0), 20.0)
+    for k in range(7):
+        out = ex.check(20.5 + 0.5 * k, Pose2(0, 0, 0), grid, none, None, True)
+    assert out is Outcome.STUCK
+
+
+def test_the_escape_leads_away_from_an_obstacle_next_to_the_robot() -> None:
+    """A box corner 0.17 m from the robot: the plan may leave its halo but not cut through it."""
+    grid = GridMap.filled(60, 60, 0.05, (-1.5, -1.5, 0.0), CellState.FREE)
+    box = (0.05, 0.1)  # a lethal cell up-left of the robot
+    ix, iy = grid.world_to_cell(-box[0] - 0.1, box[1] + 0.05)
+    grid.data[int(iy) : int(iy) + 3, int(ix) - 5 : int(ix) + 1] = CellState.OCCUPIED
+    cm = build_costmap(grid, None, CostmapConfig())
+    planner = Planner(cm, escape_m=0.3)
+    path = planner.plan((0.0, 0.0), (-1.0, 1.0))
+    assert path is not None
+    clear = [float(cm.clearance_m[grid.cell_index(x, y)[1], grid.cell_index(x, y)[0]]) for x, y in path]
+    inscribed = 0.15 + 0.05
+    first_out = next(i for i, c in enumerate(clear) if c > inscribed)
+    assert all(b >= a for a, b in zip(clear[:first_out], clear[1 : first_out + 1], strict=True))
+
+
+@pytest.mark.parametrize("bad", [{"retry_radius_m": 0}, {"stop_after_empty": 0}, {"sweep_retries": -1}])
+def test_policy_config_refuses_bad_values(bad: dict) -> None:
+    from explorl.core.errors import ConfigError
+
+    with pytest.raises(ConfigError):
+        PolicyConfig(**bad)
