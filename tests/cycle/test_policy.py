@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -87,7 +89,7 @@ def test_retry_excludes_the_failed_goal_only_for_the_next_decision() -> None:
     grid = _room_with_unknown_strip()
     policy = ExplorationPolicy(PolicyConfig(stop_after_empty=3))
     pose = Pose2(0.0, 0.0, 0.0)
-    cand, _ = _decide(policy, grid, pose, 0.0)
+    _decide(policy, grid, pose, 0.0)
     policy.outcome(Outcome.STUCK, pose, 5.0)  # given up where it was sent: the next best, excluding it
     assert policy.next_kind == "retry" and policy.stats.retries == 1
     cand2, kind = _decide(policy, grid, pose, 6.0)
@@ -99,7 +101,9 @@ def test_retry_excludes_the_failed_goal_only_for_the_next_decision() -> None:
 
 def test_the_executor_reports_no_progress_and_reached() -> None:
     grid = GridMap.filled(50, 50, 0.1, (-2.5, -2.5, 0.0), CellState.FREE)
-    ex = GoalExecutor(NavigationConfig(progress_timeout_s=5.0), RobotConfig(), FollowerConfig(), CostmapConfig())
+    ex = GoalExecutor(
+        NavigationConfig(progress_timeout_s=5.0), RobotConfig(), FollowerConfig(), CostmapConfig()
+    )
     path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
     ex.start(path, Pose2(0, 0, 0), 0.0)
     none = np.zeros((0, 2))
@@ -127,7 +131,7 @@ def test_the_escape_leads_away_from_an_obstacle_next_to_the_robot() -> None:
     clear = [float(cm.clearance_m[grid.cell_index(x, y)[1], grid.cell_index(x, y)[0]]) for x, y in path]
     inscribed = 0.15 + 0.05
     first_out = next(i for i, c in enumerate(clear) if c > inscribed)
-    assert all(b >= a for a, b in zip(clear[:first_out], clear[1 : first_out + 1], strict=True))
+    assert all(b >= a for a, b in itertools.pairwise(clear[: first_out + 1]))
 
 
 @pytest.mark.parametrize("bad", [{"retry_radius_m": 0}, {"stop_after_empty": 0}, {"sweep_retries": -1}])

@@ -118,7 +118,9 @@ def test_utility_rewards_loop_closures() -> None:
     def cand(goal: tuple[float, float]) -> Candidate:
         start = poses[-1, :2]
         path = np.linspace(start, goal, 40)
-        return Candidate(np.array(goal), np.array(goal), 1.0, 0.5, 10, path, float(np.hypot(*(np.array(goal) - start))))
+        return Candidate(
+            np.array(goal), np.array(goal), 1.0, 0.5, 10, path, float(np.hypot(*(np.array(goal) - start)))
+        )
 
     towards = cand((6.0, 1.5))  # ends facing the landmarks: loop closures
     away = cand((3.0, 1.0 - 3.0))  # same-ish distance, facing away
@@ -211,6 +213,8 @@ def test_visibility_of_a_hallucinated_node() -> None:
 def test_one_candidate_is_sent_and_none_without_candidates() -> None:
     sel = make_selector("explorb")
     grid = GridMap(np.zeros((10, 10), dtype=np.int8), 0.1)
-    c = Candidate(np.array([0.5, 0.5]), np.array([0.5, 0.5]), 1.0, 0.5, 5, np.array([[0.0, 0.0], [0.5, 0.5]]), 0.7)
+    c = Candidate(
+        np.array([0.5, 0.5]), np.array([0.5, 0.5]), 1.0, 0.5, 5, np.array([[0.0, 0.0], [0.5, 0.5]]), 0.7
+    )
     assert sel.select(DecisionContext(0.0, Pose2(0, 0, 0), [c], grid)).index == 0
     assert sel.select(DecisionContext(0.0, Pose2(0, 0, 0), [], grid)).index is None

@@ -105,9 +105,9 @@ def test_nearest_completes_aws_house_in_19_of_20_seeds() -> None:
     from explorl.bench.explore import run_many
 
     results = run_many([EpisodeConfig(world="aws_house", selector="nearest", seed=s) for s in range(20)])
-    done = sum(m.completed for m in results)
-    assert done >= 19, [(m.seed, m.coverage_free, m.stop_reason) for m in results]
-    assert all(math.isfinite(m.ate) for m in results)
+    done = sum(m["completed"] for m in results)
+    assert done >= 19, [(m["seed"], m["coverage_free"], m["stop_reason"]) for m in results]
+    assert all(math.isfinite(m["ate"]) for m in results)
 
 
 def test_the_top_level_api() -> None:

@@ -1,11 +1,10 @@
 import numpy as np
-
-from explorl.core.types import Pose2
 import pytest
 import yaml
 from PIL import Image
 
 from explorl.core.errors import MapFormatError
+from explorl.core.types import Pose2
 from explorl.world.gridmap import GridMap
 from explorl.world.map_io import as_ground_truth, image_to_grid, load_map, parse_map_yaml, save_map
 from explorl.world.world import world_from_map_file

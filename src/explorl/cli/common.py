@@ -61,6 +61,7 @@ def parse_start(text: str) -> tuple[float, float, float] | None:
         raise ConfigError(f"--start: expected two or three finite numbers X,Y[,YAW], got {text!r}")
     return (vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0)
 
+
 F = TypeVar("F", bound=Callable[..., Any])
 
 

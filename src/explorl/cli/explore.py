@@ -12,12 +12,12 @@ from typing import Annotated
 import typer
 
 from explorl.cli.common import (
-    console,
     DEFAULT_WORKSPACE,
     BudgetOpt,
     SeedOpt,
     StartOpt,
     WorkspaceOpt,
+    console,
     parse_start,
     print_table,
     sim_progress,
@@ -152,7 +152,8 @@ def explore_command(
                 ("path length", f"{m.path_length:.1f} m"),
                 (
                     "decisions",
-                    f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, {m.sweeps} sweeps), "
+                    f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, "
+                    f"{m.sweeps} sweeps), "
                     f"median {m.decision_ms_median or 0:.1f} ms",
                 ),
                 (

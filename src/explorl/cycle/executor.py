@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from explorl.navigation.planner import Planner
 from explorl.world.gridmap import GridMap
 
 
-class Outcome(str, Enum):
+class Outcome(StrEnum):
     """How a goal ended."""
 
     REACHED = "reached"

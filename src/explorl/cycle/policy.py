@@ -160,7 +160,9 @@ class ExplorationPolicy:
         cleared = False
         if not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0):
             if fallback_obstacles is not None:
-                cset = self._find(grid, pose, fallback_obstacles, self.clearing_escape_m, discs, detector_points)
+                cset = self._find(
+                    grid, pose, fallback_obstacles, self.clearing_escape_m, discs, detector_points
+                )
                 cleared = True
                 self.stats.costmap_clearings += 1
         self.exclude = []
@@ -202,7 +204,12 @@ class ExplorationPolicy:
 
     def adjust(self, choice: Choice) -> Choice:
         """The original's retry bug in parity mode: after an abort it always sends the second best."""
-        if self.next_kind == "retry_second" and choice.index is not None and choice.scores and len(choice.scores) > 1:
+        if (
+            self.next_kind == "retry_second"
+            and choice.index is not None
+            and choice.scores
+            and len(choice.scores) > 1
+        ):
             return Choice(int(np.argsort(-np.asarray(choice.scores))[1]), choice.scores, choice.overlays)
         return choice
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -20,7 +20,7 @@ from explorl.cycle.executor import NavigationConfig
 from explorl.navigation.follower import PathFollower
 
 
-class Phase(str, Enum):
+class Phase(StrEnum):
     IDLE = "idle"
     TURN = "turn"
     GOTO = "goto"

@@ -60,8 +60,15 @@ def _load_entry_points() -> None:
         return
     _loaded_entry_points = True
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        target: Any = ep
-        register_scheme(ep.name, lambda arg, target=target: target.load()(arg))
+        register_scheme(ep.name, _lazy(ep))
+
+
+def _lazy(ep: Any) -> Callable[[str], FrontierSelector]:
+    def factory(arg: str) -> FrontierSelector:
+        made: FrontierSelector = ep.load()(arg)
+        return made
+
+    return factory
 
 
 def builtin_names() -> list[str]:

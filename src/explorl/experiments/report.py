@@ -19,9 +19,9 @@ from typing import Any
 
 import numpy as np
 
-from explorl.experiments.stats import PAIRED_HEADER, mean_ci, paired_differences
 from explorl.core.fileio import atomic_write_bytes, atomic_write_text
 from explorl.experiments.runner import ExperimentSpec, _safe
+from explorl.experiments.stats import PAIRED_HEADER, mean_ci, paired_differences
 from explorl.store.db import EpisodeRow
 
 

@@ -175,7 +175,16 @@ class Planner:
         if s is None:
             return False
         self._start = s
-        _search(self.costmap.cost, s, -1, self.inscribed_factor, self._escape2, self._clear, self.dist, self.parent)
+        _search(
+            self.costmap.cost,
+            s,
+            -1,
+            self.inscribed_factor,
+            self._escape2,
+            self._clear,
+            self.dist,
+            self.parent,
+        )
         return True
 
     def cost_to(self, points: np.ndarray) -> np.ndarray:

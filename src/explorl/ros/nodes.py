@@ -396,7 +396,9 @@ def _explore_loop(
         d = explorer.decide(grid, pose, rospy.get_time())
         specs = exploration_markers(
             np.zeros((0, 2)) if d is None else d.candidates.frontier_xy,
-            np.zeros((0, 2)) if d is None else np.array([c.centroid for c in d.candidates.candidates]).reshape(-1, 2),
+            np.zeros((0, 2))
+            if d is None
+            else np.array([c.centroid for c in d.candidates.candidates]).reshape(-1, 2),
             None if d is None else d.goal,
             None if d is None else d.hallucinated,
         )

@@ -27,7 +27,7 @@ from explorl.cycle.executor import GoalExecutor, Outcome
 from explorl.cycle.policy import ExplorationPolicy
 from explorl.cycle.recovery import LostRecovery, strongest_keyframe
 from explorl.cycle.registry import make_selector
-from explorl.decision.base import Choice, DecisionContext, FrontierSelector
+from explorl.decision.base import Candidate, Choice, DecisionContext, FrontierSelector
 from explorl.navigation.costmap import build_costmap
 from explorl.navigation.follower import PathFollower
 from explorl.navigation.planner import Planner
@@ -148,7 +148,11 @@ def episode_steps(
         # -- decide ----------------------------------------------------------------------------------
         if slam.state is not TrackingState.NOT_INITIALISED and not recovery.active:
             due = not executor.active and t >= turn_until
-            periodic = executor.active and cfg.decide_every_s is not None and t - last_decision_t >= cfg.decide_every_s
+            periodic = (
+                executor.active
+                and cfg.decide_every_s is not None
+                and t - last_decision_t >= cfg.decide_every_s
+            )
             if due and policy.finished:
                 stop_reason = policy.stop_reason
                 break
@@ -167,7 +171,9 @@ def episode_steps(
                     if external:
                         idx = yield ctx
                         if idx is None or not 0 <= idx < len(cset.candidates):
-                            raise ValueError(f"action: candidate index {idx!r} outside 0..{len(cset.candidates) - 1}")
+                            raise ValueError(
+                                f"action: candidate index {idx!r} outside 0..{len(cset.candidates) - 1}"
+                            )
                         choice = Choice(int(idx))
                     else:
                         choice = policy.adjust(selector.select(ctx))
@@ -193,7 +199,7 @@ def episode_steps(
             v, w = recovery.command(pose, t, lambda: _keyframe_path(plant, cfg, nav))
         elif executor.active:
             cmd = executor.command(pose)
-            if cmd is Outcome.REACHED:
+            if isinstance(cmd, Outcome):  # reached
                 policy.outcome(Outcome.REACHED, pose, t, known_area())
             else:
                 v, w = cmd
@@ -206,7 +212,12 @@ def episode_steps(
         if lidar_read and executor.active:
             t_n = time.perf_counter()
             out = executor.check(
-                plant.t, slam.pose, slam.occupancy.to_gridmap(), plant.lidar_xy, plant.obstacles(), plant.state.collided
+                plant.t,
+                slam.pose,
+                slam.occupancy.to_gridmap(),
+                plant.lidar_xy,
+                plant.obstacles(),
+                plant.state.collided,
             )
             if out is not None:
                 policy.outcome(out, slam.pose, plant.t, known_area())
@@ -222,7 +233,7 @@ def episode_steps(
 def _context(
     t: float,
     pose: Pose2,
-    candidates: list,  # type: ignore[type-arg]
+    candidates: list[Candidate],
     grid: object,
     slam: object,
     selector: FrontierSelector,

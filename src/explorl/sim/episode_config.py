@@ -93,7 +93,9 @@ class EpisodeConfig:
         if self.decide_every_s is not None and not (
             math.isfinite(self.decide_every_s) and self.decide_every_s > 0
         ):
-            raise ConfigError(f"decide_every: must be a positive number of seconds, got {self.decide_every_s!r}")
+            raise ConfigError(
+                f"decide_every: must be a positive number of seconds, got {self.decide_every_s!r}"
+            )
         if self.start is not None and (len(self.start) != 3 or not all(math.isfinite(v) for v in self.start)):
             raise ConfigError(f"start: must be three finite numbers x, y, yaw, got {self.start!r}")
         bad = [d for d in self.detectors if d not in ("grid", "rrt")]
@@ -102,7 +104,9 @@ class EpisodeConfig:
                 f"EpisodeConfig.detectors: choose from grid, rrt; got {','.join(self.detectors)!r}"
             )
 
-    def budget_for(self, world_name: str, reachable_free_m2: float | None = None, builtin: bool = True) -> float:
+    def budget_for(
+        self, world_name: str, reachable_free_m2: float | None = None, builtin: bool = True
+    ) -> float:
         """The budget: ``budget_s`` when given, the study's for a built-in AWS world, else the area rule
         (``reachable_free_m2`` required then)."""
         if self.budget_s is not None:
@@ -110,5 +114,7 @@ class EpisodeConfig:
         if builtin and world_name in DEFAULT_BUDGETS_S:
             return DEFAULT_BUDGETS_S[world_name]
         if reachable_free_m2 is None:
-            raise ConfigError(f"budget: world {world_name!r} needs its reachable free area for the budget rule")
+            raise ConfigError(
+                f"budget: world {world_name!r} needs its reachable free area for the budget rule"
+            )
         return budget_from_area(reachable_free_m2)

@@ -70,7 +70,12 @@ class TraceLog:
         on_frame: Callable[[Frame], None] | None,
         frame_every_s: float,
     ) -> None:
-        self.meter, self.on_progress, self.on_frame, self.frame_every_s = meter, on_progress, on_frame, frame_every_s
+        self.meter, self.on_progress, self.on_frame, self.frame_every_s = (
+            meter,
+            on_progress,
+            on_frame,
+            frame_every_s,
+        )
         self.every = max(1, round(cfg.coverage_every_s / cfg.sim.dt_s))
         self.t: list[float] = []
         self.free: list[float] = []

@@ -35,7 +35,9 @@ class Plant:
         self.robot = DiffDriveRobot(cfg.robot, world.clearance_at, world.spawn)
         self.odom = Odometry(cfg.odometry, world.spawn, make_rng(cfg.seed, "odometry"))
         self.feed = LiveSensors(self.suite, make_rng(cfg.seed, "sensors"))
-        slam_cfg = cfg.slam if cfg.slam.perfect == cfg.perfect_slam else replace(cfg.slam, perfect=cfg.perfect_slam)
+        slam_cfg = (
+            cfg.slam if cfg.slam.perfect == cfg.perfect_slam else replace(cfg.slam, perfect=cfg.perfect_slam)
+        )
         self.slam: Slam = make_slam(world, slam_cfg, odometry=cfg.odometry, sensors=cfg.sensors)
         self.slam.start(self.odom.pose, world.spawn)
         self.t = 0.0

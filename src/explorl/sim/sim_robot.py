@@ -108,7 +108,7 @@ class SimRobot:
             w = 0.3
         elif self.executor.active:
             cmd = self.executor.command(self.map_pose)
-            if cmd is Outcome.REACHED:
+            if isinstance(cmd, Outcome):  # reached
                 self.goal_state, self.last_outcome = "reached", Outcome.REACHED
             else:
                 v, w = cmd

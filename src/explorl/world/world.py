@@ -80,7 +80,9 @@ START_MARGIN_M = 0.1
 """the default start keeps this much more than the robot radius from every solid cell [m]"""
 
 
-def default_start(truth: GridMap, robot_radius_m: float | None = None, margin_m: float = START_MARGIN_M) -> Pose2:
+def default_start(
+    truth: GridMap, robot_radius_m: float | None = None, margin_m: float = START_MARGIN_M
+) -> Pose2:
     """The start a map file gets when none is given: among the cells with clearance >= robot radius +
     ``margin_m``, those of the largest connected region (the robot's main free space, not a closet or a
     speck outside the walls), the one nearest the map frame's origin (where map_server maps usually put
@@ -99,7 +101,9 @@ def default_start(truth: GridMap, robot_radius_m: float | None = None, margin_m:
     return Pose2(float(x[k]), float(y[k]), 0.0)
 
 
-def check_start(world: World, pose: Pose2, robot_radius_m: float | None = None, source: str | Path = "") -> None:
+def check_start(
+    world: World, pose: Pose2, robot_radius_m: float | None = None, source: str | Path = ""
+) -> None:
     """Raise MapFormatError when the robot's footprint at ``pose`` touches a solid cell."""
     r = robot_radius_m if robot_radius_m is not None else RobotConfig().radius_m
     clear = world.clearance_at(pose.x, pose.y)
@@ -107,7 +111,8 @@ def check_start(world: World, pose: Pose2, robot_radius_m: float | None = None, 
         raise MapFormatError(
             source or world.name,
             "start",
-            f"start pose ({pose.x:.2f}, {pose.y:.2f}) has {clear:.2f} m of clearance, the robot needs {r:.2f} m",
+            f"start pose ({pose.x:.2f}, {pose.y:.2f}) has {clear:.2f} m of clearance, "
+            f"the robot needs {r:.2f} m",
         )
 
 
