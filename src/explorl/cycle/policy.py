@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from explorl.core.config import _check_positive
 from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2
 from explorl.cycle.executor import Outcome
@@ -49,10 +50,7 @@ class PolicyConfig:
     """stop after this many consecutive decision cycles without a candidate"""
 
     def __post_init__(self) -> None:
-        for name in ("retry_radius_m", "retry_exclusion_m", "blacklist_radius_m"):
-            v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"PolicyConfig.{name}: must be a positive number, got {v!r}")
+        _check_positive(self, "retry_radius_m", "retry_exclusion_m", "blacklist_radius_m")
         if self.stop_after_empty < 1 or self.blacklist_after < 1 or self.sweep_retries < 0:
             raise ConfigError("PolicyConfig: stop_after_empty and blacklist_after >= 1, sweep_retries >= 0")
 

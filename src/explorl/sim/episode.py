@@ -37,7 +37,8 @@ from explorl.sim.episode_metrics import EpisodeMetrics
 from explorl.sim.episode_records import DecisionRecord, EpisodeResult, Frame, decision_rows
 from explorl.sim.episode_summary import RrtFeed, TraceLog, summarise
 from explorl.sim.plant import Plant
-from explorl.slam.system import TrackingState
+from explorl.slam.system import Slam, TrackingState
+from explorl.world.gridmap import GridMap
 from explorl.world.registry import load_world
 from explorl.world.world import World
 
@@ -135,16 +136,12 @@ def episode_steps(
     sel_rng = make_rng(cfg.seed, "selector")
     turn_until, last_decision_t, stop_reason = -math.inf, -math.inf, "budget"
 
-    def known_area() -> float:
-        g = slam.occupancy.to_gridmap()
-        return float(np.count_nonzero(g.data != -1)) * g.resolution**2
-
     for _ in range(round(budget / cfg.sim.dt_s)):
         t, pose = plant.t, slam.pose
         lost, ok = slam.state is TrackingState.LOST, slam.state is TrackingState.OK
         if recovery.update(lost, ok, pose, plant.robot.state.odometer_m, t) and executor.active:
             executor.stop()
-            policy.outcome(Outcome.CANCELLED, pose, t, known_area())
+            policy.outcome(Outcome.CANCELLED, pose, t, slam.occupancy.known_area_m2())
         # -- decide ----------------------------------------------------------------------------------
         if slam.state is not TrackingState.NOT_INITIALISED and not recovery.active:
             due = not executor.active and t >= turn_until
@@ -179,8 +176,10 @@ def episode_steps(
                         choice = policy.adjust(selector.select(ctx))
                 t2 = time.perf_counter()
                 last_decision_t = t
-                cand = policy.commit(t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3, known_area())
-                plant.timers["decisions"] = plant.timers.get("decisions", 0.0) + t2 - t0
+                cand = policy.commit(
+                    t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3, slam.occupancy.known_area_m2()
+                )
+                plant.add_time("decisions", t2 - t0)
                 log.last_cset = cset
                 if cand is None:
                     executor.stop()
@@ -200,7 +199,7 @@ def episode_steps(
         elif executor.active:
             cmd = executor.command(pose)
             if isinstance(cmd, Outcome):  # reached
-                policy.outcome(Outcome.REACHED, pose, t, known_area())
+                policy.outcome(Outcome.REACHED, pose, t, slam.occupancy.known_area_m2())
             else:
                 v, w = cmd
         elif t < turn_until:
@@ -220,13 +219,13 @@ def episode_steps(
                 plant.state.collided,
             )
             if out is not None:
-                policy.outcome(out, slam.pose, plant.t, known_area())
+                policy.outcome(out, slam.pose, plant.t, slam.occupancy.known_area_m2())
                 if out is Outcome.STUCK:
                     plant.add_contact()
                     turn_until = plant.t + nav.recovery_turn_s
-            plant.timers["planning"] = plant.timers.get("planning", 0.0) + time.perf_counter() - t_n
+            plant.add_time("planning", time.perf_counter() - t_n)
         log.measure(plant, executor)
-    policy.close(Outcome.UNFINISHED, plant.t, known_area())
+    policy.close(Outcome.UNFINISHED, plant.t, slam.occupancy.known_area_m2())
     return summarise(cfg, world, selector, plant, policy, recovery, log, budget, stop_reason, wall0)
 
 
@@ -234,17 +233,13 @@ def _context(
     t: float,
     pose: Pose2,
     candidates: list[Candidate],
-    grid: object,
-    slam: object,
+    grid: GridMap,
+    slam: Slam,
     selector: FrontierSelector,
     rng: np.random.Generator,
     last_goal: np.ndarray | None,
 ) -> DecisionContext:
     """The decision's context; the pose graph and landmarks only for selectors that declare the need."""
-    from explorl.slam.system import Slam
-    from explorl.world.gridmap import GridMap
-
-    assert isinstance(slam, Slam) and isinstance(grid, GridMap)
     ctx = DecisionContext(t, pose, candidates, grid, None, last_goal, rng)
     if selector.needs_graph:
         ctx.graph = slam.graph()

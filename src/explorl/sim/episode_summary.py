@@ -52,7 +52,7 @@ class RrtFeed:
                 self.hits.append((t, found))
         while self.hits and self.hits[0][0] < t - self.cfg.detector_window_s:
             self.hits.pop(0)
-        plant.timers["rrt"] = plant.timers.get("rrt", 0.0) + time.perf_counter() - t0
+        plant.add_time("rrt", time.perf_counter() - t0)
 
     def points(self, t: float) -> np.ndarray | None:
         window = [p for tp, p in self.hits if tp >= t - self.cfg.detector_window_s]
@@ -94,7 +94,7 @@ class TraceLog:
         self.known.append(known)
         self.true.append(plant.robot.pose.as_array())
         self.est.append(plant.slam.pose.as_array())
-        plant.timers["coverage"] = plant.timers.get("coverage", 0.0) + time.perf_counter() - t0
+        plant.add_time("coverage", time.perf_counter() - t0)
         if self.on_progress is not None:
             self.on_progress(plant.t, free)
 

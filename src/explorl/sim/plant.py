@@ -70,7 +70,8 @@ class Plant:
         reach = self.config.robot.radius_m + 0.05
         self.contacts.append((p.x + reach * math.cos(p.yaw), p.y + reach * math.sin(p.yaw)))
 
-    def _time(self, key: str, dt: float) -> None:
+    def add_time(self, key: str, dt: float) -> None:
+        """Add ``dt`` of wall time to the stage ``key`` (the episode's ``wall_breakdown``)."""
         self.timers[key] = self.timers.get(key, 0.0) + dt
 
     # -- time ---------------------------------------------------------------------------------------
@@ -83,10 +84,10 @@ class Plant:
         self.t = self.k * self.config.sim.dt_s
         self.feed.move(self.state.pose, self.state.w)
         t1 = time.perf_counter()
-        self._time("robot", t1 - t0)
+        self.add_time("robot", t1 - t0)
         self.slam.step(self.t, o, self.feed, truth=self.state.pose)
         t2 = time.perf_counter()
-        self._time("slam", t2 - t1)
+        self.add_time("slam", t2 - t1)
         if self.t - self._last_lidar_t < self.config.navigation.lidar_interval_s - 1e-9:
             return False
         scan = self.feed.lidar_scan()
@@ -95,5 +96,5 @@ class Plant:
         r = scan.ranges[scan.hit]
         self.lidar_xy = np.column_stack([p.x + r * np.cos(a), p.y + r * np.sin(a)])
         self._last_lidar_t = self.t
-        self._time("lidar", time.perf_counter() - t2)
+        self.add_time("lidar", time.perf_counter() - t2)
         return True
