@@ -20,6 +20,8 @@ from pathlib import Path
 
 import pytest
 
+from ..worlds import two_rooms
+
 pytestmark = pytest.mark.usefixtures("ros")
 
 EXPLORL = str(Path(sys.executable).with_name("explorl"))
@@ -119,7 +121,12 @@ def _explore(
 
 def test_a_small_world_is_explored_to_completion_over_ros(ros_master: Ros, small_map: Path) -> None:
     s, log, markers = _explore(ros_master, small_map)
-    assert s["finished"] and s["stop_reason"] == "no_frontiers", s
+    # the honest stop rule: no frontier left, or the ones left failed after their final sweep (a
+    # frontier on an obstacle only the lidar sees; timing over ROS decides whether one is left)
+    assert s["finished"] and s["stop_reason"] in ("no_frontiers", "frontiers_exhausted"), s
+    # completion judged on the map: the last /map holds (nearly) all the free space of the world
+    truth_free = two_rooms().truth.free_area_m2()
+    assert s["map_free_m2"] >= 0.9 * truth_free, (s["map_free_m2"], truth_free)
     assert s["goals_sent"] >= 2 and s["reached"] >= 1, s
     assert s["markers_published"] >= s["decisions"] >= 2
     assert "exploration complete" in log

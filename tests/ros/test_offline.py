@@ -17,6 +17,7 @@ from explorl.ros.convert import (
     grid_to_fields,
     pose_from_parts,
     quaternion_to_yaw,
+    scan_points,
     scan_to_fields,
     yaw_to_quaternion,
 )
@@ -77,6 +78,25 @@ def test_scan_fields_and_markers() -> None:
     assert ms[0].points.shape == (5, 2) and ms[2].points.shape == (1, 2) and ms[3].kind == "line"
 
 
+def test_scan_points_are_the_returns_in_the_map_frame() -> None:
+    pose = Pose2(1.0, 2.0, math.pi / 2)
+    r = [1.0, math.inf, math.nan, 0.05, 2.0]  # no return, NaN and below range_min are dropped
+    pts = scan_points(0.0, math.pi / 2, 0.12, 8.0, r, pose)
+    np.testing.assert_allclose(pts, [[1.0, 3.0], [1.0, 4.0]], atol=1e-9)
+    # a simulated scan lands where the plant's own lidar layer puts it
+    robot = SimRobot(EpisodeConfig(world="two_rooms", perfect_slam=True), world=two_rooms())
+    for _ in range(10):
+        robot.step()
+    scan, p = robot.scan(), robot.map_pose
+    f = scan_to_fields(scan)
+    got = scan_points(f.angle_min, f.angle_increment, f.range_min, f.range_max, f.ranges, p)
+    a = p.yaw + scan.angles[scan.hit]
+    want = np.column_stack([p.x + scan.ranges[scan.hit] * np.cos(a), p.y + scan.ranges[scan.hit] * np.sin(a)])
+    np.testing.assert_allclose(got, want, atol=1e-4)
+    with pytest.raises(BadMessage, match="scan"):
+        scan_points(math.nan, 0.1, 0.1, 8.0, r, pose)
+
+
 def test_params_from_the_parameter_server_are_checked() -> None:
     p = ExploreParams.from_mapping(
         {"selector": "explore_lite", "goal_timeout_s": "30", "stop_after_empty": 2}
@@ -92,7 +112,10 @@ def test_params_from_the_parameter_server_are_checked() -> None:
 
 def _drive(robot: SimRobot, explorer: Explorer, budget_s: float) -> None:
     while robot.t < budget_s and not explorer.finished:
-        d = explorer.decide(robot.occupancy(), robot.map_pose, robot.t)
+        f = scan_to_fields(robot.scan())
+        p = robot.map_pose
+        lidar = scan_points(f.angle_min, f.angle_increment, f.range_min, f.range_max, f.ranges, p)
+        d = explorer.decide(robot.occupancy(), p, robot.t, lidar)
         if d is None:
             for _ in range(20):
                 robot.step()

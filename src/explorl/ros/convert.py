@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -112,6 +113,21 @@ def scan_to_fields(scan: Scan, range_min: float = 0.12) -> ScanFields:
     inc = float(a[1] - a[0]) if len(a) > 1 else 0.0
     r = np.where(scan.hit, scan.ranges, np.inf).astype(np.float32)
     return ScanFields(float(a[0]), float(a[-1]), inc, range_min, float(scan.max_range_m), r)
+
+
+def scan_points(
+    angle_min: float, angle_increment: float, range_min: float, range_max: float, ranges: Any, pose: Pose2
+) -> np.ndarray:
+    """A ``sensor_msgs/LaserScan``'s returns as [N, 2] points in the map frame, seen from ``pose``
+    (the scan's frame taken as the robot's); beams without a return (inf, NaN, outside the range
+    limits) are dropped. These are the explorer's obstacle layer, as the lidar is move_base's."""
+    r = np.asarray(ranges, float)
+    if not (math.isfinite(angle_min) and math.isfinite(angle_increment)):
+        raise BadMessage("scan: angle_min or angle_increment not finite")
+    a = pose.yaw + angle_min + angle_increment * np.arange(r.size)
+    ok = np.isfinite(r) & (r >= range_min) & (r <= range_max)
+    r, a = r[ok], a[ok]
+    return np.column_stack([pose.x + r * np.cos(a), pose.y + r * np.sin(a)])
 
 
 @dataclass(frozen=True)

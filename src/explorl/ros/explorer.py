@@ -36,6 +36,9 @@ class ExploreParams:
     pose_source: str = "tf"
     """'tf' (global_frame -> robot_frame) or 'odom' (``odom_topic``, taken as the map frame)"""
     odom_topic: str = "/odom"
+    scan_topic: str = "/scan"
+    """the lidar; its latest returns are the candidates' obstacle layer, as in move_base's costmap
+    ('' for none: candidates on the map alone)"""
     global_frame: str = "map"
     robot_frame: str = "base_footprint"
     move_base: str = "move_base"
@@ -49,6 +52,9 @@ class ExploreParams:
     blacklist_after: int = 2
     blacklist_radius_m: float = 0.75
     stop_after_empty: int = 3
+    map_wait_s: float = 3.0
+    """after a goal ends, wait up to this long for a map stamped after it, so the next decision does
+    not send the robot to a frontier it has already seen (0: decide on the map at hand)"""
     empty_wait_s: float = 2.0
     """pause after a decision without candidates (the map may still grow)"""
     seed: int = 0
@@ -62,6 +68,8 @@ class ExploreParams:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name}: must be a positive number, got {v!r}")
+        if not (math.isfinite(self.map_wait_s) and self.map_wait_s >= 0):
+            raise ConfigError(f"map_wait_s: must be a number >= 0, got {self.map_wait_s!r}")
         if self.stop_after_empty < 1 or self.blacklist_after < 1:
             raise ConfigError("stop_after_empty and blacklist_after must be >= 1")
 
@@ -128,10 +136,13 @@ class Explorer:
     def finished(self) -> bool:
         return self.policy.finished
 
-    def decide(self, grid: GridMap, pose: Pose2, t: float) -> Decision | None:
-        """The next goal, or None (no candidate: counts towards the stop rule)."""
+    def decide(
+        self, grid: GridMap, pose: Pose2, t: float, obstacles: np.ndarray | None = None
+    ) -> Decision | None:
+        """The next goal, or None (no candidate: counts towards the stop rule). ``obstacles``: the
+        latest lidar returns in the map frame (the costmap's obstacle layer), if any."""
         t0 = time.perf_counter()
-        cset, _ = self.policy.candidates(grid, pose)
+        cset, _ = self.policy.candidates(grid, pose, obstacles)
         ctx = DecisionContext(t, pose, cset.candidates, grid, None, None, self.rng)
         t1 = time.perf_counter()
         choice = self.policy.adjust(self.selector.select(ctx)) if cset.candidates else Choice(None)

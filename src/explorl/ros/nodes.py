@@ -173,7 +173,8 @@ def run_sim_node(argv: list[str]) -> int:
                 server.set_succeeded()
                 return
             if state != "active":
-                server.set_aborted(text=f"goal {state}")
+                why = robot.last_outcome.value if state == "aborted" and robot.last_outcome else state
+                server.set_aborted(text=f"goal {why}")
                 return
             fb.base_position.header.frame_id = fr_map
             fb.base_position.pose.position.x, fb.base_position.pose.position.y = pose.x, pose.y
@@ -271,6 +272,7 @@ def run_explore_node(argv: list[str]) -> int:
     import tf2_ros
     from move_base_msgs.msg import MoveBaseAction
     from nav_msgs.msg import OccupancyGrid, Odometry
+    from sensor_msgs.msg import LaserScan
     from visualization_msgs.msg import MarkerArray
 
     from explorl.core.errors import ExplorlError
@@ -289,7 +291,9 @@ def run_explore_node(argv: list[str]) -> int:
     except ExplorlError as exc:
         rospy.logfatal(f"explorl ros explore: {exc}")
         return 2
-    state: dict[str, Any] = {"grid": None, "odom_pose": None, "markers": 0}
+    state: dict[str, Any] = {
+        "grid": None, "map_t": -math.inf, "odom_pose": None, "scan": None, "markers": 0, "goal_end_t": None
+    }  # fmt: skip
 
     def on_map(msg: Any) -> None:
         try:
@@ -299,6 +303,7 @@ def run_explore_node(argv: list[str]) -> int:
             state["grid"] = grid_from_fields(
                 msg.info.width, msg.info.height, msg.info.resolution, origin, msg.data
             )
+            state["map_t"] = msg.header.stamp.to_sec()
         except BadMessage as exc:
             explorer.stats.bad_messages += 1
             rospy.logerr(f"{params.map_topic}: message dropped: {exc}")
@@ -314,7 +319,12 @@ def run_explore_node(argv: list[str]) -> int:
             explorer.stats.bad_messages += 1
             rospy.logerr(f"{params.odom_topic}: message dropped: {exc}")
 
+    def on_scan(msg: Any) -> None:
+        state["scan"] = (msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, msg.ranges)
+
     rospy.Subscriber(params.map_topic, OccupancyGrid, on_map, queue_size=1)
+    if params.scan_topic:
+        rospy.Subscriber(params.scan_topic, LaserScan, on_scan, queue_size=1)
     buf = tf2_ros.Buffer()
     tf2_ros.TransformListener(buf)
     if params.pose_source == "odom":
@@ -346,7 +356,12 @@ def run_explore_node(argv: list[str]) -> int:
 
     def summary() -> None:
         if params.summary:
-            out = explorer.stats.as_dict() | {"markers_published": state["markers"], "t": rospy.get_time()}
+            grid = state["grid"]
+            out = explorer.stats.as_dict() | {
+                "markers_published": state["markers"],
+                "t": rospy.get_time(),
+                "map_free_m2": None if grid is None else round(grid.free_area_m2(), 3),
+            }
             atomic_write_text(params.summary, json.dumps(out, indent=2) + "\n")
 
     rospy.on_shutdown(summary)
@@ -376,7 +391,7 @@ def _explore_loop(
     from actionlib_msgs.msg import GoalStatus
     from move_base_msgs.msg import MoveBaseGoal
 
-    from explorl.ros.convert import exploration_markers
+    from explorl.ros.convert import BadMessage, exploration_markers, scan_points
 
     t_wait = time.monotonic()
     while not rospy.is_shutdown() and not _server_ready(client):
@@ -393,7 +408,20 @@ def _explore_loop(
             rospy.logwarn_throttle(5.0, "waiting for a map and the robot pose")
             time.sleep(0.1)
             continue
-        d = explorer.decide(grid, pose, rospy.get_time())
+        end = state["goal_end_t"]
+        if end is not None and state["map_t"] < end and rospy.get_time() < end + params.map_wait_s:
+            time.sleep(0.02)  # the map that saw the goal's end is on its way
+            continue
+        state["goal_end_t"] = None
+        obstacles = None
+        if state["scan"] is not None:
+            try:
+                a0, inc, r_min, r_max, ranges = state["scan"]
+                obstacles = scan_points(a0, inc, r_min, r_max, ranges, pose)
+            except BadMessage as exc:
+                explorer.stats.bad_messages += 1
+                rospy.logerr(f"{params.scan_topic}: message dropped: {exc}")
+        d = explorer.decide(grid, pose, rospy.get_time(), obstacles)
         specs = exploration_markers(
             np.zeros((0, 2)) if d is None else d.candidates.frontier_xy,
             np.zeros((0, 2))
@@ -445,4 +473,5 @@ def _explore_loop(
                     f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}) aborted: {client.get_goal_status_text()}"
                 )
         explorer.outcome(result, robot_pose() or pose)
+        state["goal_end_t"] = rospy.get_time()
     return 0
