@@ -10,8 +10,10 @@ import typer
 
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
+    BudgetOpt,
     JsonOpt,
     SeedOpt,
+    StartOpt,
     WorkspaceOpt,
     print_table,
     sim_progress,
@@ -102,16 +104,21 @@ def explore(
     paired: Annotated[
         str, typer.Option(help="also compare this selector seed by seed with every other one")
     ] = "",
+    start: StartOpt = "",
+    budget: BudgetOpt = None,
     json_out: JsonOpt = None,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Every selector on every world over SEEDS: completions, exploration time (mean and 95 % CI,
-    unfinished runs counted at the budget), coverage, path length, wall time per 600 s simulated.
+    """Every selector on every world over SEEDS: completions (coverage_free >= 95 %), exploration time
+    (mean and 95 % CI, unfinished runs counted at the budget), coverage, path length, wall time per
+    600 s simulated; then every run that did not complete, with its closing state.
 
-    The world 'heldout' is a set: seed k explores the generated world house|office|bookstore|maze
-    (k mod 4) with generator seed 1000 + k, outside the online trainer's 0-999."""
+    Two world names are sets: 'heldout' (seed k explores the generated world house|office|bookstore|maze
+    (k mod 4) with generator seed 1000 + k, outside the online trainer's 0-999) and GENERATOR:SEED, e.g.
+    house:SEED (seed k explores house:k)."""
     with user_errors():
         import json
+        import re
 
         import numpy as np
 
@@ -125,12 +132,19 @@ def explore(
             run_many,
             summarise,
         )
-        from explorl.cli.common import console
+        from explorl.cli.common import console, parse_start
         from explorl.core.errors import ConfigError
         from explorl.core.fileio import atomic_write_text
         from explorl.cycle.registry import builtin_names, make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
+
+        start_pose = parse_start(start)
+
+        def spec_for(w: str, k: int) -> str:
+            if w == HELDOUT:
+                return heldout_world(k)
+            return w.replace(":SEED", f":{k}") if w.endswith(":SEED") else w
 
         sel_names = builtin_names() if selectors == "all" else [s.strip() for s in selectors.split(",")]
         for s in sel_names:
@@ -138,16 +152,18 @@ def explore(
         world_names = [w.strip() for w in worlds.split(",") if w.strip()]
         for w in world_names:
             if w != HELDOUT:
-                load_world(w, workspace=workspace)
+                load_world(spec_for(w, 0), workspace=workspace)
         result_names = {s: make_selector(s).name for s in sel_names}  # dqn:PATH is stored as dqn:FILE
         if paired and paired not in sel_names and paired not in result_names.values():
             raise ConfigError(f"--paired: {paired!r} is not among --selectors")
         paired = result_names.get(paired, paired)
         configs = [
             EpisodeConfig(
-                world=heldout_world(k) if w == HELDOUT else w,
+                world=spec_for(w, k),
                 selector=s,
                 seed=k,
+                budget_s=budget,
+                start=start_pose,
                 perfect_slam=perfect_slam,
                 detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
             )
@@ -174,6 +190,25 @@ def explore(
             HEADER,
             [s.row() for s in summary],
         )
+        short = [m for m in results if not m["completed"]]
+        if short:
+            print_table(
+                f"{len(short)} of {len(results)} runs did not complete",
+                ["world", "selector", "seed", "coverage_free", "time", "stop", "frontiers left", "aborts"],
+                [
+                    (
+                        m["world_spec"],
+                        m["selector"],
+                        str(m["seed"]),
+                        f"{100 * m['coverage_free']:.1f} %",
+                        f"{m['exploration_time']:.0f} / {m['budget']:.0f} s",
+                        m["stop_reason"],
+                        str(m["frontiers_left"]),
+                        ", ".join(f"{k} {v}" for k, v in sorted(m["abort_reasons"].items())) or "-",
+                    )
+                    for m in short
+                ],
+            )
         diffs = paired_differences(results, paired) if paired else []
         if diffs:
             print_table(
@@ -204,8 +239,9 @@ def explore(
                             (np.array(cc["t"]), np.array(cc["coverage"]))
                         )
                 budget = max(m["budget"] for m in results if m["world"] == w)
+                slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", w.removesuffix(".yaml")).strip("_.")
                 plot_coverage(
-                    curves, folder / f"coverage_{w}.png", title=f"{w}, seeds {seeds}", budget_s=budget
+                    curves, folder / f"coverage_{slug}.png", title=f"{w}, seeds {seeds}", budget_s=budget
                 )
         except Exception as exc:  # plots are a bonus; the figures are printed and written above
             console.print(f"(no coverage plot: {exc})")

@@ -63,7 +63,12 @@ class NavigationConfig:
     block_clearance_m: float = 0.2
     """a lidar hit this close to the next 1.5 m of path blocks it [m]"""
     recovery_turn_rate_rps: float = 0.3
-    """turn rate of the SLAM-lost recovery (below the camera's 0.35 rad/s blur onset) [rad/s]"""
+    """turn rate in place: the SLAM-lost recovery and the turn to face a frontier on arrival (below the
+    camera's 0.35 rad/s blur onset) [rad/s]"""
+    goal_yaw_tolerance_rad: float = 0.26
+    """on arrival the robot turns to face what it came to see (the frontier's centroid) to within this
+    (the original's move_base yaw tolerance) [rad]; a goal reached from afar or with the frontier
+    behind the camera would otherwise count as visited with the frontier unseen"""
     escape_m: float = 0.3
     """the planner may cross inscribed cells this close to the robot, outward only [m]"""
     clearing_escape_m: float = 0.6
@@ -94,6 +99,8 @@ class GoalExecutor:
         self._progress_t = 0.0
         self._replan_t = 0.0
         self._stuck_since: float | None = None
+        self.look_at: np.ndarray | None = None
+        self._arrived = False
 
     @property
     def active(self) -> bool:
@@ -107,8 +114,11 @@ class GoalExecutor:
     def path(self) -> np.ndarray | None:
         return None if self.follower is None else self.follower.path
 
-    def start(self, path: np.ndarray, pose: Pose2, t: float) -> None:
+    def start(self, path: np.ndarray, pose: Pose2, t: float, look_at: np.ndarray | None = None) -> None:
+        """Follow ``path``; on arrival turn to face ``look_at`` (map frame), if given."""
         self.follower = PathFollower(path, self.robot, self.follower_cfg)
+        self.look_at = None if look_at is None else np.asarray(look_at, float).copy()
+        self._arrived = False
         self.sent_from = pose
         self._best_remaining, self._progress_t, self._replan_t = self.follower.remaining_m(), t, t
         self._stuck_since = None
@@ -119,10 +129,26 @@ class GoalExecutor:
     def command(self, pose: Pose2) -> tuple[float, float] | Outcome:
         """The velocity command toward the goal, or ``Outcome.REACHED`` (the goal is then cleared)."""
         assert self.follower is not None
-        if self.follower.reached(pose):
+        if self._arrived or self.follower.reached(pose):
+            self._arrived = True
+            turn = self._turn_to_look(pose)
+            if turn is not None:
+                return 0.0, turn
             self.follower = None
             return Outcome.REACHED
         return self.follower.command(pose)
+
+    def _turn_to_look(self, pose: Pose2) -> float | None:
+        """The turn rate toward ``look_at``, or None when facing it (or standing on it)."""
+        if self.look_at is None:
+            return None
+        dx, dy = float(self.look_at[0]) - pose.x, float(self.look_at[1]) - pose.y
+        if math.hypot(dx, dy) < 0.1:
+            return None
+        err = math.remainder(math.atan2(dy, dx) - pose.yaw, math.tau)
+        if abs(err) <= self.nav.goal_yaw_tolerance_rad:
+            return None
+        return math.copysign(self.nav.recovery_turn_rate_rps, err)
 
     def replan(self, grid: GridMap, pose: Pose2, obstacles: np.ndarray | None) -> np.ndarray | None:
         goal = self.goal

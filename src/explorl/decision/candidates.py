@@ -120,8 +120,17 @@ def find_candidates(
             nov[k] = novelty(grid, centres[k : k + 1], c.novelty_radius_m)[0]
             reach[k] = planner.cost_to(centres[k : k + 1])[0]
         if gains[k] < c.min_gain_m2:
-            dropped["gain"] += 1
-            continue
+            # a spread-out cluster's mean can lie deep in mapped space (an L-shaped frontier round a
+            # corner): the cluster still promises what its best member sees
+            moved = _richest_member(cl, grid, costmap, c)
+            if moved is None:
+                dropped["gain"] += 1
+                continue
+            x, y = moved
+            centres[k] = moved
+            gains[k] = information_gain(grid, centres[k : k + 1], c.gain_radius_m)[0]
+            nov[k] = novelty(grid, centres[k : k + 1], c.novelty_radius_m)[0]
+            reach[k] = planner.cost_to(centres[k : k + 1])[0]
         if not np.isfinite(reach[k]):
             dropped["unreachable"] += 1
             continue
@@ -144,6 +153,26 @@ def find_candidates(
             continue
         out.append(cand)
     return CandidateSet(out, clusters, pts, dropped, black)
+
+
+def _richest_member(
+    cluster: Cluster, grid: GridMap, costmap: Costmap, c: FrontierConfig
+) -> tuple[float, float] | None:
+    """The cluster's frontier cell below ``max_cost`` with the highest gain, if it reaches
+    ``min_gain_m2`` (else None: the cluster promises nothing anywhere)."""
+    m = cluster.members
+    g = costmap.grid
+    ix, iy = g.world_to_cell(m[:, 0], m[:, 1])
+    ok = g.in_bounds(ix, iy)
+    ok[ok] = costmap.cost[iy[ok], ix[ok]] < c.max_cost
+    if not ok.any():
+        return None
+    cand = m[ok]
+    gains = information_gain(grid, cand, c.gain_radius_m)
+    j = int(np.argmax(gains))
+    if gains[j] < c.min_gain_m2:
+        return None
+    return float(cand[j, 0]), float(cand[j, 1])
 
 
 def _free_member(cluster: Cluster, costmap: Costmap, max_cost: int) -> tuple[float, float] | None:

@@ -188,7 +188,7 @@ def episode_steps(
                         stop_reason = policy.stop_reason
                         break
                 else:
-                    executor.start(cand.path, pose, t)
+                    executor.start(cand.path, pose, t, cand.centroid)
         # -- control (on the pose after the decision: reading the map refreshes the SLAM estimate) ------
         pose = slam.pose
         v, w = 0.0, 0.0
