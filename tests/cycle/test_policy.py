@@ -118,6 +118,46 @@ def test_the_executor_reports_no_progress_and_reached() -> None:
     assert out is Outcome.STUCK
 
 
+def test_on_arrival_the_robot_turns_to_face_the_frontier_before_the_goal_counts() -> None:
+    ex = GoalExecutor(NavigationConfig(), RobotConfig(), FollowerConfig(), CostmapConfig())
+    path = np.array([[0.0, 0.0], [1.0, 0.0]])
+    ex.start(path, Pose2(0, 0, 0), 0.0, look_at=np.array([1.0, 1.0]))  # the frontier to the left
+    v, w = ex.command(Pose2(1.0, 0.0, 0.0))  # at the goal, facing +x: turn left in place
+    assert v == 0.0 and w > 0
+    assert ex.command(Pose2(1.0, 0.0, 1.2)) == (0.0, w)  # still 0.37 rad off: keep turning
+    assert ex.command(Pose2(1.0, 0.05, 1.5)) is Outcome.REACHED  # within 0.26 rad
+    # facing the other way round, the turn is the short one; without a point to face, no turn
+    ex.start(path, Pose2(0, 0, 0), 0.0, look_at=np.array([1.0, -1.0]))
+    assert ex.command(Pose2(1.0, 0.0, 0.0))[1] < 0
+    ex.start(path, Pose2(0, 0, 0), 0.0)
+    assert ex.command(Pose2(1.0, 0.0, 3.0)) is Outcome.REACHED
+
+
+def test_a_cluster_whose_mean_lies_in_mapped_space_keeps_its_richest_member() -> None:
+    """Two unknown slots 1.8 m apart in a known room make one mean-shift cluster (1.5 m bandwidth)
+    whose mean lies between them, where the gain is below the 0.5 m^2 floor; the candidate moves to
+    the member that sees the most instead of being dropped (a bent corridor's frontier ended a run
+    at 59 % that way)."""
+    from explorl.frontiers.detect import information_gain
+
+    g = GridMap.filled(100, 60, 0.1, (-1.0, -3.0, 0.0), CellState.FREE)
+    g.data[[0, -1], :] = CellState.OCCUPIED
+    g.data[:, [0, -1]] = CellState.OCCUPIED
+    g.data[20:40, 20:23] = CellState.UNKNOWN  # x 1.0-1.3
+    g.data[20:40, 38:41] = CellState.UNKNOWN  # x 2.8-3.1
+    cm = build_costmap(g, None, CostmapConfig())
+    planner = Planner(cm)
+    planner.from_robot(0.0, 0.0)
+    cset = find_candidates(g, Pose2(0.0, 0.0, 0.0), cm, planner, "mean_shift")
+    assert len(cset.clusters) == 1
+    mean = cset.clusters[0].centre
+    assert information_gain(g, mean[None], 1.0)[0] < 0.5  # the mean alone would be dropped
+    assert len(cset.candidates) == 1, cset.dropped
+    c = cset.candidates[0]
+    assert c.gain >= 0.5 and np.hypot(*(c.goal - mean)) > 0.5  # at a slot, not the mean
+    np.testing.assert_allclose(c.centroid, mean)  # the centroid is still the cluster's
+
+
 def test_the_escape_leads_away_from_an_obstacle_next_to_the_robot() -> None:
     """A box corner 0.17 m from the robot: the plan may leave its halo but not cut through it."""
     grid = GridMap.filled(60, 60, 0.05, (-1.5, -1.5, 0.0), CellState.FREE)

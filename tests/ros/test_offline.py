@@ -120,7 +120,7 @@ def _drive(robot: SimRobot, explorer: Explorer, budget_s: float) -> None:
             for _ in range(20):
                 robot.step()
             continue
-        robot.set_goal(float(d.goal[0]), float(d.goal[1]))
+        robot.set_goal(float(d.goal[0]), float(d.goal[1]), d.look_yaw(p))
         while robot.goal_state == "active" and robot.t < budget_s:
             robot.step()
         explorer.outcome("reached" if robot.goal_state == "reached" else "aborted", robot.map_pose)

@@ -194,7 +194,17 @@ def explore(
         if short:
             print_table(
                 f"{len(short)} of {len(results)} runs did not complete",
-                ["world", "selector", "seed", "coverage_free", "time", "stop", "frontiers left", "aborts"],
+                [
+                    "world",
+                    "selector",
+                    "seed",
+                    "coverage_free",
+                    "time",
+                    "stop",
+                    "frontiers left",
+                    "beyond radius",
+                    "aborts",
+                ],
                 [
                     (
                         m["world_spec"],
@@ -204,6 +214,7 @@ def explore(
                         f"{m['exploration_time']:.0f} / {m['budget']:.0f} s",
                         m["stop_reason"],
                         str(m["frontiers_left"]),
+                        f"{m.get('beyond_radius_m2', 0.0):.1f} m²",
                         ", ".join(f"{k} {v}" for k, v in sorted(m["abort_reasons"].items())) or "-",
                     )
                     for m in short

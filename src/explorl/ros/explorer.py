@@ -100,6 +100,19 @@ class Decision:
     hallucinated: list[np.ndarray] = field(default_factory=list)
     """ExplORB's hallucinated nodes per candidate, for the markers"""
 
+    @property
+    def centroid(self) -> np.ndarray:
+        return self.candidates.candidates[self.index].centroid
+
+    def look_yaw(self, pose: Pose2) -> float:
+        """The goal's orientation: facing the frontier's centroid from the goal, as the simulator
+        turns on arrival; when the two coincide, the heading from the robot to the goal."""
+        c = self.centroid
+        dx, dy = float(c[0] - self.goal[0]), float(c[1] - self.goal[1])
+        if math.hypot(dx, dy) < 0.1:
+            dx, dy = float(self.goal[0]) - pose.x, float(self.goal[1]) - pose.y
+        return math.atan2(dy, dx)
+
 
 class Explorer:
     """The ROS node's side of the decision cycle: the shared :class:`ExplorationPolicy` on the maps and

@@ -155,7 +155,7 @@ def run_sim_node(argv: list[str]) -> int:
             server.set_preempted()
             return
         with lock:
-            ok = robot.set_goal(g.x, g.y)
+            ok = robot.set_goal(g.x, g.y, g.yaw)
         if not ok:
             server.set_aborted(text="no path to the goal")
             return
@@ -450,7 +450,7 @@ def _explore_loop(
             float(d.goal[0]),
             float(d.goal[1]),
         )
-        yaw = math.atan2(float(d.goal[1]) - pose.y, float(d.goal[0]) - pose.x)
+        yaw = d.look_yaw(pose)
         goal.target_pose.pose.orientation.z, goal.target_pose.pose.orientation.w = (
             math.sin(yaw / 2),
             math.cos(yaw / 2),

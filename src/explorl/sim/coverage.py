@@ -27,7 +27,9 @@ from explorl.world.world import World
 
 
 class CoverageMeter:
-    def __init__(self, world: World, grid: GridMap) -> None:
+    def __init__(self, world: World, grid: GridMap, inscribed_m: float | None = None) -> None:
+        """``inscribed_m``: the planner's inscribed radius (robot radius + footprint padding); with it,
+        :attr:`beyond_radius_m2` is the part of the reference the planner cannot bring the robot to."""
         reach = world.reachable_free(0.0)
         ry, rx = np.nonzero(reach)
         wx, wy = world.truth.cell_to_world(rx, ry)
@@ -40,9 +42,8 @@ class CoverageMeter:
         self.n_reachable = max(len(rx), 1)
         self.reachable_area_m2 = len(rx) * world.truth.resolution**2
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
-        ref = ndimage.binary_erosion(
-            truth_on_grid(world.truth, grid, world.spawn) == CellState.FREE, np.ones((3, 3), bool)
-        )
+        wholly_free = truth_on_grid(world.truth, grid, world.spawn) == CellState.FREE
+        ref = ndimage.binary_erosion(wholly_free, np.ones((3, 3), bool))
         gy, gx = np.nonzero(ref)
         mx, my = grid.cell_to_world(gx, gy)
         wxy = compose_poses(world.spawn.as_array(), np.column_stack([mx, my, np.zeros_like(mx)]))
@@ -53,6 +54,10 @@ class CoverageMeter:
         self._fx = np.ascontiguousarray(gx[keep], dtype=np.int64)
         self._fy = np.ascontiguousarray(gy[keep], dtype=np.int64)
         self.n_reference = max(int(keep.sum()), 1)
+        self.beyond_radius_m2 = 0.0
+        if inscribed_m is not None:
+            near = _within_reach(wholly_free, grid, inscribed_m)
+            self.beyond_radius_m2 = float(np.count_nonzero(~near[self._fy, self._fx])) * grid.resolution**2
 
     def measure(self, grid: GridMap) -> tuple[float, float]:
         """(coverage_free, coverage_known) of the estimated map ``grid`` (same frame and shape as at
@@ -60,6 +65,24 @@ class CoverageMeter:
         free, _ = _count(grid.data, self._fy, self._fx)
         _, known = _count(grid.data, self._iy, self._ix)
         return free / self.n_reference, known / self.n_reachable
+
+
+def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.ndarray:
+    """Cells of ``grid`` within the robot's reach: its configuration space on the truth (free cells
+    farther than ``inscribed_m`` from any other cell, the planner's rule) connected to the start (the
+    map frame's origin), widened by the inscribed radius and a cell (what the body covers)."""
+    res = grid.resolution
+    cspace = ndimage.distance_transform_edt(free) * res > inscribed_m
+    labels, n = ndimage.label(cspace)
+    if n == 0:
+        return np.zeros_like(free)
+    cell = grid.cell_index(0.0, 0.0)
+    lab = 0 if cell is None else int(labels[cell[1], cell[0]])
+    if lab == 0:  # the start sits in the inscribed band: the nearest configuration-space cell's part
+        _, (iy, ix) = ndimage.distance_transform_edt(~cspace, return_indices=True)
+        cx, cy = (0, 0) if cell is None else cell
+        lab = int(labels[iy[cy, cx], ix[cy, cx]])
+    return ndimage.distance_transform_edt(labels != lab) * res <= inscribed_m + res
 
 
 @nb.njit(cache=True, nogil=True)

@@ -129,7 +129,9 @@ def episode_steps(
     )
     executor = GoalExecutor(nav, cfg.robot, cfg.follower, cfg.costmap)
     recovery = LostRecovery(nav, cfg.lost_recovery)
-    meter = CoverageMeter(world, slam.occupancy.to_gridmap())
+    meter = CoverageMeter(
+        world, slam.occupancy.to_gridmap(), cfg.costmap.robot_radius_m + cfg.costmap.footprint_padding_m
+    )
     budget = cfg.budget_for(world.name, meter.reachable_area_m2, builtin=world.layout is not None)
     rrt = RrtFeed(cfg) if "rrt" in cfg.detectors else None
     log = TraceLog(cfg, meter, on_progress, on_frame, frame_every_s)

@@ -66,6 +66,10 @@ class EpisodeMetrics:
     wall_breakdown: dict[str, float]
     coverage_curve: dict[str, list[float]]
     """{'t': [...], 'coverage': [...] (coverage_free), 'coverage_known': [...]}"""
+    beyond_radius_m2: float = 0.0
+    """reference free space (of ``coverage_free``) the planner cannot bring the robot to: behind an
+    opening narrower than its inscribed zone (radius + padding) on the map's cells; a run that leaves
+    about this much unmapped did all its radius allows"""
     config: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self, with_config: bool = True) -> dict[str, Any]:

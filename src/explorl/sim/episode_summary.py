@@ -165,6 +165,7 @@ def summarise(
         coverage_free=float(free[-1]),
         coverage_known=float(log.known[-1]),
         reachable_area_m2=log.meter.reachable_area_m2,
+        beyond_radius_m2=round(log.meter.beyond_radius_m2, 2),
         t90=_first_time(ts, free, 0.90),
         t95=_first_time(ts, free, 0.95),
         t99=_first_time(ts, free, 0.99),

@@ -8,6 +8,8 @@ goal status onto the action server.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from explorl.core.types import Pose2
@@ -75,8 +77,10 @@ class SimRobot:
         return self.plant.feed.lidar_scan()
 
     # -- goals --------------------------------------------------------------------------------------
-    def set_goal(self, x: float, y: float) -> bool:
-        """Plan to (x, y) in the map frame; False (and state 'aborted') when there is no path."""
+    def set_goal(self, x: float, y: float, yaw: float | None = None) -> bool:
+        """Plan to (x, y) in the map frame, turning to ``yaw`` on arrival (move_base's goal
+        orientation, to the executor's yaw tolerance); False (and state 'aborted') when there is no
+        path."""
         self.goals_received += 1
         self.goal = np.array([x, y], float)
         self.executor.stop()
@@ -92,7 +96,8 @@ class SimRobot:
         if path is None:
             self.goal_state = "aborted"
             return False
-        self.executor.start(path, est, self.t)
+        look = None if yaw is None else np.array([x + math.cos(yaw), y + math.sin(yaw)])
+        self.executor.start(path, est, self.t, look)
         self.goal_state = "active"
         return True
 
