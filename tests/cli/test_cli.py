@@ -163,3 +163,31 @@ def test_explore_any_map_server_yaml(tmp_path):
     assert r.exit_code == 0, r.output
     m = json.loads((out / "metrics.json").read_text())
     assert m["exploration_time"] == 30.0 and m["coverage_free"] > 0.0
+
+
+def test_start_and_budget_on_explore_experiment_and_bench(tmp_path):
+    from explorl.world.registry import load_world
+
+    r = runner.invoke(app, ["maps", "export", "house:3", "--out", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    yaml_path = str(tmp_path / "m" / "map.yaml")
+    # without --start a map file explores from its default start, printed and recorded
+    r = runner.invoke(app, ["explore", "--world", yaml_path, "--budget", "20", "--out", str(tmp_path / "a")])
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    assert m["start_source"] == "default" and "start" in r.output.lower()
+    sp = load_world(yaml_path).spawn
+    given = f"{sp.x:.2f},{sp.y:.2f},1.0"
+    args = ["explore", "--world", yaml_path, "--start", given, "--budget", "20", "--out", str(tmp_path / "b")]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    m = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    assert m["start_source"] == "given" and m["start"][2] == 1.0 and m["budget"] == 20.0
+    # a start in a wall, or not a pose, is one line naming --start / start, exit 2
+    for cmd in (
+        ["explore", "--world", yaml_path, "--start", "-500,-500", "--out", str(tmp_path / "c")],
+        ["experiment", "--world", yaml_path, "--start", "-500,-500", "-w", str(tmp_path / "ws")],
+        ["bench", "explore", "--worlds", yaml_path, "--start", "1,x", "--out", str(tmp_path / "d")],
+    ):
+        r = runner.invoke(app, cmd)
+        assert r.exit_code == 2 and "start" in r.output, (cmd, r.output)

@@ -68,6 +68,27 @@ def test_same_seed_same_rollout_and_masks_are_consistent() -> None:
     assert env.observation_space.contains(obs)
 
 
+def test_reset_takes_a_start_pose_and_refuses_one_in_a_wall() -> None:
+    from explorl.core.errors import ExplorlError
+    from explorl.world.registry import load_world
+
+    sp = load_world("maze:3").spawn
+    env = FrontierExplorationEnv(worlds=("maze",), episode=SHORT)
+    turned = (sp.x, sp.y, sp.yaw + 1.0)
+    env.reset(seed=0, options={"world": "maze:3", "start": turned})
+    assert env.episode_config is not None and env.episode_config.start == turned
+    while True:
+        valid = np.flatnonzero(env.action_masks())
+        _, _, term, trunc, _ = env.step(int(valid[0]))
+        if term or trunc:
+            break
+    assert env.result is not None
+    assert env.result.metrics.start == pytest.approx(turned)
+    assert env.result.metrics.start_source == "given"
+    with pytest.raises(ExplorlError, match="start"):
+        env.reset(seed=0, options={"world": "maze:3", "start": (-100.0, -100.0)})
+
+
 def test_invalid_action_falls_back_and_is_reported() -> None:
     env = FrontierExplorationEnv(worlds=("maze",), episode=SHORT)
     _, info = env.reset(seed=5)

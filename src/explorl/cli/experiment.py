@@ -13,8 +13,10 @@ import typer
 
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
+    StartOpt,
     WorkspaceOpt,
     console,
+    parse_start,
     print_table,
     sim_progress,
     user_errors,
@@ -76,6 +78,7 @@ def experiment_command(
     address: Annotated[str, typer.Option(help="Ray cluster address (with --backend ray)")] = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     budget: Annotated[float, typer.Option(help="simulated-time budget [s] (0: the world's)", min=0)] = 0.0,
+    start: StartOpt = "",
     cnn_similarity: Annotated[
         str,
         typer.Option(help="also score maps with these CNNs (inception_v3,vgg16,resnet50; needs torchvision)"),
@@ -86,6 +89,7 @@ def experiment_command(
     same command resumes an interrupted experiment without repeating work. Writes a report (Markdown,
     PNGs, HTML) to WORKSPACE/experiments/NAME."""
     with user_errors():
+        from explorl.core.types import Pose2
         from explorl.cycle.registry import make_selector
         from explorl.experiments.report import STATS_HEADER, write_report
         from explorl.experiments.runner import ExperimentSpec
@@ -94,17 +98,23 @@ def experiment_command(
         sels = tuple(s.strip() for s in selectors.split(",") if s.strip())
         for s in sels:
             make_selector(s)
-        load_world(world, workspace=workspace)
+        start_pose = parse_start(start)
+        w = load_world(world, workspace=workspace)
+        if start_pose is not None:
+            w.with_start(Pose2(*start_pose))  # a start in a wall is refused here, not in every worker
         rr = _ints(rounds, "--rounds")
         if not name:
             key = f"{sels}{rr}{first_seed}{seeds}{perfect_slam}{budget}"
+            key += f"{start_pose}" if start_pose else ""  # names made before --start stay the same
             name = (
                 f"{world.replace(':', '_').replace('/', '_')}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
             )
         from explorl.cli.bench import _seeds
 
         seed_list = tuple(_seeds(seeds)) if seeds else ()
-        spec = ExperimentSpec(name, world, sels, rr, first_seed, perfect_slam, budget or None, seed_list)
+        spec = ExperimentSpec(
+            name, world, sels, rr, first_seed, perfect_slam, budget or None, seed_list, start_pose
+        )
         ws = Path(workspace)
         episodes, _ = run_spec(spec, ws, workers, backend, address or None, f"[bold]{name}")
         cmd = "explorl " + " ".join(shlex.quote(a) for a in sys.argv[1:])

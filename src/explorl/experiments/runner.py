@@ -38,6 +38,8 @@ class ExperimentSpec:
     budget_s: float | None = None
     seed_list: tuple[int, ...] = ()
     """explicit seeds of the rounds, in order (the set of N is the first N); empty: first_seed on"""
+    start: tuple[float, float, float] | None = None
+    """start pose (x, y, yaw) of every episode; None: the world's (a map file's default start)"""
 
     def __post_init__(self) -> None:
         if self.seed_list and len(self.seed_list) < max(self.rounds or (1,)):
@@ -66,7 +68,9 @@ class ExperimentSpec:
         return self.seeds[:n]
 
     def configs(self) -> list[EpisodeConfig]:
-        base = EpisodeConfig(world=self.world, perfect_slam=self.perfect_slam, budget_s=self.budget_s)
+        base = EpisodeConfig(
+            world=self.world, perfect_slam=self.perfect_slam, budget_s=self.budget_s, start=self.start
+        )
         return [replace(base, selector=s, seed=k) for s in self.selectors for k in self.seeds]
 
 

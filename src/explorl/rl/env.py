@@ -105,12 +105,15 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
     the policy that maps everything soonest.
 
     ## Starting State
-    The robot at the world's spawn pose with an empty map; ``reset(seed=...)`` draws the world (one of
+    The robot at the world's start pose with an empty map; ``reset(seed=...)`` draws the world (one of
     ``worlds``, a generator with a seed in ``world_seeds`` or a fixed layout) and the episode seed.
+    ``options``: ``world`` (a spec), ``episode_seed``, ``start`` ((x, y) or (x, y, yaw) in the world's
+    frame; default ``episode.start``, else the world's own: a map file's default start).
 
     ## Episode End
-    Terminated when no frontier is left (the world is explored); truncated when the simulated-time
-    budget runs out (900 s for aws_house, 1800 s otherwise, or ``episode.budget_s``).
+    Terminated when the policy stops (no reachable frontier left, or only ones that failed through
+    every retry and sweep); truncated when the simulated-time budget runs out (900 s aws_house, 1800 s
+    aws_bookstore, else 12 s per m^2 of reachable free space, or ``episode.budget_s``).
 
     ## Arguments
     ``worlds``: world specs; a generator name (``house``, ``office``, ``bookstore``, ``maze``) is
@@ -164,7 +167,10 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
         for _ in range(20):  # a world whose first map has no frontier at all is skipped
             spec = options.get("world") or self._draw_world()
             ep_seed = int(options.get("episode_seed", self.np_random.integers(2**31 - 1)))
-            cfg = replace(self.episode, world=spec, seed=ep_seed)
+            start = options.get("start", self.episode.start)
+            if start is not None:  # (x, y) or (x, y, yaw) in the world's frame
+                start = tuple(float(v) for v in start) + ((0.0,) if len(start) == 2 else ())
+            cfg = replace(self.episode, world=spec, seed=ep_seed, start=start)
             self.episode_config = cfg
             self._observer = Observer(self.config)
             self._area, self._t = 0.0, 0.0

@@ -1,0 +1,59 @@
+"""The stop rule and doorways on worlds built to reproduce what ended real-map runs early (SLAM on).
+
+- A bent corridor with a side alcove: a frontier left inside a blacklisted disc (without the final
+  sweep the run stops at ~57 %), and a frontier cluster whose mean lies in mapped space (dropped for
+  gain, the run stopped at 59 %).
+- A door: one the map's cells leave room for is passed; one narrower than the planner's inscribed
+  zone is not, and the run says how much space lies beyond it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from explorl.cycle.policy import PolicyConfig
+from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.sim.episode_metrics import EpisodeMetrics
+from explorl.world.world import World
+
+from ..worlds import halls_and_corridor, narrow_door
+
+
+def _run(world: World, selector: str, seed: int, **kw: Any) -> EpisodeMetrics:
+    cfg = EpisodeConfig(world=world.name, selector=selector, seed=seed, **kw)
+    return run_episode(cfg, world=world).metrics
+
+
+def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() -> None:
+    world = halls_and_corridor()
+    m = _run(world, "nearest", 1)
+    assert m.completed and m.coverage_free >= 0.95, m.to_dict(with_config=False)
+    assert m.sweeps >= 1  # the far hall was reached through a region swept again
+    # the old rule (a blacklisted region is dropped for good) stops this run with half the world unseen
+    old = _run(world, "nearest", 1, policy=PolicyConfig(sweep_retries=0))
+    assert not old.completed and old.coverage_free < 0.8
+    assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
+
+
+def test_a_frontier_cluster_whose_mean_lies_in_mapped_space_is_still_explored() -> None:
+    m = _run(halls_and_corridor(), "greedy_gain", 1)
+    assert m.completed and m.coverage_free >= 0.95, m.to_dict(with_config=False)
+
+
+@pytest.mark.parametrize("selector", ["nearest", "explorb", "explore_lite"])
+def test_a_door_the_map_leaves_room_for_is_passed(selector: str) -> None:
+    """0.60 m for a 0.30 m robot: at 0.1 m cells the map paints each jamb up to a cell thick and the
+    planner keeps the robot radius + 0.05 m from every wall cell, so this is about the narrowest door
+    that is passed on every run."""
+    m = _run(narrow_door(0.6), selector, 0)
+    assert m.completed and m.beyond_radius_m2 == 0.0, m.to_dict(with_config=False)
+
+
+def test_a_door_narrower_than_the_inscribed_zone_is_reported_beyond_the_radius() -> None:
+    m = _run(narrow_door(0.45), "nearest", 0)
+    assert not m.completed and m.stop_reason == "no_frontiers"
+    # the second room (~4 m x 4 m less its walls' band) is what the radius cannot reach
+    assert 0.35 * m.reachable_area_m2 <= m.beyond_radius_m2 <= 0.55 * m.reachable_area_m2
+    assert m.coverage_free < 0.7
