@@ -169,7 +169,10 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
             ep_seed = int(options.get("episode_seed", self.np_random.integers(2**31 - 1)))
             start = options.get("start", self.episode.start)
             if start is not None:  # (x, y) or (x, y, yaw) in the world's frame
-                start = tuple(float(v) for v in start) + ((0.0,) if len(start) == 2 else ())
+                xs = [float(v) for v in start]
+                if len(xs) not in (2, 3):
+                    raise ConfigError(f"options['start']: (x, y) or (x, y, yaw), got {start!r}")
+                start = (xs[0], xs[1], xs[2] if len(xs) == 3 else 0.0)
             cfg = replace(self.episode, world=spec, seed=ep_seed, start=start)
             self.episode_config = cfg
             self._observer = Observer(self.config)

@@ -14,9 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
-from enum import StrEnum
-from typing import Protocol
 
 import numpy as np
 
@@ -24,62 +21,13 @@ from explorl.core.config import LandmarkCameraConfig, OdometryNoiseConfig, SlamC
 from explorl.core.types import Pose2, compose_poses, wrap_angle
 from explorl.robot.odometry import motion_covariance
 from explorl.sensors.camera import LandmarkObservation
-from explorl.sensors.scans import Scan
 from explorl.slam.covisibility import CovisibilityGraph, Edge, d_optimality, pair_information
 from explorl.slam.occupancy import OccupancyGrid
-from explorl.slam.tracking import refine_pose, whitened_rms
+from explorl.slam.state import Growing, SensorFeed, SlamEvent, TrackingState
+
+__all__ = ["SensorFeed", "Slam", "SlamEvent", "TrackingState"]
+from explorl.slam.tracking import plausible_correction, refine_pose, whitened_rms
 from explorl.world.gridmap import GridMap
-
-
-class TrackingState(StrEnum):
-    NOT_INITIALISED = "not_initialised"
-    OK = "ok"
-    LOST = "lost"
-
-
-@dataclass(frozen=True)
-class SlamEvent:
-    t: float
-    """simulated time [s]"""
-    kind: str
-    """'initialised' | 'lost' | 'relocalised' | 'loop_closure'"""
-    keyframe: int
-    """the newest keyframe at the time"""
-    value: float = 0.0
-    """loop_closure: the largest shift of an old keyframe [m]; lost/relocalised: mapped landmarks seen"""
-
-
-class SensorFeed(Protocol):
-    """What the SLAM reads at the current step (the simulator or a ROS bridge provides it)."""
-
-    def observe(self) -> LandmarkObservation: ...
-
-    def depth_scan(self) -> Scan: ...
-
-
-class _Growing:
-    """An append-only float array [N, *shape] with amortised growth."""
-
-    def __init__(self, shape: tuple[int, ...], dtype: type = np.float64):
-        self._data: np.ndarray = np.zeros((16, *shape), dtype=dtype)
-        self.n = 0
-
-    def append(self, row: np.ndarray) -> None:
-        if self.n == len(self._data):
-            self._data = np.concatenate([self._data, np.zeros_like(self._data)])
-        self._data[self.n] = row
-        self.n += 1
-
-    def replace(self, rows: np.ndarray) -> None:
-        """Overwrite the contents with ``rows`` (same row shape)."""
-        if len(rows) > len(self._data):
-            self._data = np.zeros((2 * len(rows), *self._data.shape[1:]), dtype=self._data.dtype)
-        self._data[: len(rows)] = rows
-        self.n = len(rows)
-
-    @property
-    def view(self) -> np.ndarray:
-        return self._data[: self.n]
 
 
 class Slam:
@@ -117,7 +65,7 @@ class Slam:
         self.events: list[SlamEvent] = []
         self.edges: list[Edge] = []
         # keyframes
-        self._kf_est = _Growing((3,))
+        self._kf_est = Growing((3,))
         self._kf_t: list[float] = []
         self._kf_odom: list[Pose2] = []
         self._kf_ids: list[np.ndarray] = []
@@ -145,9 +93,9 @@ class Slam:
         # stored scans for map rebuilds: keyframe index, pose relative to it, ranges, hits
         self._angles: np.ndarray | None = None
         self._scan_kf: list[int] = []
-        self._scan_rel = _Growing((3,))
-        self._scan_ranges: _Growing | None = None
-        self._scan_hits: _Growing | None = None
+        self._scan_rel = Growing((3,))
+        self._scan_ranges: Growing | None = None
+        self._scan_hits: Growing | None = None
         # timing
         self.step_seconds = 0.0
         self.covisibility_seconds = 0.0
@@ -467,9 +415,7 @@ class Slam:
         rel = self._kf_odom[-1].between(odom)
         cov = motion_covariance(rel, self._path_since_kf, self._turn_since_kf, self.odometry_noise)
         cov += np.diag(np.square(c.refine_gate_slack))
-        d = refined - guess.as_array()
-        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
-        if float(d @ np.linalg.solve(cov, d)) > 16.27:
+        if not plausible_correction(refined - guess.as_array(), cov):
             self.refinements_rejected += 1
             return guess
         return Pose2.from_array(refined)
@@ -514,8 +460,8 @@ class Slam:
         scan = feed.depth_scan()
         if self._angles is None:
             self._angles = np.ascontiguousarray(scan.angles, dtype=np.float64)
-            self._scan_ranges = _Growing((len(scan.angles),))
-            self._scan_hits = _Growing((len(scan.angles),), dtype=np.bool_)
+            self._scan_ranges = Growing((len(scan.angles),))
+            self._scan_hits = Growing((len(scan.angles),), dtype=np.bool_)
         assert self._scan_ranges is not None and self._scan_hits is not None
         k = self.n_keyframes - 1
         rel = Pose2.from_array(self._kf_est.view[k]).between(self.pose)

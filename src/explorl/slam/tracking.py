@@ -105,3 +105,15 @@ def whitened_rms(
     er = ranges - np.hypot(d[:, 0], d[:, 1])
     res = np.concatenate([eb / bearing_sigma_rad, er / (range_sigma_m + range_sigma_per_m * ranges)])
     return float(np.sqrt(np.mean(res**2))) if len(res) else 0.0
+
+
+CHI2_3DOF_999 = 16.27
+"""the chi-square value a 3-dof residual exceeds with probability 0.1 %"""
+
+
+def plausible_correction(d: np.ndarray, cov: np.ndarray) -> bool:
+    """Whether a pose correction ``d`` (x, y, yaw) is plausible under the covariance ``cov``: its
+    Mahalanobis distance within the 99.9 % chi-square gate (3 dof)."""
+    d = np.array(d, dtype=np.float64)
+    d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+    return float(d @ np.linalg.solve(cov, d)) <= CHI2_3DOF_999
