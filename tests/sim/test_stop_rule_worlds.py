@@ -3,8 +3,8 @@
 - A bent corridor with a side alcove: a frontier left inside a blacklisted disc (without the final
   sweep the run stops at ~57 %), and a frontier cluster whose mean lies in mapped space (dropped for
   gain, the run stopped at 59 %).
-- A door: one the map's cells leave room for is passed; one narrower than the planner's inscribed
-  zone is not, and the run says how much space lies beyond it.
+- A door: one the map's cells leave room for is passed; one narrower than the robot is not, and the
+  run says how much space lies beyond it.
 """
 
 from __future__ import annotations
@@ -44,15 +44,16 @@ def test_a_frontier_cluster_whose_mean_lies_in_mapped_space_is_still_explored() 
 
 @pytest.mark.parametrize("selector", ["nearest", "explorb", "explore_lite"])
 def test_a_door_the_map_leaves_room_for_is_passed(selector: str) -> None:
-    """0.60 m for a 0.30 m robot: at 0.1 m cells the map paints each jamb up to a cell thick and the
-    planner keeps the robot radius + 0.05 m from every wall cell, so this is about the narrowest door
-    that is passed on every run."""
-    m = _run(narrow_door(0.6), selector, 0)
+    """0.50 m for a 0.30 m robot. At 0.1 m cells the map paints each jamb up to a cell into the
+    opening and the planner keeps the robot radius + 0.05 m from every wall cell, so the door closes
+    in the normal costmap; boxed in, the policy plans on the map alone with the bare radius (before:
+    the run stopped at 54 % with the second room unseen)."""
+    m = _run(narrow_door(0.5), selector, 0)
     assert m.completed and m.beyond_radius_m2 == 0.0, m.to_dict(with_config=False)
 
 
-def test_a_door_narrower_than_the_inscribed_zone_is_reported_beyond_the_radius() -> None:
-    m = _run(narrow_door(0.45), "nearest", 0)
+def test_a_door_narrower_than_the_robot_is_reported_beyond_the_radius() -> None:
+    m = _run(narrow_door(0.25), "nearest", 0)
     assert not m.completed and m.stop_reason == "no_frontiers"
     # the second room (~4 m x 4 m less its walls' band) is what the radius cannot reach
     assert 0.35 * m.reachable_area_m2 <= m.beyond_radius_m2 <= 0.55 * m.reachable_area_m2

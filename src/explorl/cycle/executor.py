@@ -101,6 +101,8 @@ class GoalExecutor:
         self._stuck_since: float | None = None
         self.look_at: np.ndarray | None = None
         self._arrived = False
+        self._goal_costmap = costmap
+        self._map_only = False
 
     @property
     def active(self) -> bool:
@@ -114,9 +116,21 @@ class GoalExecutor:
     def path(self) -> np.ndarray | None:
         return None if self.follower is None else self.follower.path
 
-    def start(self, path: np.ndarray, pose: Pose2, t: float, look_at: np.ndarray | None = None) -> None:
-        """Follow ``path``; on arrival turn to face ``look_at`` (map frame), if given."""
+    def start(
+        self,
+        path: np.ndarray,
+        pose: Pose2,
+        t: float,
+        look_at: np.ndarray | None = None,
+        costmap: CostmapConfig | None = None,
+        map_only: bool = False,
+    ) -> None:
+        """Follow ``path``; on arrival turn to face ``look_at`` (map frame), if given. Replans use
+        ``costmap`` (the config the goal was found on) when given, else the executor's own, and the
+        map alone when ``map_only`` (the goal was found without the lidar layer)."""
         self.follower = PathFollower(path, self.robot, self.follower_cfg)
+        self._goal_costmap = costmap or self.costmap_cfg
+        self._map_only = map_only
         self.look_at = None if look_at is None else np.asarray(look_at, float).copy()
         self._arrived = False
         self.sent_from = pose
@@ -153,7 +167,8 @@ class GoalExecutor:
     def replan(self, grid: GridMap, pose: Pose2, obstacles: np.ndarray | None) -> np.ndarray | None:
         goal = self.goal
         assert goal is not None
-        planner = Planner(build_costmap(grid, obstacles, self.costmap_cfg), escape_m=self.nav.escape_m)
+        layer = None if self._map_only else obstacles
+        planner = Planner(build_costmap(grid, layer, self._goal_costmap), escape_m=self.nav.escape_m)
         return planner.plan((pose.x, pose.y), (float(goal[0]), float(goal[1])))
 
     def check(

@@ -18,7 +18,7 @@ One object for every front end: the simulator episode, the Gymnasium env (both t
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -76,6 +76,10 @@ class PolicyStats:
     timeouts: int = 0
     retries: int = 0
     sweeps: int = 0
+    fallbacks: int = 0
+    """decisions where the selector declined every candidate and the nearest was taken"""
+    bare_radius: int = 0
+    """decisions whose candidates were found with the bare robot radius (boxed in by the map)"""
     empty: int = 0
     blacklisted: int = 0
     costmap_clearings: int = 0
@@ -128,6 +132,11 @@ class ExplorationPolicy:
         self.sent_from: Pose2 | None = None
         self._open: tuple[int, float, float] | None = None
         self._sweeping = False
+        self.goal_costmap = self.costmap
+        """the costmap config the last candidates were found on (the bare radius when boxed in); the
+        goal executor replans with it"""
+        self.goal_map_only = False
+        """the last candidates were found on the map alone (no lidar or bumper layer)"""
 
     # -- the decision -----------------------------------------------------------------------------
     @property
@@ -151,18 +160,30 @@ class ExplorationPolicy:
         Blacklisted and excluded centroids are left out; when that leaves nothing, the blacklisted ones
         with sweeps left are offered (the final sweep). When every candidate was unreachable and
         ``fallback_obstacles`` is given, the set is rebuilt on those with ``clearing_escape_m``
-        (move_base's clearing recovery); the caller then drops what only ``obstacles`` held.
+        (move_base's clearing recovery); the caller then drops what only ``obstacles`` held. When
+        they are still all unreachable, the robot is boxed in (a doorway whose jambs were mapped a cell
+        thick): the set is rebuilt on the map alone with the bare robot radius, without the footprint
+        padding, and :attr:`goal_costmap` / :attr:`goal_map_only` tell the executor to plan the goal
+        the same way.
         """
         discs = [(b.x, b.y, b.radius) for b in self.blacklist] + self.exclude
+        self.goal_costmap, self.goal_map_only = self.costmap, False
         cset = self._find(grid, pose, obstacles, self.escape_m, discs, detector_points)
         cleared = False
-        if not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0):
-            if fallback_obstacles is not None:
-                cset = self._find(
-                    grid, pose, fallback_obstacles, self.clearing_escape_m, discs, detector_points
-                )
-                cleared = True
-                self.stats.costmap_clearings += 1
+        boxed_in = not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0)
+        if boxed_in and fallback_obstacles is not None:
+            cset = self._find(grid, pose, fallback_obstacles, self.clearing_escape_m, discs, detector_points)
+            cleared = True
+            self.stats.costmap_clearings += 1
+            boxed_in = not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0)
+        if boxed_in and self.costmap.footprint_padding_m > 0:
+            # the map alone: lidar hits on a doorway's jambs, binned into cells, close a door the
+            # map's cells leave open (move_base's clearing recovery also empties the obstacle layer)
+            bare = replace(self.costmap, footprint_padding_m=0.0)
+            found = self._find(grid, pose, None, self.clearing_escape_m, discs, detector_points, bare)
+            if found.candidates or found.blacklisted:
+                cset, self.goal_costmap, self.goal_map_only = found, bare, True
+                self.stats.bare_radius += 1
         self.exclude = []
         self._sweeping = False
         self.exhausted = 0
@@ -183,8 +204,9 @@ class ExplorationPolicy:
         escape_m: float,
         discs: list[tuple[float, float, float]],
         detector_points: np.ndarray | None,
+        costmap_config: CostmapConfig | None = None,
     ) -> CandidateSet:
-        costmap = build_costmap(grid, obstacles, self.costmap)
+        costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
         planner = Planner(costmap, escape_m=escape_m)
         planner.from_robot(pose.x, pose.y)
         return find_candidates(
@@ -225,6 +247,13 @@ class ExplorationPolicy:
         kind = "sweep" if self._sweeping else self.next_kind
         self.next_kind = "decide"
         self.stats.decisions += 1
+        if choice.index is None and cset.candidates:
+            # the selector declined every candidate (explore_lite ignores frontiers under 0.75 m): the
+            # run does not stop while a reachable frontier is left, the nearest one is taken
+            lengths = [c.path_length for c in cset.candidates]
+            choice = Choice(int(np.argmin(lengths)), choice.scores, choice.overlays)
+            kind = "fallback"
+            self.stats.fallbacks += 1
         if choice.index is None:
             self.empty_cycles += 1
             self.stats.empty += 1

@@ -20,7 +20,8 @@ class DecisionRecord:
     selector_ms: float
     kind: str
     """'decide' | 'retry' (next best after an abort) | 'retry_second' (parity) | 'sweep' (a blacklisted
-    region offered again) | 'empty'"""
+    region offered again) | 'fallback' (the selector declined every candidate; the nearest was taken)
+    | 'empty'"""
     candidate_xy: tuple[tuple[float, float], ...] = ()
     """every candidate's frontier centroid"""
     utilities: tuple[float, ...] | None = None

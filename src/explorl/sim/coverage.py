@@ -28,8 +28,9 @@ from explorl.world.world import World
 
 class CoverageMeter:
     def __init__(self, world: World, grid: GridMap, inscribed_m: float | None = None) -> None:
-        """``inscribed_m``: the planner's inscribed radius (robot radius + footprint padding); with it,
-        :attr:`beyond_radius_m2` is the part of the reference the planner cannot bring the robot to."""
+        """``inscribed_m``: the smallest inscribed radius the planner uses (the bare robot radius, its
+        last resort); with it, :attr:`beyond_radius_m2` is the part of the reference the planner cannot
+        bring the robot to."""
         reach = world.reachable_free(0.0)
         ry, rx = np.nonzero(reach)
         wx, wy = world.truth.cell_to_world(rx, ry)

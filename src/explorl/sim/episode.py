@@ -129,9 +129,7 @@ def episode_steps(
     )
     executor = GoalExecutor(nav, cfg.robot, cfg.follower, cfg.costmap)
     recovery = LostRecovery(nav, cfg.lost_recovery)
-    meter = CoverageMeter(
-        world, slam.occupancy.to_gridmap(), cfg.costmap.robot_radius_m + cfg.costmap.footprint_padding_m
-    )
+    meter = CoverageMeter(world, slam.occupancy.to_gridmap(), cfg.costmap.robot_radius_m)
     budget = cfg.budget_for(world.name, meter.reachable_area_m2, builtin=world.layout is not None)
     rrt = RrtFeed(cfg) if "rrt" in cfg.detectors else None
     log = TraceLog(cfg, meter, on_progress, on_frame, frame_every_s)
@@ -190,7 +188,9 @@ def episode_steps(
                         stop_reason = policy.stop_reason
                         break
                 else:
-                    executor.start(cand.path, pose, t, cand.centroid)
+                    executor.start(
+                        cand.path, pose, t, cand.centroid, policy.goal_costmap, policy.goal_map_only
+                    )
         # -- control (on the pose after the decision: reading the map refreshes the SLAM estimate) ------
         pose = slam.pose
         v, w = 0.0, 0.0

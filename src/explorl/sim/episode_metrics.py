@@ -67,8 +67,9 @@ class EpisodeMetrics:
     coverage_curve: dict[str, list[float]]
     """{'t': [...], 'coverage': [...] (coverage_free), 'coverage_known': [...]}"""
     beyond_radius_m2: float = 0.0
-    """reference free space (of ``coverage_free``) the planner cannot bring the robot to: behind an
-    opening narrower than its inscribed zone (radius + padding) on the map's cells; a run that leaves
+    """reference free space (of ``coverage_free``) the planner cannot bring the robot to even with its
+    bare radius (its last resort when boxed in): behind an opening whose cells, on the truth at the
+    map's resolution, leave no centre farther than the robot radius from a wall; a run that leaves
     about this much unmapped did all its radius allows"""
     config: dict[str, Any] = field(default_factory=dict)
 
