@@ -11,6 +11,7 @@ from explorl.core.errors import ConfigError, ExplorlError  # noqa: E402
 from explorl.rl.paper import (  # noqa: E402
     PaperConfig,
     accuracy,
+    baseline_accuracies,
     load_model,
     save_model,
     train_paper,
@@ -59,6 +60,26 @@ def test_each_variant_learns_to_pick_the_recorded_best_on_unseen_runs(algo: str)
     assert after >= 0.9, (algo, before, after)
     assert res.losses[-1] < res.losses[0]
     assert len(res.losses) == 12 and res.epsilons[-1] == pytest.approx(0.1)
+
+
+def test_baselines_are_the_argmax_slot_and_the_nearest_centroid() -> None:
+    runs = _runs(4, 20, 3)
+    data = transitions_from_runs(runs)
+    base = baseline_accuracies(data)
+    assert base["slot 0"] == 1.0  # explorb-like records: the choice is the top-utility slot
+    # nearest, recomputed from the rows: the kept row's nearest centroid (by the sorted order)
+    hits = []
+    for run in runs:
+        for d in run:
+            if len(d.candidates) < 2:
+                continue
+            order = sorted(range(len(d.candidates)), key=lambda i: -d.candidates[i].utility)[:10]
+            dist = [np.hypot(d.candidates[i].x - d.x, d.candidates[i].y - d.y) for i in order]
+            hits.append(order[int(np.argmin(dist))] == d.chosen)
+    assert base["nearest"] == pytest.approx(np.mean(hits))
+    assert 0.0 < base["nearest"] < 0.6
+    raw = transitions_from_runs(runs, normalise=False)
+    assert baseline_accuracies(raw, normalised=False) == pytest.approx(base)
 
 
 def test_same_seed_same_model() -> None:
@@ -143,6 +164,8 @@ def test_train_command_saves_models_and_a_loss_plot(tmp_path) -> None:
     )
     assert r.exit_code == 0, r.output
     assert "held-out accuracy" in r.output
+    # the trivial picker stands beside the networks: on argmax records it scores 100 %
+    assert "slot 0 (argmax)" in r.output and "100.0 %" in r.output and "imitate" in r.output
     for name in ("ddqn_2.pt", "ddqn_4.pt", "ddqn_4.pt.sha256", "loss_ddqn.png"):
         assert (out / name).stat().st_size > 50, name
     r = runner.invoke(app, ["train", "--dataset", "nope/1", "-w", str(ws)])

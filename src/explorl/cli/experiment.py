@@ -22,6 +22,22 @@ from explorl.cli.common import (
     user_errors,
 )
 
+IMITATION_NOTE = (
+    "The recorded choice of an explorb run is the candidate with the highest utility and the state is "
+    "sorted by utility, so 'always slot 0' is the argmax itself: the paper's agents learn to imitate "
+    "it and can at best equal it; their accuracy says how often they fail to output a constant."
+)
+
+
+def baseline_rows(base: dict[str, float] | None) -> list[tuple[str, ...]]:
+    """The trivial pickers' rows under a training table (algo column: the picker)."""
+    if base is None:
+        return []
+    return [
+        ("slot 0 (argmax)", "-", "-", "-", "-", f"{100 * base['slot 0']:.1f} %"),
+        ("nearest", "-", "-", "-", "-", f"{100 * base['nearest']:.1f} %"),
+    ]
+
 
 def _ints(text: str, what: str) -> tuple[int, ...]:
     from explorl.core.errors import ConfigError
@@ -145,7 +161,14 @@ def reproduce_command(
         from explorl.experiments.report import STATS_HEADER, write_report
         from explorl.experiments.runner import ExperimentSpec
         from explorl.rl.networks import ALGOS
-        from explorl.rl.paper import PaperConfig, accuracy, save_model, train_paper, transitions_from_runs
+        from explorl.rl.paper import (
+            PaperConfig,
+            accuracy,
+            baseline_accuracies,
+            save_model,
+            train_paper,
+            transitions_from_runs,
+        )
         from explorl.store.db import Store
         from explorl.viz.plots import plot_losses
 
@@ -184,7 +207,9 @@ def reproduce_command(
                 (f"MSE loss per epoch: {algo}", plot_losses(curves, models / f"loss_{algo}.png", title=algo))
             )
         train_header = ["algo", "runs", "rows", "CPU", "final loss", "held-out accuracy"]
+        rows += baseline_rows(baseline_accuracies(test_rows) if test_rows is not None else None)
         print_table("offline training (the paper's formulation)", train_header, rows)
+        console.print(IMITATION_NOTE)
         # 3. test runs: every trained model and the heuristic baselines
         baselines = ("explorb", "nearest", "explore_lite") if quick else (
             "explorb", "explorb_paper", "nearest", "explore_lite", "greedy_gain", "rrt_revenue"
@@ -202,8 +227,9 @@ def reproduce_command(
             + (" --quick" if quick else "")
         )
         intro = (
-            f"Trained on the first N of {len(runs)} explorb runs of {world}; held-out accuracy on the "
-            f"last {len(runs) - max(sizes)} runs.\n\n"
+            f"Trained on the first N of {len(runs)} explorb runs of {world} (nested sets, ours; the "
+            f"original trained model N on its own independent set N); held-out accuracy on the last "
+            f"{len(runs) - max(sizes)} runs. {IMITATION_NOTE}\n\n"
         )
         training = ("Offline training (paper formulation)", intro + _md_table(train_header, rows))
         md, html, stats = write_report(

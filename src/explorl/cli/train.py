@@ -21,7 +21,11 @@ def train_command(
     dataset: Annotated[str, typer.Option(help="dataset in the workspace store, e.g. aws_house/20")],
     algo: Annotated[str, typer.Option(help="dqn | ddqn | dueling_dqn | dueling_ddqn | all")] = "dueling_ddqn",
     sizes: Annotated[
-        str, typer.Option(help="train on the first N runs for each N (the paper: 5,10,15,20)")
+        str,
+        typer.Option(
+            help="train on the first N runs of this dataset for each N, e.g. 5,10,15,20 (nested sets, ours; "
+            "the original trained model N on its own independent set train_data/aws_house/N)"
+        ),
     ] = "",
     epochs: Annotated[int, typer.Option(help="training epochs", min=1)] = 100,
     out: Annotated[Path | None, typer.Option(help="folder for models and loss plots")] = None,
@@ -33,9 +37,17 @@ def train_command(
     with user_errors():
         import time
 
+        from explorl.cli.experiment import IMITATION_NOTE, baseline_rows
         from explorl.core.errors import ConfigError
         from explorl.rl.networks import ALGOS
-        from explorl.rl.paper import PaperConfig, accuracy, save_model, train_paper, transitions_from_runs
+        from explorl.rl.paper import (
+            PaperConfig,
+            accuracy,
+            baseline_accuracies,
+            save_model,
+            train_paper,
+            transitions_from_runs,
+        )
         from explorl.store.db import Store
         from explorl.viz.plots import plot_losses
 
@@ -56,7 +68,7 @@ def train_command(
         held = runs[max(ns) :]
         test = transitions_from_runs(held) if held and any(len(r) for r in held) else None
         folder = out if out is not None else Path(workspace) / "models" / dataset.replace("/", "_")
-        rows = []
+        rows: list[tuple[str, ...]] = []
         for a in algos:
             curves = {}
             for n in ns:
@@ -72,11 +84,14 @@ def train_command(
                     (a, str(n), str(res.rows), f"{cpu:.1f} s", f"{res.losses[-1]:.3f}", acc, digest[:12])
                 )
             plot_losses(curves, folder / f"loss_{a}.png", title=f"{a} on {dataset}")
+        rows += [(*r, "") for r in baseline_rows(baseline_accuracies(test) if test is not None else None)]
         print_table(
             f"offline training on {dataset} ({len(held)} runs held out)",
             ["algo", "runs", "rows", "CPU", "final loss", "held-out accuracy", "sha256"],
             rows,
         )
+        if test is not None:
+            console.print(IMITATION_NOTE)
         console.print(f"models and loss plots in {folder}")
 
 

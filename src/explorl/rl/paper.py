@@ -271,6 +271,24 @@ def accuracy(net: nn.Module, data: Transitions) -> float:
     return float(np.mean(pick == data.best))
 
 
+def baseline_accuracies(data: Transitions, normalised: bool = True) -> dict[str, float]:
+    """The trivial pickers' accuracy on ``data``, to stand beside a network's.
+
+    ``slot 0``: always the first slot, i.e. the candidate with the highest recorded utility (the state
+    is sorted by it). In explorb records the recorded choice *is* that argmax, so slot 0 scores 100 %
+    and a network's accuracy only says how often it fails to output a constant. ``nearest``: the
+    centroid nearest the robot (Euclidean), as a rule that ignores the utility.
+    """
+    cents = data.states[:, 6 : 6 + 2 * SLOTS].reshape(-1, SLOTS, 2).astype(np.float64)
+    if not normalised:
+        cents = cents - data.states[:, None, 0:2]
+    dist = np.where(data.masks, np.hypot(cents[..., 0], cents[..., 1]), np.inf)
+    return {
+        "slot 0": float(np.mean(data.best == 0)),
+        "nearest": float(np.mean(np.argmin(dist, axis=1) == data.best)),
+    }
+
+
 def save_model(result: TrainResult, path: str | Path, extra: dict | None = None) -> str:
     """Write the model with its config; returns the file's sha256 (also written beside it)."""
     blob = {
