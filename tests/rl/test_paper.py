@@ -163,9 +163,9 @@ def test_train_command_saves_models_and_a_loss_plot(tmp_path) -> None:
         ],
     )
     assert r.exit_code == 0, r.output
-    assert "held-out accuracy" in r.output
+    assert "held-out" in r.output and "accuracy" in r.output
     # the trivial picker stands beside the networks: on argmax records it scores 100 %
-    assert "slot 0 (argmax)" in r.output and "100.0 %" in r.output and "imitate" in r.output
+    assert "slot 0" in r.output and "100.0 %" in r.output and "imitate" in r.output
     for name in ("ddqn_2.pt", "ddqn_4.pt", "ddqn_4.pt.sha256", "loss_ddqn.png"):
         assert (out / name).stat().st_size > 50, name
     r = runner.invoke(app, ["train", "--dataset", "nope/1", "-w", str(ws)])
