@@ -16,6 +16,7 @@ import pytest
 from explorl.cycle.policy import PolicyConfig
 from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.episode_metrics import EpisodeMetrics
+from explorl.world.registry import load_world
 from explorl.world.world import World
 
 from ..worlds import halls_and_corridor, narrow_door
@@ -44,12 +45,19 @@ def test_a_frontier_cluster_whose_mean_lies_in_mapped_space_is_still_explored() 
 
 @pytest.mark.parametrize("selector", ["nearest", "explorb", "explore_lite"])
 def test_a_door_the_map_leaves_room_for_is_passed(selector: str) -> None:
-    """0.50 m for a 0.30 m robot. At 0.1 m cells the map paints each jamb up to a cell into the
-    opening and the planner keeps the robot radius + 0.05 m from every wall cell, so the door closes
-    in the normal costmap; boxed in, the policy plans on the map alone with the bare radius (before:
-    the run stopped at 54 % with the second room unseen)."""
-    m = _run(narrow_door(0.5), selector, 0)
+    """0.60 m for a 0.30 m robot. At 0.1 m cells the map paints each jamb up to a cell into the
+    opening and the planner keeps the robot radius + 0.05 m from every wall cell: this is about the
+    narrowest door passed on every run (0.50 m closes in the costmap and is not passed)."""
+    m = _run(narrow_door(0.6), selector, 0)
     assert m.completed and m.beyond_radius_m2 == 0.0, m.to_dict(with_config=False)
+
+
+def test_a_room_sealed_by_a_doorway_mapped_shut_is_left_with_the_bare_radius() -> None:
+    """house:7 with explorb: the robot entered a room whose doorway the map then painted down to
+    four cells; every candidate was unreachable and the run stopped at 56 %. Boxed in (its planner
+    reaching under half the mapped free space), it plans on the map alone with the bare radius."""
+    m = _run(load_world("house:7"), "explorb", 7)
+    assert m.completed and m.coverage_free >= 0.95, m.to_dict(with_config=False)
 
 
 def test_a_door_narrower_than_the_robot_is_reported_beyond_the_radius() -> None:

@@ -25,7 +25,7 @@ import numpy as np
 
 from explorl.core.config import _check_positive
 from explorl.core.errors import ConfigError
-from explorl.core.types import Pose2
+from explorl.core.types import CellState, Pose2
 from explorl.cycle.executor import Outcome
 from explorl.cycle.records import DecisionRecord
 from explorl.decision.base import Candidate, Choice
@@ -92,6 +92,14 @@ class PolicyStats:
         return dict(vars(self))
 
 
+BOXED_IN_REACH = 0.5
+"""the robot is boxed in when its planner reaches less than this share of the free space it has mapped
+(a room sealed by a doorway mapped shut); only then the bare-radius, map-only rebuild is tried. Done
+whenever every candidate was unreachable, it sent robots into nooks and chair legs mid-run (the real
+aws_house map, explore_lite, seeds 0-9: 570 -> 774 s for the same coverage); done also as the last
+resort before a run stops (for a frontier beyond a narrow door), it cost 100-150 s on seeds 0-4."""
+
+
 class ExplorationPolicy:
     """``candidates`` -> (a selector chooses) -> ``commit`` or ``empty``; ``outcome`` when the goal ends.
 
@@ -137,6 +145,8 @@ class ExplorationPolicy:
         goal executor replans with it"""
         self.goal_map_only = False
         """the last candidates were found on the map alone (no lidar or bumper layer)"""
+        self.reach_fraction = 1.0
+        """share of the mapped free cells the last candidate search's planner reached"""
 
     # -- the decision -----------------------------------------------------------------------------
     @property
@@ -176,7 +186,7 @@ class ExplorationPolicy:
             cleared = True
             self.stats.costmap_clearings += 1
             boxed_in = not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0)
-        if boxed_in and self.costmap.footprint_padding_m > 0:
+        if boxed_in and self.costmap.footprint_padding_m > 0 and self.reach_fraction < BOXED_IN_REACH:
             # the map alone: lidar hits on a doorway's jambs, binned into cells, close a door the
             # map's cells leave open (move_base's clearing recovery also empties the obstacle layer)
             bare = replace(self.costmap, footprint_padding_m=0.0)
@@ -209,6 +219,11 @@ class ExplorationPolicy:
         costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
         planner = Planner(costmap, escape_m=escape_m)
         planner.from_robot(pose.x, pose.y)
+        free = grid.data == CellState.FREE
+        n_free = int(np.count_nonzero(free))
+        self.reach_fraction = (
+            float(np.count_nonzero(np.isfinite(planner.dist) & free)) / n_free if n_free else 1.0
+        )
         return find_candidates(
             grid,
             pose,
