@@ -218,12 +218,11 @@ class ExplorationPolicy:
     ) -> CandidateSet:
         costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
         planner = Planner(costmap, escape_m=escape_m)
-        planner.from_robot(pose.x, pose.y)
+        on_map = planner.from_robot(pose.x, pose.y)
         free = grid.data == CellState.FREE
         n_free = int(np.count_nonzero(free))
-        self.reach_fraction = (
-            float(np.count_nonzero(np.isfinite(planner.dist) & free)) / n_free if n_free else 1.0
-        )
+        reached = np.count_nonzero(np.isfinite(planner.dist) & free) if on_map else 0
+        self.reach_fraction = float(reached) / n_free if n_free else 1.0
         return find_candidates(
             grid,
             pose,
