@@ -110,6 +110,18 @@ def test_nearest_completes_aws_house_in_19_of_20_seeds() -> None:
     assert all(math.isfinite(m["ate"]) for m in results)
 
 
+@pytest.mark.slow
+def test_explorb_completes_the_real_aws_house_map_in_19_of_20_seeds(reference_maps) -> None:
+    """The decision-cycle issue's bar on the real map_server map (default start, budget from the
+    area): explorb was trapped in its doorways before (stopped at 64 % on seed 0)."""
+    from explorl.bench.explore import run_many
+
+    spec = str(reference_maps / "aws_house" / "map.yaml")
+    results = run_many([EpisodeConfig(world=spec, selector="explorb", seed=s) for s in range(20)])
+    done = sum(m["completed"] for m in results)
+    assert done >= 19, [(m["seed"], m["coverage_free"], m["stop_reason"]) for m in results]
+
+
 def test_the_top_level_api() -> None:
     import explorl
 
