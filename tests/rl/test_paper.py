@@ -168,6 +168,22 @@ def test_train_command_saves_models_and_a_loss_plot(tmp_path) -> None:
     assert "slot 0" in r.output and "100.0 %" in r.output and "imitate" in r.output
     for name in ("ddqn_2.pt", "ddqn_4.pt", "ddqn_4.pt.sha256", "loss_ddqn.png"):
         assert (out / name).stat().st_size > 50, name
+    # the original's layout: model N on its own set w/N, scored on the other sets' runs
+    with Store(ws / "explorl.db") as store:
+        for n, seed in ((2, 20), (3, 30)):
+            for k, run in enumerate(_runs(n, 15, seed)):
+                store.add_episode(world="w", selector="explorb", seed=k, dataset=f"w/{n}", decisions=run)
+    r = runner.invoke(
+        app,
+        ["train", "--dataset", "w", "--independent", "--sizes", "2,3", "--epochs", "2", "--algo", "dqn",
+         "--out", str(tmp_path / "ind"), "-w", str(ws)],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    assert "independent" in r.output and r.output.count("│ nearest") == 2  # baselines per set
+    blob = torch.load(tmp_path / "ind" / "dqn_3.pt", weights_only=False)
+    assert blob["dataset"] == "w/3" and blob["runs"] == 3
+    r = runner.invoke(app, ["train", "--dataset", "w", "--independent", "-w", str(ws)])
+    assert r.exit_code == 2 and "--sizes" in r.output
     r = runner.invoke(app, ["train", "--dataset", "nope/1", "-w", str(ws)])
     assert r.exit_code == 2 and "--dataset" in r.output
     r = runner.invoke(app, ["train", "--dataset", "w/6", "--sizes", "9", "-w", str(ws)])

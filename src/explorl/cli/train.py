@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -27,13 +27,23 @@ def train_command(
             "the original trained model N on its own independent set train_data/aws_house/N)"
         ),
     ] = "",
+    independent: Annotated[
+        bool,
+        typer.Option(
+            "--independent",
+            help="the original's layout: model N trains on all runs of DATASET/N (e.g. --dataset aws_house "
+            "--sizes 5,10,15,20 after `dataset import train_data/aws_house`) and is scored on the other sets",
+        ),
+    ] = False,
     epochs: Annotated[int, typer.Option(help="training epochs", min=1)] = 100,
     out: Annotated[Path | None, typer.Option(help="folder for models and loss plots")] = None,
     seed: Annotated[int, typer.Option(help="training seed")] = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Train, save each model with its config and checksum, plot the loss per epoch; the runs beyond
-    the largest size are held out and scored (picks equal to the recorded best)."""
+    """Train, save each model with its config and checksum, plot the loss per epoch, and score it on
+    runs it never saw (picks equal to the recorded best), beside the trivial pickers on the same rows:
+    nested sets (ours) hold out the runs beyond the largest size; --independent sets are scored on
+    the runs of the other sets."""
     with user_errors():
         import time
 
@@ -54,19 +64,34 @@ def train_command(
         algos = list(ALGOS) if algo == "all" else [algo]
         for a in algos:
             PaperConfig(algo=a)
-        with Store(Path(workspace) / "explorl.db") as store:
-            eps = sorted(store.episodes(dataset), key=lambda e: (e.seed is None, e.seed, e.id))
-            if not eps:
-                raise ConfigError(f"--dataset: {dataset!r} is not in {store.path}")
-            runs = [store.decisions(e.id) for e in eps]
         try:
-            ns = [int(x) for x in sizes.split(",") if x.strip()] or [len(runs)]
+            ns = [int(x) for x in sizes.split(",") if x.strip()]
         except ValueError:
             raise ConfigError(f"--sizes: expected e.g. 5,10,15,20, got {sizes!r}") from None
-        if max(ns) > len(runs) or min(ns) < 1:
-            raise ConfigError(f"--sizes: {dataset} has {len(runs)} runs")
-        held = runs[max(ns) :]
-        test = transitions_from_runs(held) if held and any(len(r) for r in held) else None
+        if independent and not ns:
+            raise ConfigError("--independent needs --sizes (the sets DATASET/N to train on)")
+
+        def load(name: str, store: Store) -> list:
+            eps = sorted(store.episodes(name), key=lambda e: (e.seed is None, e.seed, e.id))
+            if not eps:
+                raise ConfigError(f"--dataset: {name!r} is not in {store.path}")
+            return [store.decisions(e.id) for e in eps]
+
+        with Store(Path(workspace) / "explorl.db") as store:
+            if independent:
+                sets = {n: load(f"{dataset}/{n}", store) for n in ns}
+            else:
+                runs = load(dataset, store)
+                ns = ns or [len(runs)]
+                if max(ns) > len(runs) or min(ns) < 1:
+                    raise ConfigError(f"--sizes: {dataset} has {len(runs)} runs")
+                sets = {n: runs[:n] for n in ns}
+
+        def unseen(n: int) -> Any:
+            held = [r for m in ns if m != n for r in sets[m]] if independent else runs[max(ns) :]
+            return transitions_from_runs(held) if held and any(len(r) for r in held) else None
+
+        tests = {n: unseen(n) for n in ns}
         folder = out if out is not None else Path(workspace) / "models" / dataset.replace("/", "_")
         rows: list[tuple[str, ...]] = []
         for a in algos:
@@ -74,23 +99,28 @@ def train_command(
             for n in ns:
                 t0 = time.process_time()
                 res = train_paper(
-                    transitions_from_runs(runs[:n]), PaperConfig(algo=a, epochs=epochs, seed=seed)
+                    transitions_from_runs(sets[n]), PaperConfig(algo=a, epochs=epochs, seed=seed)
                 )
                 cpu = time.process_time() - t0
-                digest = save_model(res, folder / f"{a}_{n}.pt", {"dataset": dataset, "runs": n})
+                name = f"{dataset}/{n}" if independent else dataset
+                digest = save_model(res, folder / f"{a}_{n}.pt", {"dataset": name, "runs": len(sets[n])})
                 curves[f"{n} runs"] = res.losses
+                test = tests[n]
                 acc = "-" if test is None else f"{100 * accuracy(res.net, test):.1f} %"
                 rows.append(
                     (a, str(n), str(res.rows), f"{cpu:.1f} s", f"{res.losses[-1]:.3f}", acc, digest[:12])
                 )
             plot_losses(curves, folder / f"loss_{a}.png", title=f"{a} on {dataset}")
-        rows += [(*r, "") for r in baseline_rows(baseline_accuracies(test) if test is not None else None)]
+        for n in ns if independent else ns[-1:]:  # nested sets share one held-out set
+            base = baseline_accuracies(tests[n]) if tests[n] is not None else None
+            rows += [(r[0], str(n) if independent else "-", *r[2:], "") for r in baseline_rows(base)]
+        layout = "independent sets DATASET/N" if independent else "the first N runs; the rest held out"
         print_table(
-            f"offline training on {dataset} ({len(held)} runs held out)",
+            f"offline training on {dataset} ({layout})",
             ["algo", "runs", "rows", "CPU", "final loss", "held-out accuracy", "sha256"],
             rows,
         )
-        if test is not None:
+        if any(t is not None for t in tests.values()):
             console.print(IMITATION_NOTE)
         console.print(f"models and loss plots in {folder}")
 
