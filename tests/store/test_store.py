@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import sqlite3
+from dataclasses import replace
 
 import pytest
 from typer.testing import CliRunner
@@ -40,7 +41,9 @@ def test_store_round_trip(tmp_path) -> None:
         )
         back = store.decisions(ep)
         assert len(back) == 2
-        assert back[0] == _decision()  # every field, heading through the quaternion
+        # every field, the heading through the quaternion, which the read row also keeps as recorded
+        assert replace(back[0], quat=None) == _decision()
+        assert back[0].quat == pytest.approx(_decision().quaternion)
         (e,) = store.episodes("aws_house/2")
         assert e.completed is True and e.exploration_time == 500.0 and e.seed == 3 and e.config_hash
         assert store.datasets() == {"aws_house/2": 1}
@@ -168,3 +171,24 @@ def test_collect_stats_export_from_the_command_line(tmp_path) -> None:
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["dataset", "import", str(tmp_path / "missing"), "-w", ws])
     assert r.exit_code == 2 and "not a folder" in r.output
+
+
+def test_an_imported_row_goes_through_the_store_byte_for_byte(tmp_path) -> None:
+    """qx, qy of the recorded quaternion are kept (the original writes its own floats there), so an
+    original line read, stored and written back is the same line."""
+    cents = [[1.1, -2.3], [0.7, 4.05]] + [[0.0, 0.0]] * 8
+    utils = [[1234.5], [99.25]] + [[0]] * 8
+    line = ";".join(
+        [
+            "[1.25, -0.5]",
+            "[0.0012, -0.0034, 0.29552020666133955, 0.955336489125606]",
+            str(cents),
+            str(utils),
+            "[0.7, 4.05]",
+        ]
+    )
+    row = parse_row(line, "f:1")
+    with Store(tmp_path / "s.db") as store:
+        ep = store.add_episode(world="w", selector="imported", seed=0, dataset="d/1", decisions=[row])
+        back = store.decisions(ep)
+    assert format_row(back[0]) == line

@@ -78,10 +78,14 @@ class DecisionRow:
     """'reached' | 'aborted' | 'cancelled' | 'replaced' | 'unfinished' | None (imported)"""
     travel_s: float | None = None
     new_area_m2: float | None = None
+    quat: tuple[float, float, float, float] | None = None
+    """the recorded orientation (qx, qy, qz, qw) as read (an imported CSV, the store); None: from yaw"""
 
     @property
     def quaternion(self) -> tuple[float, float, float, float]:
-        """(qx, qy, qz, qw) of the planar heading."""
+        """(qx, qy, qz, qw): the recorded one if any, else that of the planar heading."""
+        if self.quat is not None:
+            return self.quat
         return 0.0, 0.0, math.sin(self.yaw / 2), math.cos(self.yaw / 2)
 
     @property
@@ -214,12 +218,12 @@ class Store:
 
     def decisions(self, episode_id: int) -> list[DecisionRow]:
         rows = self._db.execute(
-            "SELECT id, t, x, y, qz, qw, chosen, outcome, travel_s, new_area_m2 FROM decisions"
+            "SELECT id, t, x, y, qx, qy, qz, qw, chosen, outcome, travel_s, new_area_m2 FROM decisions"
             " WHERE episode_id = ? ORDER BY k",
             (episode_id,),
         ).fetchall()
         out = []
-        for did, t, x, y, qz, qw, chosen, outcome, travel, area in rows:
+        for did, t, x, y, qx, qy, qz, qw, chosen, outcome, travel, area in rows:
             cands = self._db.execute(
                 "SELECT x, y, utility, gain, novelty, path_length FROM candidates WHERE decision_id = ?"
                 " ORDER BY idx",
@@ -236,6 +240,7 @@ class Store:
                     outcome,
                     travel,
                     area,
+                    (qx, qy, qz, qw),
                 )
             )
         return out

@@ -50,7 +50,7 @@ def parse_row(line: str, where: str) -> DecisionRow:
     except (ValueError, SyntaxError) as exc:
         raise DatasetFormatError(f"{where}: not a Python literal list ({exc.__class__.__name__})") from None
     x, y = _floats(pos, 2, "position", where)
-    _, _, qz, qw = _floats(quat, 4, "quaternion", where)
+    qx, qy, qz, qw = _floats(quat, 4, "quaternion", where)
     if not isinstance(cents, list) or not isinstance(utils, list) or len(cents) != len(utils):
         raise DatasetFormatError(f"{where}: centroids and utilities must be lists of the same length")
     if len(cents) != SLOTS:
@@ -69,7 +69,7 @@ def parse_row(line: str, where: str) -> DecisionRow:
     if math.hypot(cands[chosen].x - bx, cands[chosen].y - by) > 1e-6:
         raise DatasetFormatError(f"{where}: the best centroid [{bx}, {by}] is not one of the centroids")
     yaw = 2.0 * math.atan2(qz, qw)
-    return DecisionRow(0.0, x, y, yaw, tuple(cands), chosen)
+    return DecisionRow(0.0, x, y, yaw, tuple(cands), chosen, quat=(qx, qy, qz, qw))
 
 
 def read_file(path: str | Path) -> list[DecisionRow]:
