@@ -180,3 +180,24 @@ def test_policy_config_refuses_bad_values(bad: dict) -> None:
 
     with pytest.raises(ConfigError):
         PolicyConfig(**bad)
+
+
+def test_candidate_sets_mean_shift_components_and_their_union() -> None:
+    from explorl.core.errors import ConfigError
+    from explorl.ros.explorer import ExploreParams
+    from explorl.sim.episode import EpisodeConfig
+
+    g = _room_with_unknown_strip()
+    g.data[1:8, 20:30] = CellState.UNKNOWN  # a second frontier, along the bottom wall
+    cm = build_costmap(g, None, CostmapConfig())
+    planner = Planner(cm)
+    planner.from_robot(0.5, 0.0)
+    n = {
+        k: len(find_candidates(g, Pose2(0.5, 0.0, 0.0), cm, planner, k).clusters)
+        for k in ("mean_shift", "components", "union")
+    }
+    assert n["union"] == n["mean_shift"] + n["components"] and min(n.values()) >= 1, n
+    with pytest.raises(ConfigError, match="candidates"):
+        EpisodeConfig(candidates="voronoi")
+    with pytest.raises(ConfigError, match="candidates"):
+        ExploreParams(candidates="voronoi")

@@ -98,6 +98,13 @@ def explore(
     jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
+    candidates: Annotated[
+        str,
+        typer.Option(
+            help="candidate sets, comma-separated: own (each selector's), mean_shift, components, union; "
+            "every selector runs on each (named 'selector [set]')"
+        ),
+    ] = "own",
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
@@ -132,7 +139,7 @@ def explore(
             run_many,
             summarise,
         )
-        from explorl.cli.common import console, parse_start
+        from explorl.cli.common import console, parse_candidates, parse_start
         from explorl.core.errors import ConfigError
         from explorl.core.fileio import atomic_write_text
         from explorl.cycle.registry import builtin_names, make_selector
@@ -140,6 +147,7 @@ def explore(
         from explorl.world.registry import load_world
 
         start_pose = parse_start(start)
+        cand_sets = parse_candidates(candidates)
 
         def spec_for(w: str, k: int) -> str:
             if w == HELDOUT:
@@ -166,12 +174,15 @@ def explore(
                 start=start_pose,
                 perfect_slam=perfect_slam,
                 detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
+                candidates=cs,
             )
             for w in world_names
             for s in sel_names
+            for cs in cand_sets
             for k in _seeds(seeds)
         ]
-        world_set = [w for w in world_names for _ in sel_names for _ in _seeds(seeds)]
+        world_set = [w for w in world_names for _ in sel_names for _ in cand_sets for _ in _seeds(seeds)]
+        set_of = [cs for _ in world_names for _ in sel_names for cs in cand_sets for _ in _seeds(seeds)]
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
         lines: list[str] = []
         with sim_progress("[bold]episodes", counts=True) as progress:
@@ -182,8 +193,10 @@ def explore(
                 progress.advance(task)
 
             results = run_many(configs, jobs=jobs or None, on_done=done)
-        for m, w in zip(results, world_set, strict=True):
+        for m, w, cs in zip(results, world_set, set_of, strict=True):
             m["world_spec"], m["world"] = m["world"], w
+            if cs is not None:  # an explicit candidate set, not the selector's own
+                m["selector"] = f"{m['selector']} [{cs}]"
         summary = summarise(results)
         print_table(
             f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'})",

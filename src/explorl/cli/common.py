@@ -45,6 +45,22 @@ BudgetOpt = Annotated[
 ]
 
 
+def parse_candidates(text: str) -> list[str | None]:
+    """``--candidates own,components,...`` -> [None (the selector's own), 'components', ...]."""
+    from explorl.core.errors import ConfigError
+    from explorl.decision.candidates import CANDIDATE_SETS
+
+    out: list[str | None] = []
+    for part in (p.strip() for p in text.split(",")):
+        if part in ("", "own"):
+            out.append(None)
+        elif part in CANDIDATE_SETS:
+            out.append(part)
+        else:
+            raise ConfigError(f"--candidates: {part!r} is not own, {', '.join(CANDIDATE_SETS)}")
+    return out or [None]
+
+
 def parse_start(text: str) -> tuple[float, float, float] | None:
     """``--start X,Y[,YAW]`` -> (x, y, yaw), None for ''; ConfigError naming the option otherwise."""
     import math

@@ -18,6 +18,7 @@ from explorl.cli.common import (
     StartOpt,
     WorkspaceOpt,
     console,
+    parse_candidates,
     parse_start,
     print_table,
     sim_progress,
@@ -41,6 +42,13 @@ def explore_command(
     ] = None,
     gif: Annotated[bool, typer.Option("--gif", help="write an animation (one frame per 5 s)")] = False,
     detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
+    candidates: Annotated[
+        str,
+        typer.Option(
+            help="candidate set: own (the selector's), mean_shift (the original's centroids), components "
+            "(explore_lite's frontier components) or union"
+        ),
+    ] = "own",
     parity: Annotated[
         bool, typer.Option("--parity", help="the original's quirks: |x|+|y|<0.1 filter, 2nd-best retry")
     ] = False,
@@ -66,6 +74,7 @@ def explore_command(
             perfect_slam=perfect_slam,
             decide_every_s=decide_every,
             detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
+            candidates=parse_candidates(candidates)[0],
             parity=parity,
         )
         w = prepare_world(cfg, load_world(world, seed=seed, workspace=workspace))

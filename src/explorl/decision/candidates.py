@@ -32,6 +32,10 @@ from explorl.navigation.costmap import INSCRIBED, Costmap
 from explorl.navigation.planner import Planner, path_length
 from explorl.world.gridmap import GridMap
 
+CANDIDATE_SETS = ("mean_shift", "components", "union")
+"""how frontier cells become candidates: the original's mean-shift centroids (1.5 m bandwidth),
+explore_lite's 8-connected frontier components, or both sets together"""
+
 
 @dataclass(frozen=True)
 class FrontierConfig:
@@ -87,6 +91,8 @@ def find_candidates(
         pts = np.vstack([pts, detector_points])
     if clustering == "components":
         clusters = connected_frontiers(grid, c.min_cluster_cells)
+    elif clustering == "union":
+        clusters = mean_shift(pts, c.bandwidth_m) + connected_frontiers(grid, c.min_cluster_cells)
     else:
         clusters = mean_shift(pts, c.bandwidth_m)
     dropped = {"small": 0, "near_robot": 0, "cost": 0, "gain": 0, "unreachable": 0, "blacklisted": 0}

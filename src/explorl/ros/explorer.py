@@ -21,7 +21,7 @@ from explorl.cycle.executor import Outcome
 from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats
 from explorl.cycle.registry import make_selector
 from explorl.decision.base import Choice, DecisionContext, FrontierSelector
-from explorl.decision.candidates import CandidateSet, FrontierConfig
+from explorl.decision.candidates import CANDIDATE_SETS, CandidateSet, FrontierConfig
 from explorl.navigation.costmap import CostmapConfig
 from explorl.world.gridmap import GridMap
 
@@ -32,6 +32,8 @@ class ExploreParams:
     server, the CLI takes ``--name`` (same names, same defaults)."""
 
     selector: str = "nearest"
+    candidates: str = ""
+    """candidate set: '' (the selector's own), 'mean_shift', 'components' or 'union'"""
     map_topic: str = "/map"
     pose_source: str = "tf"
     """'tf' (global_frame -> robot_frame) or 'odom' (``odom_topic``, taken as the map frame)"""
@@ -62,6 +64,8 @@ class ExploreParams:
     """write a JSON summary here when the node stops ('' for none)"""
 
     def __post_init__(self) -> None:
+        if self.candidates and self.candidates not in CANDIDATE_SETS:
+            raise ConfigError(f"candidates: {self.candidates!r} is not '', {', '.join(CANDIDATE_SETS)}")
         if self.pose_source not in ("tf", "odom"):
             raise ConfigError(f"pose_source: {self.pose_source!r} is not 'tf' or 'odom'")
         for name in ("decide_period_s", "goal_timeout_s", "server_timeout_s", "retry_radius_m"):
@@ -137,7 +141,7 @@ class Explorer:
             ),
             frontiers,
             costmap,
-            self.selector.clustering,
+            params.candidates or self.selector.clustering,
         )
         self.last: Decision | None = None
 

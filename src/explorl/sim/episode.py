@@ -116,12 +116,13 @@ def episode_steps(
     selector = selector or make_selector(cfg.selector)
     plant = Plant(cfg, world)
     slam, nav = plant.slam, cfg.navigation
+    clustering = cfg.candidates or selector.clustering
     policy = ExplorationPolicy(
         cfg.policy,
         cfg.frontiers,
         cfg.costmap,
-        selector.clustering,
-        use_grid="grid" in cfg.detectors or selector.clustering == "components",
+        clustering,
+        use_grid="grid" in cfg.detectors or clustering == "components",
         origin_filter=cfg.parity,
         escape_m=nav.escape_m,
         clearing_escape_m=nav.clearing_escape_m,

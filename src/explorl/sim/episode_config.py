@@ -17,7 +17,7 @@ from explorl.core.config import (
 from explorl.core.errors import ConfigError
 from explorl.cycle.executor import NavigationConfig
 from explorl.cycle.policy import PolicyConfig
-from explorl.decision.candidates import FrontierConfig
+from explorl.decision.candidates import CANDIDATE_SETS, FrontierConfig
 from explorl.navigation.costmap import CostmapConfig
 from explorl.navigation.follower import FollowerConfig
 
@@ -59,6 +59,10 @@ class EpisodeConfig:
     decide_every_s: float | None = None
     """re-decide at this period even while driving [s]; None = blocking goals, as the original"""
     coverage_every_s: float = 1.0
+    candidates: str | None = None
+    """the candidate set every decision chooses from: None = the selector's own (its ``clustering``),
+    or 'mean_shift' (the original's centroids), 'components' (explore_lite's frontier components),
+    'union' (both)"""
     detectors: tuple[str, ...] = ("grid",)
     """frontier detectors: 'grid' and/or 'rrt' (global + local RRT, points of the last
     ``detector_window_s`` clustered with the grid's)"""
@@ -98,6 +102,8 @@ class EpisodeConfig:
             )
         if self.start is not None and (len(self.start) != 3 or not all(math.isfinite(v) for v in self.start)):
             raise ConfigError(f"start: must be three finite numbers x, y, yaw, got {self.start!r}")
+        if self.candidates is not None and self.candidates not in CANDIDATE_SETS:
+            raise ConfigError(f"candidates: {self.candidates!r} is not one of {', '.join(CANDIDATE_SETS)}")
         bad = [d for d in self.detectors if d not in ("grid", "rrt")]
         if bad or not self.detectors:
             raise ConfigError(
