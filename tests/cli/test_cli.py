@@ -150,11 +150,12 @@ def test_bench_explore_small(tmp_path):
 
 def test_bench_explore_runs_every_selector_on_each_candidate_set(tmp_path):
     args = ["bench", "explore", "--worlds", "maze:2", "--selectors", "nearest", "--seeds", "0", "--jobs", "1"]
-    r = runner.invoke(app, [*args, "--candidates", "own,components", "--budget", "60", "--out", str(tmp_path)])
+    r = runner.invoke(
+        app, [*args, "--candidates", "own,components", "--budget", "60", "--out", str(tmp_path)]
+    )  # noqa: E501
     assert r.exit_code == 0, r.output
-    names = {json.loads(x)["selector"] for x in (tmp_path / "results.jsonl").read_text().splitlines()}
     summary = json.loads((tmp_path / "summary.json").read_text())["summary"]
-    assert {s["selector"] for s in summary} == {"nearest", "nearest [components]"}, (names, summary)
+    assert {s["selector"] for s in summary} == {"nearest", "nearest [components]"}, summary
     r = runner.invoke(app, [*args, "--candidates", "voronoi", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and "--candidates" in r.output
 
