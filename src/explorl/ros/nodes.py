@@ -292,7 +292,8 @@ def run_explore_node(argv: list[str]) -> int:
         rospy.logfatal(f"explorl ros explore: {exc}")
         return 2
     state: dict[str, Any] = {
-        "grid": None, "map_t": -math.inf, "odom_pose": None, "scan": None, "markers": 0, "goal_end_t": None
+        "grid": None, "map_t": -math.inf, "odom_pose": None, "scan": None, "scan_t": -math.inf,
+        "markers": 0, "goal_end_t": None,
     }  # fmt: skip
 
     def on_map(msg: Any) -> None:
@@ -320,7 +321,12 @@ def run_explore_node(argv: list[str]) -> int:
             rospy.logerr(f"{params.odom_topic}: message dropped: {exc}")
 
     def on_scan(msg: Any) -> None:
+        if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_increment)):
+            explorer.stats.bad_messages += 1
+            rospy.logerr(f"{params.scan_topic}: message dropped: scan angles not finite")
+            return
         state["scan"] = (msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, msg.ranges)
+        state["scan_t"] = msg.header.stamp.to_sec()
 
     rospy.Subscriber(params.map_topic, OccupancyGrid, on_map, queue_size=1)
     if params.scan_topic:
@@ -371,6 +377,10 @@ def run_explore_node(argv: list[str]) -> int:
         return 0
 
 
+SCAN_MAX_AGE_S = 1.0
+"""a scan older than this is not used as the obstacle layer (it was taken somewhere else)"""
+
+
 def _server_ready(client: Any) -> bool:
     """The action server has sent a status and listens to our goals (actionlib's own test, without
     its ROS-time timeout, which never expires when /use_sim_time is set and no /clock runs)."""
@@ -391,7 +401,7 @@ def _explore_loop(
     from actionlib_msgs.msg import GoalStatus
     from move_base_msgs.msg import MoveBaseGoal
 
-    from explorl.ros.convert import BadMessage, exploration_markers, scan_points
+    from explorl.ros.convert import exploration_markers, scan_points
 
     t_wait = time.monotonic()
     while not rospy.is_shutdown() and not _server_ready(client):
@@ -414,13 +424,9 @@ def _explore_loop(
             continue
         state["goal_end_t"] = None
         obstacles = None
-        if state["scan"] is not None:
-            try:
-                a0, inc, r_min, r_max, ranges = state["scan"]
-                obstacles = scan_points(a0, inc, r_min, r_max, ranges, pose)
-            except BadMessage as exc:
-                explorer.stats.bad_messages += 1
-                rospy.logerr(f"{params.scan_topic}: message dropped: {exc}")
+        if state["scan"] is not None and rospy.get_time() - state["scan_t"] <= SCAN_MAX_AGE_S:
+            a0, inc, r_min, r_max, ranges = state["scan"]  # checked on receipt
+            obstacles = scan_points(a0, inc, r_min, r_max, ranges, pose)
         d = explorer.decide(grid, pose, rospy.get_time(), obstacles)
         specs = exploration_markers(
             np.zeros((0, 2)) if d is None else d.candidates.frontier_xy,
