@@ -152,7 +152,7 @@ def test_bench_explore_runs_every_selector_on_each_candidate_set(tmp_path):
     args = ["bench", "explore", "--worlds", "maze:2", "--selectors", "nearest", "--seeds", "0", "--jobs", "1"]
     r = runner.invoke(
         app, [*args, "--candidates", "own,components", "--budget", "60", "--out", str(tmp_path)]
-    )  # noqa: E501
+    )
     assert r.exit_code == 0, r.output
     summary = json.loads((tmp_path / "summary.json").read_text())["summary"]
     assert {s["selector"] for s in summary} == {"nearest", "nearest [components]"}, summary
