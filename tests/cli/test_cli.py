@@ -203,3 +203,26 @@ def test_start_and_budget_on_explore_experiment_and_bench(tmp_path):
     ):
         r = runner.invoke(app, cmd)
         assert r.exit_code == 2 and "start" in r.output, (cmd, r.output)
+
+
+def test_errors_print_literally_names_stay_in_the_workspace_and_failed_episodes_exit_1(tmp_path):
+    ws = str(tmp_path / "ws")
+    # a file name with Rich markup in it is printed as it is, in one line, exit 2
+    r = runner.invoke(app, ["explore", "--world", "x[/bold].yaml", "-w", ws])
+    assert r.exit_code == 2 and "x[/bold].yaml" in r.output and "Traceback" not in r.output
+    # a map name that would leave the workspace is refused before anything is written
+    r = runner.invoke(app, ["maps", "export", "house:3", "--out", str(tmp_path / "m")])
+    assert r.exit_code == 0, r.output
+    yaml_path = str(tmp_path / "m" / "map.yaml")
+    r = runner.invoke(app, ["maps", "import", yaml_path, "--name", "../../evil", "-w", ws])
+    assert r.exit_code == 2 and "map name" in r.output
+    assert not (tmp_path / "ws" / "maps.json").exists()
+    r = runner.invoke(app, ["experiment", "--world", "maze:2", "--name", "..", "--rounds", "1", "-w", ws])
+    assert r.exit_code == 2 and "experiment name" in r.output
+    # episodes that fail are stored with their traceback, and the command exits 1 after the report
+    r = runner.invoke(
+        app,
+        ["experiment", "--world", "maze:2", "--selectors", "nearest", "--rounds", "1", "--first-seed", "-5",
+         "--budget", "30", "--workers", "1", "-w", ws],
+    )  # fmt: skip
+    assert r.exit_code == 1 and "1 of 1 episodes failed" in r.output, r.output

@@ -14,6 +14,7 @@ import typer
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
 
 from explorl.core.errors import ExplorlError
 from explorl.core.fileio import atomic_write_text
@@ -96,7 +97,8 @@ def user_errors() -> Iterator[None]:
     try:
         yield
     except ExplorlError as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        # the message is printed literally: file names and values may hold '[...]'
+        err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
 
 

@@ -105,6 +105,7 @@ def experiment_command(
     same command resumes an interrupted experiment without repeating work. Writes a report (Markdown,
     PNGs, HTML) to WORKSPACE/experiments/NAME."""
     with user_errors():
+        from explorl.core.fileio import slug
         from explorl.core.types import Pose2
         from explorl.cycle.registry import make_selector
         from explorl.experiments.report import STATS_HEADER, write_report
@@ -122,7 +123,7 @@ def experiment_command(
         if not name:
             key = f"{sels}{rr}{first_seed}{seeds}{perfect_slam}{budget}"
             key += f"{start_pose}" if start_pose else ""  # names made before --start stay the same
-            name = (
+            name = slug(
                 f"{world.replace(':', '_').replace('/', '_')}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
             )
         from explorl.cli.bench import _seeds
@@ -145,6 +146,17 @@ def experiment_command(
         )
         print_table(f"{name} ({world})", STATS_HEADER, [s.row() for s in stats])
         console.print(f"report: {md} and {html}")
+        failed = sum(1 for e in episodes if e.metrics.get("failed"))
+        if failed:
+            from explorl.cli.common import err_console
+
+            err_console.print(
+                f"error: {failed} of {len(episodes)} episodes failed (tracebacks in the store and the "
+                "report); the finished ones are stored, rerun to retry the failed",
+                markup=False,
+                highlight=False,
+            )
+            raise typer.Exit(code=1)
 
 
 def reproduce_command(

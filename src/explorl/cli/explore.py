@@ -57,7 +57,7 @@ def explore_command(
 ) -> None:
     """Explore WORLD with SELECTOR until no frontier is left or the budget runs out."""
     with user_errors():
-        from explorl.core.fileio import atomic_write_text
+        from explorl.core.fileio import atomic_write_text, slug
         from explorl.cycle.registry import make_selector
         from explorl.sim.episode import EpisodeConfig, Frame, prepare_world, run_episode
         from explorl.viz.render import render_exploration_frame, save_gif, save_png
@@ -87,7 +87,7 @@ def explore_command(
         )
         # a dqn:PATH selector names its model file, not the path: no '/' in the folder name
         sel_tag = re.sub(r"[^A-Za-z0-9_.:-]+", "_", sel_name_for_folder(selector))
-        folder = out if out is not None else Path(workspace) / "explore" / f"{w.name}_{sel_tag}_{seed}"
+        folder = out if out is not None else Path(workspace) / "explore" / slug(f"{w.name}_{sel_tag}_{seed}")
         frames = []
         trail: list[tuple[float, float]] = []
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from explorl.core.errors import ConfigError
-from explorl.core.fileio import atomic_write_bytes
+from explorl.core.fileio import atomic_write_bytes, check_name
 from explorl.sim.episode import EpisodeConfig
 from explorl.store.db import Store, config_hash
 
@@ -46,8 +46,7 @@ class ExperimentSpec:
             raise ConfigError(f"seeds: {len(self.seed_list)} seeds for a set of {max(self.rounds)} rounds")
         if len(set(self.seed_list)) != len(self.seed_list):
             raise ConfigError("seeds: repeated seed")
-        if not self.name or "/" in self.name:
-            raise ConfigError(f"experiment name: {self.name!r} must be non-empty without '/'")
+        check_name(self.name, "experiment name")
         if not self.selectors:
             raise ConfigError("selectors: give at least one")
         if not self.rounds or min(self.rounds) < 1:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from explorl.core.errors import ExplorlError
-from explorl.core.fileio import atomic_write_text
+from explorl.core.fileio import atomic_write_text, check_name
 from explorl.core.types import Pose2
 from explorl.world.generators import GENERATORS, generate
 from explorl.world.layouts import BUILTIN_LAYOUTS
@@ -48,6 +48,7 @@ def read_registry(workspace: str | Path) -> dict[str, RegisteredMap]:
 def register_map(workspace: str | Path, entry: RegisteredMap) -> None:
     """Add or replace a map in the workspace registry (atomic write)."""
     workspace = Path(workspace)
+    check_name(entry.name, "map name")
     reg = read_registry(workspace)
     if entry.name in BUILTIN_LAYOUTS or entry.name in GENERATORS:
         raise ExplorlError(f"map name {entry.name!r} is reserved for a built-in world or generator")
