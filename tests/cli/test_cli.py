@@ -226,3 +226,16 @@ def test_errors_print_literally_names_stay_in_the_workspace_and_failed_episodes_
          "--budget", "30", "--workers", "1", "-w", ws],
     )  # fmt: skip
     assert r.exit_code == 1 and "1 of 1 episodes failed" in r.output, r.output
+
+
+def test_ctrl_c_is_one_line_and_exit_130(capsys):
+    import pytest
+    import typer
+
+    from explorl.cli.common import user_errors
+
+    with pytest.raises(typer.Exit) as info:
+        with user_errors():
+            raise KeyboardInterrupt
+    assert info.value.exit_code == 130
+    assert "interrupted" in capsys.readouterr().err

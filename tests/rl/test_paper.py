@@ -104,6 +104,27 @@ def test_save_and_load_with_checksum(tmp_path) -> None:
     path.write_bytes(path.read_bytes()[:-1] + b"x")
     with pytest.raises(ExplorlError, match="checksum mismatch"):
         load_model(path)
+    # flipped bytes without their checksum file are refused too, unless the user says to trust them
+    sums = tmp_path / "m.pt.sha256"
+    sums.unlink()
+    with pytest.raises(ExplorlError, match="no checksum file"):
+        load_model(path)
+    sums.mkdir()  # a directory, or an empty file, where the checksum should be: one line, no traceback
+    with pytest.raises(ExplorlError, match="checksum"):
+        load_model(path)
+    sums.rmdir()
+    sums.write_text("")
+    with pytest.raises(ExplorlError, match="checksum mismatch"):
+        load_model(path)
+    # a pickle payload with a valid checksum is refused by weights_only, never executed
+    import hashlib
+    import pickle
+
+    evil = tmp_path / "evil.pt"
+    evil.write_bytes(pickle.dumps(print))
+    (tmp_path / "evil.pt.sha256").write_text(hashlib.sha256(evil.read_bytes()).hexdigest() + "  evil.pt\n")
+    with pytest.raises(ExplorlError, match="not an explorl DQN model"):
+        load_model(evil)
 
 
 def test_bad_config() -> None:

@@ -100,6 +100,11 @@ def user_errors() -> Iterator[None]:
         # the message is printed literally: file names and values may hold '[...]'
         err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), highlight=False, soft_wrap=True)
         raise typer.Exit(code=2) from None
+    except KeyboardInterrupt:
+        err_console.print(
+            "interrupted: what finished is stored; the same command resumes", markup=False, highlight=False
+        )
+        raise typer.Exit(code=130) from None
 
 
 def print_table(title: str, columns: list[str], rows: Sequence[Sequence[str]]) -> None:

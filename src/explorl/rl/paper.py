@@ -316,20 +316,36 @@ def write_model_blob(blob: dict, path: str | Path) -> str:
 
 
 def read_model_blob(path: str | Path) -> dict:
-    """The saved model's dict, after checking the sha256 file beside it when there is one."""
+    """The saved model's dict, after checking the sha256 file beside it (required: a model without
+    one is refused unless ``EXPLORL_TRUST_UNVERIFIED=1``); loaded with ``weights_only=True``, so a
+    pickle payload is refused, never run."""
+    import io
+    import os
+    import pickle
+
     path = Path(path)
     try:
         payload = path.read_bytes()
     except OSError as exc:
         raise ExplorlError(f"{path}: cannot read the model ({exc.strerror})") from None
     sums = Path(str(path) + ".sha256")
-    if sums.exists() and sums.read_text().split()[0] != hashlib.sha256(payload).hexdigest():
-        raise ExplorlError(f"{path}: checksum mismatch with {sums.name}")
-    import io
+    if not sums.exists():
+        if os.environ.get("EXPLORL_TRUST_UNVERIFIED") != "1":
+            raise ExplorlError(
+                f"{path}: no checksum file {sums.name} beside it; refusing unverified weights "
+                "(EXPLORL_TRUST_UNVERIFIED=1 loads them anyway)"
+            )
+    else:
+        try:
+            recorded = sums.read_text().split()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ExplorlError(f"{sums}: cannot read the checksum ({exc.__class__.__name__})") from None
+        if not recorded or recorded[0] != hashlib.sha256(payload).hexdigest():
+            raise ExplorlError(f"{path}: checksum mismatch with {sums.name}")
 
     try:
         blob = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
-    except (RuntimeError, ValueError, EOFError) as exc:
+    except (RuntimeError, ValueError, EOFError, pickle.UnpicklingError) as exc:
         raise ExplorlError(f"{path}: not an explorl DQN model ({exc.__class__.__name__})") from None
     if not isinstance(blob, dict):
         raise ExplorlError(f"{path}: not an explorl DQN model")
