@@ -125,7 +125,6 @@ def explore(
     house:SEED (seed k explores house:k)."""
     with user_errors():
         import json
-        import re
 
         import numpy as np
 
@@ -141,7 +140,7 @@ def explore(
         )
         from explorl.cli.common import console, parse_candidates, parse_start
         from explorl.core.errors import ConfigError
-        from explorl.core.fileio import atomic_write_text
+        from explorl.core.fileio import atomic_write_text, slug
         from explorl.cycle.registry import builtin_names, make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
@@ -262,10 +261,10 @@ def explore(
                         curves.setdefault(m["selector"], []).append(
                             (np.array(cc["t"]), np.array(cc["coverage"]))
                         )
-                budget = max(m["budget"] for m in results if m["world"] == w)
-                slug = re.sub(r"[^A-Za-z0-9_.-]+", "_", w.removesuffix(".yaml")).strip("_.")
+                longest = max(m["budget"] for m in results if m["world"] == w)
+                name = slug(w.removesuffix(".yaml")).strip("_.")
                 plot_coverage(
-                    curves, folder / f"coverage_{slug}.png", title=f"{w}, seeds {seeds}", budget_s=budget
+                    curves, folder / f"coverage_{name}.png", title=f"{w}, seeds {seeds}", budget_s=longest
                 )
         except Exception as exc:  # plots are a bonus; the figures are printed and written above
             console.print(f"(no coverage plot: {exc})")
