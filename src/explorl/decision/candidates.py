@@ -104,6 +104,16 @@ def find_candidates(
     reach = planner.cost_to(centres)
     out: list[Candidate] = []
     black: list[Candidate] = []
+
+    def move_to(k: int, xy: tuple[float, float]) -> tuple[float, float]:
+        """Candidate ``k`` stands at ``xy`` instead of its cluster's mean: its figures follow."""
+        centres[k] = xy
+        at = centres[k : k + 1]
+        gains[k] = information_gain(grid, at, c.gain_radius_m)[0]
+        nov[k] = novelty(grid, at, c.novelty_radius_m)[0]
+        reach[k] = planner.cost_to(at)[0]
+        return xy
+
     for k, cl in enumerate(clusters):
         x, y = float(cl.centre[0]), float(cl.centre[1])
         if origin_filter and abs(x) + abs(y) < 0.1:
@@ -120,11 +130,7 @@ def find_candidates(
             if moved is None:
                 dropped["cost"] += 1
                 continue
-            x, y = moved
-            centres[k] = moved
-            gains[k] = information_gain(grid, centres[k : k + 1], c.gain_radius_m)[0]
-            nov[k] = novelty(grid, centres[k : k + 1], c.novelty_radius_m)[0]
-            reach[k] = planner.cost_to(centres[k : k + 1])[0]
+            x, y = move_to(k, moved)
         if gains[k] < c.min_gain_m2:
             # a spread-out cluster's mean can lie deep in mapped space (an L-shaped frontier round a
             # corner): the cluster still promises what its best member sees
@@ -132,11 +138,7 @@ def find_candidates(
             if moved is None:
                 dropped["gain"] += 1
                 continue
-            x, y = moved
-            centres[k] = moved
-            gains[k] = information_gain(grid, centres[k : k + 1], c.gain_radius_m)[0]
-            nov[k] = novelty(grid, centres[k : k + 1], c.novelty_radius_m)[0]
-            reach[k] = planner.cost_to(centres[k : k + 1])[0]
+            x, y = move_to(k, moved)
         if not np.isfinite(reach[k]):
             dropped["unreachable"] += 1
             continue
@@ -166,14 +168,9 @@ def _richest_member(
 ) -> tuple[float, float] | None:
     """The cluster's frontier cell below ``max_cost`` with the highest gain, if it reaches
     ``min_gain_m2`` (else None: the cluster promises nothing anywhere)."""
-    m = cluster.members
-    g = costmap.grid
-    ix, iy = g.world_to_cell(m[:, 0], m[:, 1])
-    ok = g.in_bounds(ix, iy)
-    ok[ok] = costmap.cost[iy[ok], ix[ok]] < c.max_cost
-    if not ok.any():
+    cand = _free_members(cluster, costmap, c.max_cost)
+    if not len(cand):
         return None
-    cand = m[ok]
     gains = information_gain(grid, cand, c.gain_radius_m)
     j = int(np.argmax(gains))
     if gains[j] < c.min_gain_m2:
@@ -183,13 +180,18 @@ def _richest_member(
 
 def _free_member(cluster: Cluster, costmap: Costmap, max_cost: int) -> tuple[float, float] | None:
     """The cluster's frontier cell nearest its centre whose cost is below ``max_cost``."""
+    cand = _free_members(cluster, costmap, max_cost)
+    if not len(cand):
+        return None
+    j = int(np.argmin(((cand - cluster.centre) ** 2).sum(1)))
+    return float(cand[j, 0]), float(cand[j, 1])
+
+
+def _free_members(cluster: Cluster, costmap: Costmap, max_cost: int) -> np.ndarray:
+    """The cluster's frontier cells [N, 2] on the costmap with a cost below ``max_cost``."""
     m = cluster.members
     g = costmap.grid
     ix, iy = g.world_to_cell(m[:, 0], m[:, 1])
     ok = g.in_bounds(ix, iy)
     ok[ok] = costmap.cost[iy[ok], ix[ok]] < max_cost
-    if not ok.any():
-        return None
-    cand = m[ok]
-    j = int(np.argmin(((cand - cluster.centre) ** 2).sum(1)))
-    return float(cand[j, 0]), float(cand[j, 1])
+    return m[ok]
