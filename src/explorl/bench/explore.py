@@ -26,6 +26,7 @@ __all__ = [
     "HELDOUT",
     "ORIGINAL_TIMES_S",
     "PAIRED_HEADER",
+    "SHORT_HEADER",
     "PairedDifference",
     "SelectorSummary",
     "heldout_world",
@@ -34,6 +35,7 @@ __all__ = [
     "run_many",
     "run_one",
     "run_one_with_records",
+    "short_rows",
     "summarise",
 ]
 
@@ -58,3 +60,28 @@ def heldout_world(seed: int) -> str:
 
     kinds = sorted(GENERATORS)
     return f"{kinds[seed % len(kinds)]}:{HELDOUT_FIRST_SEED + seed}"
+
+
+SHORT_HEADER = [
+    "world", "selector", "seed", "coverage_free", "time", "stop", "frontiers left", "beyond radius", "aborts",
+]  # fmt: skip
+"""columns of the table of runs that did not complete"""
+
+
+def short_rows(runs: list[dict[str, Any]]) -> list[tuple[str, ...]]:
+    """One row per run that did not complete: its closing state (stop reason, frontiers left, what
+    lies beyond the robot's radius, the aborts)."""
+    return [
+        (
+            m["world_spec"],
+            m["selector"],
+            str(m["seed"]),
+            f"{100 * m['coverage_free']:.1f} %",
+            f"{m['exploration_time']:.0f} / {m['budget']:.0f} s",
+            m["stop_reason"],
+            str(m["frontiers_left"]),
+            f"{m.get('beyond_radius_m2', 0.0):.1f} m²",
+            ", ".join(f"{k} {v}" for k, v in sorted(m["abort_reasons"].items())) or "-",
+        )
+        for m in runs
+    ]

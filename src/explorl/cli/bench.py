@@ -126,21 +126,21 @@ def explore(
     with user_errors():
         import json
 
-        import numpy as np
-
         from explorl.bench.explore import (
             HEADER,
             HELDOUT,
             ORIGINAL_TIMES_S,
             PAIRED_HEADER,
+            SHORT_HEADER,
             heldout_world,
             paired_differences,
             run_many,
+            short_rows,
             summarise,
         )
         from explorl.cli.common import console, parse_candidates, parse_start
         from explorl.core.errors import ConfigError
-        from explorl.core.fileio import atomic_write_text, slug
+        from explorl.core.fileio import atomic_write_text
         from explorl.cycle.registry import builtin_names, make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
@@ -164,6 +164,8 @@ def explore(
         if paired and paired not in sel_names and paired not in result_names.values():
             raise ConfigError(f"--paired: {paired!r} is not among --selectors")
         paired = result_names.get(paired, paired)
+        ks = _seeds(seeds)
+        runs = [(w, s, cs, k) for w in world_names for s in sel_names for cs in cand_sets for k in ks]
         configs = [
             EpisodeConfig(
                 world=spec_for(w, k),
@@ -175,13 +177,8 @@ def explore(
                 detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
                 candidates=cs,
             )
-            for w in world_names
-            for s in sel_names
-            for cs in cand_sets
-            for k in _seeds(seeds)
+            for w, s, cs, k in runs
         ]
-        world_set = [w for w in world_names for _ in sel_names for _ in cand_sets for _ in _seeds(seeds)]
-        set_of = [cs for _ in world_names for _ in sel_names for cs in cand_sets for _ in _seeds(seeds)]
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
         lines: list[str] = []
         with sim_progress("[bold]episodes", counts=True) as progress:
@@ -192,7 +189,7 @@ def explore(
                 progress.advance(task)
 
             results = run_many(configs, jobs=jobs or None, on_done=done)
-        for m, w, cs in zip(results, world_set, set_of, strict=True):
+        for m, (w, _, cs, _) in zip(results, runs, strict=True):
             m["world_spec"], m["world"] = m["world"], w
             if cs is not None:  # an explicit candidate set, not the selector's own
                 m["selector"] = f"{m['selector']} [{cs}]"
@@ -204,34 +201,8 @@ def explore(
         )
         short = [m for m in results if not m["completed"]]
         if short:
-            print_table(
-                f"{len(short)} of {len(results)} runs did not complete",
-                [
-                    "world",
-                    "selector",
-                    "seed",
-                    "coverage_free",
-                    "time",
-                    "stop",
-                    "frontiers left",
-                    "beyond radius",
-                    "aborts",
-                ],
-                [
-                    (
-                        m["world_spec"],
-                        m["selector"],
-                        str(m["seed"]),
-                        f"{100 * m['coverage_free']:.1f} %",
-                        f"{m['exploration_time']:.0f} / {m['budget']:.0f} s",
-                        m["stop_reason"],
-                        str(m["frontiers_left"]),
-                        f"{m.get('beyond_radius_m2', 0.0):.1f} m²",
-                        ", ".join(f"{k} {v}" for k, v in sorted(m["abort_reasons"].items())) or "-",
-                    )
-                    for m in short
-                ],
-            )
+            title = f"{len(short)} of {len(results)} runs did not complete"
+            print_table(title, SHORT_HEADER, short_rows(short))
         diffs = paired_differences(results, paired) if paired else []
         if diffs:
             print_table(
@@ -251,26 +222,30 @@ def explore(
             },
         )
         try:
-            from explorl.viz.plots import plot_coverage
-
-            for w in {m["world"] for m in results}:
-                curves: dict[str, list] = {}
-                for m in results:
-                    if m["world"] == w:
-                        cc = m["coverage_curve"]
-                        curves.setdefault(m["selector"], []).append(
-                            (np.array(cc["t"]), np.array(cc["coverage"]))
-                        )
-                longest = max(m["budget"] for m in results if m["world"] == w)
-                name = slug(w.removesuffix(".yaml")).strip("_.")
-                plot_coverage(
-                    curves, folder / f"coverage_{name}.png", title=f"{w}, seeds {seeds}", budget_s=longest
-                )
+            _plot_coverage(results, folder, seeds)
         except Exception as exc:  # plots are a bonus; the figures are printed and written above
             console.print(f"(no coverage plot: {exc})")
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+
+
+def _plot_coverage(results: list[dict], folder: Path, seeds: str) -> None:
+    """One coverage-over-time figure per world, a curve per selector and seed."""
+    import numpy as np
+
+    from explorl.core.fileio import slug
+    from explorl.viz.plots import plot_coverage
+
+    for w in {m["world"] for m in results}:
+        curves: dict[str, list] = {}
+        for m in results:
+            if m["world"] == w:
+                cc = m["coverage_curve"]
+                curves.setdefault(m["selector"], []).append((np.array(cc["t"]), np.array(cc["coverage"])))
+        longest = max(m["budget"] for m in results if m["world"] == w)
+        name = slug(w.removesuffix(".yaml")).strip("_.")
+        plot_coverage(curves, folder / f"coverage_{name}.png", title=f"{w}, seeds {seeds}", budget_s=longest)
 
 
 @app.command("experiment")

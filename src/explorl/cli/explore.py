@@ -7,7 +7,7 @@ import io
 import json
 import re
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -24,6 +24,10 @@ from explorl.cli.common import (
     sim_progress,
     user_errors,
 )
+
+if TYPE_CHECKING:
+    from explorl.sim.episode_metrics import EpisodeMetrics
+    from explorl.sim.episode_records import EpisodeResult
 
 
 def explore_command(
@@ -134,52 +138,62 @@ def explore_command(
             ),
             folder / "map.png",
         )
-        buf = io.StringIO()
-        wr = csv.writer(buf)
-        wr.writerow(["t_s", "coverage", "x_m", "y_m", "yaw_rad", "est_x_m", "est_y_m", "est_yaw_rad"])
-        for t, c, tr, es in zip(
-            result.coverage_t, result.coverage, result.true_trajectory, result.est_trajectory, strict=True
-        ):
-            wr.writerow([f"{t:.1f}", f"{c:.5f}", *(f"{v:.4f}" for v in tr), *(f"{v:.4f}" for v in es)])
-        atomic_write_text(folder / "trajectory.csv", buf.getvalue())
+        atomic_write_text(folder / "trajectory.csv", _trajectory_csv(result))
         if gif and frames:
             save_gif(frames, folder / "explore.gif", frame_ms=120)
-        iou = m.map_iou
-        left = f", {m.frontiers_left} frontiers left" if m.frontiers_left else ""
         print_table(
             f"explore {w.name} with {selector} (seed {seed}, {m.slam})",
             ["metric", "value"],
-            [
-                ("stopped", f"{m.stop_reason} at {m.exploration_time:.0f} s (budget {m.budget:.0f} s){left}"),
-                ("completed", f"{m.completed} (coverage_free >= {100 * cfg.coverage_threshold:.0f} %)"),
-                (
-                    "coverage_free",
-                    f"{100 * m.coverage_free:.1f} %  (t90 {_t(m.t90)}, t95 {_t(m.t95)}, t99 {_t(m.t99)}); "
-                    f"known {100 * m.coverage_known:.1f} % of {m.reachable_area_m2:.0f} m^2",
-                ),
-                ("start", f"({m.start[0]:.2f}, {m.start[1]:.2f}, {m.start[2]:.2f}), {m.start_source}"),
-                ("path length", f"{m.path_length:.1f} m"),
-                (
-                    "decisions",
-                    f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, "
-                    f"{m.sweeps} sweeps), "
-                    f"median {m.decision_ms_median or 0:.1f} ms",
-                ),
-                (
-                    "SLAM",
-                    f"ATE {m.ate if m.ate is not None else float('nan'):.3f} m, "
-                    f"{m.loop_closures} loop closures, lost {m.tracking_lost} times",
-                ),
-                ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
-                ("SLAM-lost recoveries", f"{m.recoveries} ({m.recovered} back on track)"),
-                (
-                    "wall time",
-                    f"{m.wall_time:.2f} s ({m.real_time_factor or 0:.0f}x real time"
-                    + (", drawing the GIF frames included)" if gif else ")"),
-                ),
-                ("written to", str(folder)),
-            ],
+            _metric_rows(m, cfg.coverage_threshold, gif, folder),
         )
+
+
+def _trajectory_csv(result: EpisodeResult) -> str:
+    """Coverage and the true and estimated pose, one row per second."""
+    buf = io.StringIO()
+    wr = csv.writer(buf)
+    wr.writerow(["t_s", "coverage", "x_m", "y_m", "yaw_rad", "est_x_m", "est_y_m", "est_yaw_rad"])
+    for t, c, tr, es in zip(
+        result.coverage_t, result.coverage, result.true_trajectory, result.est_trajectory, strict=True
+    ):
+        wr.writerow([f"{t:.1f}", f"{c:.5f}", *(f"{v:.4f}" for v in tr), *(f"{v:.4f}" for v in es)])
+    return buf.getvalue()
+
+
+def _metric_rows(m: EpisodeMetrics, threshold: float, gif: bool, folder: Path) -> list[tuple[str, str]]:
+    """The summary table of one episode."""
+    iou = m.map_iou
+    left = f", {m.frontiers_left} frontiers left" if m.frontiers_left else ""
+    return [
+        ("stopped", f"{m.stop_reason} at {m.exploration_time:.0f} s (budget {m.budget:.0f} s){left}"),
+        ("completed", f"{m.completed} (coverage_free >= {100 * threshold:.0f} %)"),
+        (
+            "coverage_free",
+            f"{100 * m.coverage_free:.1f} %  (t90 {_t(m.t90)}, t95 {_t(m.t95)}, t99 {_t(m.t99)}); "
+            f"known {100 * m.coverage_known:.1f} % of {m.reachable_area_m2:.0f} m^2",
+        ),
+        ("start", f"({m.start[0]:.2f}, {m.start[1]:.2f}, {m.start[2]:.2f}), {m.start_source}"),
+        ("path length", f"{m.path_length:.1f} m"),
+        (
+            "decisions",
+            f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, "
+            f"{m.sweeps} sweeps), "
+            f"median {m.decision_ms_median or 0:.1f} ms",
+        ),
+        (
+            "SLAM",
+            f"ATE {m.ate if m.ate is not None else float('nan'):.3f} m, "
+            f"{m.loop_closures} loop closures, lost {m.tracking_lost} times",
+        ),
+        ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
+        ("SLAM-lost recoveries", f"{m.recoveries} ({m.recovered} back on track)"),
+        (
+            "wall time",
+            f"{m.wall_time:.2f} s ({m.real_time_factor or 0:.0f}x real time"
+            + (", drawing the GIF frames included)" if gif else ")"),
+        ),
+        ("written to", str(folder)),
+    ]
 
 
 def _t(v: float | None) -> str:
