@@ -15,6 +15,20 @@ def test_specs_resolve(tmp_path):
         load_world("house:x")
 
 
+def test_generator_sizes_in_the_spec() -> None:
+    small, big = load_world("house:3"), load_world("house:3@18x13.5")
+    assert small.name == "house:3" and big.name == "house:3@18x13.5"
+    assert load_world("house:3@12x9").name == "house:3"  # the default size: the plain name
+    assert big.truth.free_area_m2() > 1.8 * small.truth.free_area_m2()
+    for bad, why in (
+        ("house:3@16", "WIDTHxHEIGHT"),
+        ("maze:1@3x3", ">= 4"),
+        ("office:2@ax1", "WIDTHxHEIGHT"),
+    ):
+        with pytest.raises(ExplorlError, match=why):
+            load_world(bad)
+
+
 def test_registered_map_round_trip(tmp_path):
     world = load_world("office:2")
     path = save_map(world.truth, tmp_path / "office" / "map.yaml")

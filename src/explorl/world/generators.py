@@ -42,6 +42,15 @@ class GeneratorParams:
             raise ConfigError("GeneratorParams: width_m and height_m must be >= 4")
 
 
+DEFAULT_SIZES: dict[str, tuple[float, float]] = {
+    "house": (12.0, 9.0),
+    "office": (16.0, 10.0),
+    "bookstore": (14.0, 12.0),
+    "maze": (11.2, 8.4),
+}
+"""each generator's outer width and height [m] when no size is given (``GEN:SEED@WxH`` sets one)"""
+
+
 # -- helpers --------------------------------------------------------------------------------------------
 def _wall_with_doors(x0: float, y0: float, x1: float, y1: float, doors: list[float]) -> list[Rect]:
     """A straight wall from (x0, y0) to (x1, y1) (axis-aligned) with door gaps centred at ``doors``."""
@@ -90,7 +99,11 @@ def _finish(
     params: GeneratorParams,
     low_texture: list[Shape] | None = None,
 ) -> Layout:
-    """Shift so the spawn is the origin, then drop furniture until the configuration space is connected."""
+    """Shift so the spawn is the origin, then drop furniture until the configuration space is connected.
+    A size other than the generator's default is part of the name (``house:7@18x12``)."""
+    kind = name.split(":", 1)[0]
+    if (params.width_m, params.height_m) != DEFAULT_SIZES.get(kind, (params.width_m, params.height_m)):
+        name += f"@{params.width_m:g}x{params.height_m:g}"
     dx, dy = -spawn_xy[0], -spawn_xy[1]
     layout = Layout(
         name=name,
@@ -229,7 +242,7 @@ def house(seed: int, params: GeneratorParams | None = None) -> Layout:
 
 # -- office: a corridor with rooms on both sides ---------------------------------------------------------
 def office(seed: int, params: GeneratorParams | None = None) -> Layout:
-    p = params or GeneratorParams(width_m=16.0, height_m=10.0)
+    p = params or GeneratorParams(*DEFAULT_SIZES["office"])
     rng = make_rng(seed, "generator", "office")
     outer = Rect(0.0, 0.0, p.width_m, p.height_m)
     corridor_w = rng.uniform(1.6, 2.4)
@@ -266,7 +279,7 @@ def office(seed: int, params: GeneratorParams | None = None) -> Layout:
 
 # -- bookstore: rows of shelves with aisles and cross-aisles ----------------------------------------------
 def bookstore(seed: int, params: GeneratorParams | None = None) -> Layout:
-    p = params or GeneratorParams(width_m=14.0, height_m=12.0)
+    p = params or GeneratorParams(*DEFAULT_SIZES["bookstore"])
     rng = make_rng(seed, "generator", "bookstore")
     outer = Rect(0.0, 0.0, p.width_m, p.height_m)
     shelves: list[Item] = []
@@ -292,7 +305,7 @@ def bookstore(seed: int, params: GeneratorParams | None = None) -> Layout:
 
 # -- maze: recursive backtracker on a cell grid, with a few extra openings for loops ----------------------
 def maze(seed: int, params: GeneratorParams | None = None, cell_m: float = 1.4) -> Layout:
-    p = params or GeneratorParams(width_m=11.2, height_m=8.4)
+    p = params or GeneratorParams(*DEFAULT_SIZES["maze"])
     rng = make_rng(seed, "generator", "maze")
     nx, ny = max(2, int(p.width_m // cell_m)), max(2, int(p.height_m // cell_m))
     visited = np.zeros((ny, nx), dtype=bool)

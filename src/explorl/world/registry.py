@@ -1,8 +1,10 @@
 """Resolve a world spec to a :class:`World`.
 
 Specs: a built-in name (``aws_house``, ``aws_bookstore``), a generator with a seed (``house:7``,
-``office:3``, ``bookstore:0``, ``maze:12``), a map_server YAML path (``path/to/map.yaml``), or the name of
-a map registered with ``explorl maps import`` in the workspace (``<workspace>/maps.json``).
+``office:3``, ``bookstore:0``, ``maze:12``) and optionally an outer size in metres (``house:7@16x12``;
+default :data:`explorl.world.generators.DEFAULT_SIZES`), a map_server YAML path
+(``path/to/map.yaml``), or the name of a map registered with ``explorl maps import`` in the workspace
+(``<workspace>/maps.json``).
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from pathlib import Path
 from explorl.core.errors import ExplorlError
 from explorl.core.fileio import atomic_write_text, check_name
 from explorl.core.types import Pose2
-from explorl.world.generators import GENERATORS, generate
+from explorl.world.generators import GENERATORS, GeneratorParams, generate
 from explorl.world.layouts import BUILTIN_LAYOUTS
 from explorl.world.world import World, world_from_layout, world_from_map_file
 
@@ -73,13 +75,25 @@ def load_world(
         return world_from_layout(BUILTIN_LAYOUTS[spec](), seed=seed, resolution=resolution)
     if ":" in spec and spec.split(":", 1)[0] in GENERATORS:
         kind, _, seed_text = spec.partition(":")
+        seed_text, at, size_text = seed_text.partition("@")
         try:
             gen_seed = int(seed_text)
         except ValueError:
             raise ExplorlError(f"world {spec!r}: generator seed must be an integer, e.g. {kind}:7") from None
         if gen_seed < 0:
             raise ExplorlError(f"world {spec!r}: generator seed must be >= 0")
-        return world_from_layout(generate(kind, gen_seed), seed=seed, resolution=resolution)
+        params = None
+        if at:
+            try:
+                w, h = (float(v) for v in size_text.lower().split("x"))
+                params = GeneratorParams(width_m=w, height_m=h)
+            except ValueError:
+                raise ExplorlError(
+                    f"world {spec!r}: size must be WIDTHxHEIGHT in metres, e.g. {kind}:7@16x12"
+                ) from None
+            except ExplorlError as exc:
+                raise ExplorlError(f"world {spec!r}: {exc}") from None
+        return world_from_layout(generate(kind, gen_seed, params), seed=seed, resolution=resolution)
     if spec.endswith((".yaml", ".yml")):
         return world_from_map_file(spec, seed=seed, spawn=start)
     if workspace is not None:
