@@ -178,3 +178,46 @@ def test_sets_are_nested_over_the_first_seeds() -> None:
     assert ExperimentSpec("d", rounds=(5, 10), first_seed=7).set_seeds(5) == [7, 8, 9, 10, 11]
     with pytest.raises(ConfigError, match="2 seeds for a set of 3"):
         ExperimentSpec("s", rounds=(3,), seed_list=(1, 2))
+
+
+def test_two_experiments_on_one_workspace_store_every_config_once(tmp_path: Path, rooms_map: Path) -> None:
+    ws = tmp_path / "ws"
+    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest", "--rounds", "3"]
+    cmd += ["--perfect-slam", "--budget", "300", "--workers", "1", "--name", "twice", "-w", str(ws)]
+    procs = [
+        subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for _ in (1, 2)
+    ]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    codes = sorted(p.returncode for p in procs)
+    with sqlite3.connect(ws / "explorl.db") as c:
+        rows = c.execute("SELECT config_hash FROM episodes").fetchall()
+    assert len(rows) == 3 == len(set(rows)), outs  # every config once
+    # both finished, or the second writer was refused with one line and exit 2
+    assert codes == [0, 0] or (codes == [0, 2] and any("being written by another" in o for o in outs)), outs
+
+
+def test_a_replaced_model_or_an_edited_map_is_run_again(tmp_path: Path, rooms_map: Path) -> None:
+    from explorl.rl.learned import LinearModel
+
+    folder = tmp_path / "map"
+    folder.mkdir()
+    for f in rooms_map.parent.iterdir():
+        (folder / f.name).write_bytes(f.read_bytes())
+    model = tmp_path / "m.json"
+    LinearModel({"size": 0.2}).save(model)
+    spec = ExperimentSpec(
+        "content", str(folder / "map.yaml"), (f"learned:{model}",), (1,), perfect_slam=True, budget_s=200.0
+    )
+    with Store(tmp_path / "db.sqlite") as store:
+        assert run_experiment(spec, store, tmp_path / "art", workers=1).ran == 1
+        assert run_experiment(spec, store, tmp_path / "art", workers=1).already_done == 1
+        LinearModel({"size": 0.4}).save(model)  # new weights at the same path
+        assert run_experiment(spec, store, tmp_path / "art", workers=1).ran == 1
+        image = next(p for p in folder.iterdir() if p.suffix in (".pgm", ".png"))
+        data = bytearray(image.read_bytes())
+        data[-1] = 0 if data[-1] else 254  # one cell of the map edited
+        image.write_bytes(bytes(data))
+        assert run_experiment(spec, store, tmp_path / "art", workers=1).ran == 1
+        eps = store.episodes(spec.dataset)
+        assert len(eps) == 3 and len({e.config_hash for e in eps}) == 3
+        assert {e.metrics.get("failed", False) for e in eps} == {False}

@@ -137,7 +137,13 @@ def test_folder_import_and_export(tmp_path) -> None:
         for k in range(n):
             write_file(root / str(n) / f"{k:02d}-abcd.csv", [_decision(), _decision(4, 2)])
     with Store(tmp_path / "x.db") as store:
-        assert import_folder(store, root) == {"aws_house/1": 1, "aws_house/2": 2}
+        assert import_folder(store, root) == {"aws_house/1": (1, 0), "aws_house/2": (2, 0)}
+        # idempotent: the same files again add nothing; an edited file is a new run
+        assert import_folder(store, root) == {"aws_house/1": (0, 1), "aws_house/2": (0, 2)}
+        assert store.datasets() == {"aws_house/1": 1, "aws_house/2": 2}
+        write_file(root / "1" / "00-abcd.csv", [_decision(), _decision(3, 1)])
+        assert import_folder(store, root)["aws_house/1"] == (1, 0)
+        assert store.datasets() == {"aws_house/1": 2, "aws_house/2": 2}
         paths = export_dataset(store, "aws_house/2", tmp_path / "out")
         assert [p.parent.name for p in paths] == ["2", "2"] and paths[0].parent.parent.name == "aws_house"
         assert read_file(paths[0])[1].chosen == 2
@@ -156,6 +162,10 @@ def test_collect_stats_export_from_the_command_line(tmp_path) -> None:
     assert r.exit_code == 0, r.output
     r = runner.invoke(app, ["dataset", "stats", "-w", ws])
     assert r.exit_code == 0 and "house:2/2" in r.output, r.output
+    again = ["dataset", "collect", "--world", "house:2", "--runs", "2", "--selector", "explorb", "-w", ws]
+    r = runner.invoke(app, again)  # idempotent: nothing runs, nothing is added
+    said = " ".join(r.output.split())
+    assert r.exit_code == 0 and "stored 0 episodes" in said and "2 were stored already" in said
     with Store(tmp_path / "ws" / "explorl.db") as store:
         eps = store.episodes("house:2/2")
         assert len(eps) == 2
@@ -192,3 +202,52 @@ def test_an_imported_row_goes_through_the_store_byte_for_byte(tmp_path) -> None:
         ep = store.add_episode(world="w", selector="imported", seed=0, dataset="d/1", decisions=[row])
         back = store.decisions(ep)
     assert format_row(back[0]) == line
+
+
+def test_a_second_writer_is_refused_while_the_lock_is_held(tmp_path) -> None:
+    import os
+
+    from explorl.core.errors import ExplorlError
+    from explorl.core.fileio import exclusive_lock
+
+    lock = tmp_path / "locks" / "x.lock"
+    with exclusive_lock(lock, "experiment 'x'"):
+        assert lock.read_text() == str(os.getpid())
+        with pytest.raises(ExplorlError, match=rf"experiment 'x' is being written .*pid {os.getpid()}"):
+            with exclusive_lock(lock, "experiment 'x'"):
+                pass
+    with exclusive_lock(lock, "experiment 'x'"):  # released with the block
+        pass
+
+
+def test_a_config_is_stored_once_and_old_duplicates_are_removed(tmp_path) -> None:
+    import sqlite3
+
+    from explorl.store.db import SCHEMA
+
+    path = tmp_path / "old.db"
+    with sqlite3.connect(path) as db:  # a database from before the UNIQUE key, with duplicates
+        db.executescript(SCHEMA)
+        for h, m in (("a", '{"failed": true}'), ("a", "{}"), ("a", "{}"), ("b", "{}")):
+            db.execute(
+                "INSERT INTO episodes (dataset, world, selector, config_hash, metrics_json)"
+                " VALUES ('d', 'w', 's', ?, ?)",
+                (h, m),
+            )
+    with Store(path) as store:
+        assert store.deduplicated == 2
+        eps = store.episodes("d")
+        assert [(e.config_hash, e.metrics) for e in eps] == [("a", {}), ("b", {})]
+        cfg = {"seed": 1}
+        first = store.add_episode(
+            world="w", selector="s", decisions=[], dataset="d", config=cfg, metrics={"failed": True}
+        )
+        second = store.add_episode(world="w", selector="s", decisions=[_decision()], dataset="d", config=cfg)
+        third = store.add_episode(world="w", selector="s", decisions=[_decision()], dataset="d", config=cfg)
+        assert second == third and store.already_stored == 1 and first is not None
+        assert len(store.episodes("d")) == 3 and len(store.decisions(second)) == 1
+        # another dataset may hold the same config
+        store.add_episode(world="w", selector="s", decisions=[], dataset="e", config=cfg)
+        assert store.datasets() == {"d": 3, "e": 1}
+    with Store(path) as store:
+        assert store.deduplicated == 0

@@ -28,19 +28,30 @@ def collect(
     jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each."""
+    """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each.
+    Idempotent: runs whose config (and map / model content) the dataset holds already are not run
+    again, so collecting the same name and seeds twice adds nothing."""
     with user_errors():
+        from dataclasses import asdict
+
         from explorl.bench.explore import run_many, run_one_with_records
+        from explorl.core.fileio import exclusive_lock, slug
         from explorl.cycle.registry import make_selector
+        from explorl.experiments.runner import stored_config
         from explorl.sim.episode import EpisodeConfig
+        from explorl.store.db import config_hash
         from explorl.world.registry import load_world
 
         make_selector(selector)
         w = load_world(world, workspace=workspace)
         name = dataset or f"{w.name}/{runs}"
         cfgs = [EpisodeConfig(world=world, selector=selector, seed=first_seed + k) for k in range(runs)]
+        stored = {config_hash(asdict(c)): stored_config(c) for c in cfgs}
         done = 0
-        with _store(workspace) as store, console.status(f"collecting {runs} runs of {selector} on {w.name}"):
+        lock = Path(workspace) / "datasets" / ".locks" / f"{slug(name)}.lock"
+        with _store(workspace) as store, exclusive_lock(lock, f"dataset {name!r}"):
+            have = store.finished_hashes(name)
+            todo = [c for c in cfgs if config_hash(stored[config_hash(asdict(c))]) not in have]
 
             def write(result: tuple) -> None:  # one transaction per episode, as each one finishes
                 nonlocal done
@@ -51,13 +62,18 @@ def collect(
                     seed=m["seed"],
                     dataset=name,
                     decisions=rows,
-                    config=cfg,
+                    config=stored.get(config_hash(cfg), cfg),
                     metrics=m,
                 )
                 done += 1
 
-            run_many(cfgs, jobs=jobs or None, on_done=write, fn=run_one_with_records)
-        console.print(f"stored {done} episodes as dataset {name!r} in {Path(workspace) / 'explorl.db'}")
+            with console.status(f"collecting {len(todo)} runs of {selector} on {w.name}"):
+                run_many(todo, jobs=jobs or None, on_done=write, fn=run_one_with_records)
+        again = len(cfgs) - len(todo)
+        console.print(
+            f"stored {done} episodes as dataset {name!r} in {Path(workspace) / 'explorl.db'}"
+            + (f"; {again} were stored already (not run again)" if again else "")
+        )
 
 
 @app.command("import")
@@ -65,13 +81,18 @@ def import_(
     folder: Annotated[Path, typer.Argument(help="an original train_data/<env> folder with <N>/ subfolders")],
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Import the original CSV layout: each <N>/ subfolder becomes dataset <env>/<N>."""
+    """Import the original CSV layout: each <N>/ subfolder becomes dataset <env>/<N>. Idempotent: a
+    file whose name and content the dataset holds already is not added again."""
     with user_errors():
         from explorl.store.original_csv import import_folder
 
         with _store(workspace) as store:
             added = import_folder(store, folder)
-        print_table("imported", ["dataset", "runs"], [(k, str(v)) for k, v in added.items()])
+        print_table(
+            "imported",
+            ["dataset", "runs added", "already stored"],
+            [(k, str(a), str(b)) for k, (a, b) in added.items()],
+        )
 
 
 @app.command("export")

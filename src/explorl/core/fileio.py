@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import re
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 
@@ -55,3 +57,74 @@ def slug(text: str) -> str:
     """``text`` as one safe path component (anything else becomes ``_``)."""
     out = re.sub(r"[^A-Za-z0-9_.+-]+", "_", text).lstrip(".")[:100]
     return out or "_"
+
+
+def write_with_checksum(path: str | Path, payload: bytes) -> str:
+    """Write ``payload`` atomically with ``PATH.sha256`` beside it (what :func:`read_verified`
+    checks); returns the sha256."""
+    import hashlib
+
+    digest = hashlib.sha256(payload).hexdigest()
+    atomic_write_bytes(path, payload)
+    atomic_write_bytes(Path(str(path) + ".sha256"), f"{digest}  {Path(path).name}\n".encode())
+    return digest
+
+
+def read_verified(path: str | Path) -> bytes:
+    """The bytes of ``path`` after checking the sha256 file beside it: required (a file without one
+    is refused unless ``EXPLORL_TRUST_UNVERIFIED=1``), one-line errors naming the file."""
+    import hashlib
+
+    from explorl.core.errors import ExplorlError
+
+    path = Path(path)
+    try:
+        payload = path.read_bytes()
+    except OSError as exc:
+        raise ExplorlError(f"{path}: cannot read the model ({exc.strerror})") from None
+    sums = Path(str(path) + ".sha256")
+    if not sums.exists():
+        if os.environ.get("EXPLORL_TRUST_UNVERIFIED") != "1":
+            raise ExplorlError(
+                f"{path}: no checksum file {sums.name} beside it; refusing unverified weights "
+                "(EXPLORL_TRUST_UNVERIFIED=1 loads them anyway)"
+            )
+        return payload
+    try:
+        recorded = sums.read_text().split()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ExplorlError(f"{sums}: cannot read the checksum ({exc.__class__.__name__})") from None
+    if not recorded or recorded[0] != hashlib.sha256(payload).hexdigest():
+        raise ExplorlError(f"{path}: checksum mismatch with {sums.name}")
+    return payload
+
+
+@contextmanager
+def exclusive_lock(path: str | Path, what: str) -> Iterator[None]:
+    """Hold an exclusive lock on ``path`` (created) while the block runs; a second holder is refused at
+    once with one line naming ``what`` and the holder's pid. The lock is the kernel's (``flock``): it
+    goes with the process, so a killed run leaves nothing to clean up."""
+    import fcntl
+
+    from explorl.core.errors import ExplorlError
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fh = open(path, "a+")
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            pid = fh.read().strip() or "?"
+            raise ExplorlError(
+                f"{what} is being written by another explorl process (pid {pid}); "
+                "rerun when it has finished (it resumes what is not stored yet)"
+            ) from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(str(os.getpid()))
+        fh.flush()
+        yield
+    finally:
+        fh.close()

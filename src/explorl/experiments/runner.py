@@ -7,6 +7,11 @@ each episode runs once and counts in every set that holds it. Every episode goes
 finishes; a config already stored is not run again, so an interrupted experiment (Ctrl-C, a killed
 worker, a crash) resumes where it stopped. A worker's exception is stored as a failed episode with
 its traceback, and run again on the next resume.
+
+A config's identity is its content: the sha256 of a map file (YAML and image) and of a model file
+(``dqn:PATH``, ``learned:PATH``, the packaged ``learned``) enter its hash, so a replaced model or an
+edited map at the same path is run again, not reported as stored. One experiment is written by one
+process at a time (a lock per experiment in the workspace; a second one is refused with one line).
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from explorl.core.errors import ConfigError
-from explorl.core.fileio import atomic_write_bytes, check_name
+from explorl.core.fileio import atomic_write_bytes, check_name, exclusive_lock
 from explorl.sim.episode import EpisodeConfig
 from explorl.store.db import Store, config_hash
 
@@ -71,6 +76,44 @@ class ExperimentSpec:
             world=self.world, perfect_slam=self.perfect_slam, budget_s=self.budget_s, start=self.start
         )
         return [replace(base, selector=s, seed=k) for s in self.selectors for k in self.seeds]
+
+
+def content_identity(cfg: EpisodeConfig) -> dict[str, str]:
+    """sha256 of the files an episode's result depends on beyond its config: the map (a map_server
+    YAML and its image) and the selector's model (empty for built-in worlds and selectors)."""
+    import hashlib
+
+    out: dict[str, str] = {}
+    world = Path(cfg.world)
+    if cfg.world.endswith((".yaml", ".yml")) and world.is_file():
+        h = hashlib.sha256(world.read_bytes())
+        try:
+            import yaml
+
+            image = (yaml.safe_load(world.read_text()) or {}).get("image")
+            if isinstance(image, str) and (world.parent / image).is_file():
+                h.update((world.parent / image).read_bytes())
+        except Exception:  # an unreadable map fails in the episode with its own one-line error
+            pass
+        out["map_sha256"] = h.hexdigest()
+    scheme, sep, arg = cfg.selector.partition(":")
+    model: Path | None = Path(arg) if sep and arg and Path(arg).is_file() else None
+    if model is None and not sep and scheme == "learned":
+        from explorl.rl.learned import packaged_model_path
+
+        model = packaged_model_path()
+    if model is not None and model.is_file():
+        out["model_sha256"] = hashlib.sha256(model.read_bytes()).hexdigest()
+    return out
+
+
+def stored_config(cfg: EpisodeConfig) -> dict[str, Any]:
+    """The config as stored and hashed: its fields and, when there are any, its content hashes."""
+    d = asdict(cfg)
+    content = content_identity(cfg)
+    if content:  # built-in worlds and selectors keep the hash they had before content identity
+        d["content"] = content
+    return d
 
 
 def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
@@ -142,14 +185,29 @@ def run_experiment(
     if backend not in ("local", "ray"):
         raise ConfigError(f"--backend: {backend!r} is not 'local' or 'ray'")
     artifacts = Path(artifacts)
+    with exclusive_lock(artifacts.parent / ".locks" / f"{spec.name}.lock", f"experiment {spec.name!r}"):
+        return _run_locked(spec, store, artifacts, workers, backend, address, on_done, task)
+
+
+def _run_locked(
+    spec: ExperimentSpec,
+    store: Store,
+    artifacts: Path,
+    workers: int | None,
+    backend: str,
+    address: str | None,
+    on_done: Callable[[dict[str, Any]], None] | None,
+    task: Callable[[EpisodeConfig], dict[str, Any]],
+) -> RunSummary:
     configs = spec.configs()
     store.delete_failed(spec.dataset)
     done = store.finished_hashes(spec.dataset)
-    todo = [c for c in configs if config_hash(asdict(c)) not in done]
+    stored = {config_hash(asdict(c)): stored_config(c) for c in configs}
+    todo = [c for c in configs if config_hash(stored[config_hash(asdict(c))]) not in done]
     summary = RunSummary(len(configs), len(configs) - len(todo), 0, 0)
 
     def write(result: dict[str, Any]) -> None:
-        cfg = result["config"]
+        cfg = stored.get(config_hash(result["config"]), result["config"])
         if result["failed"]:
             store.add_episode(
                 world=cfg["world"], selector=cfg["selector"], seed=cfg["seed"], dataset=spec.dataset,

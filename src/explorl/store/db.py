@@ -3,6 +3,11 @@
 One episode with all its decisions and candidates is written in one transaction, so an interrupted
 run leaves the database as it was before that episode. Foreign keys cascade: deleting an episode
 deletes its decisions and candidates.
+
+A config is stored once per dataset: ``(dataset, config_hash)`` is UNIQUE, and :meth:`Store.add_episode`
+checks inside its transaction, so a second writer of a finished config adds nothing (a failed
+episode's row is replaced by the rerun's). A database written before the key existed is deduplicated
+when it is opened (a finished row kept over a failed one, the first over later ones).
 """
 
 from __future__ import annotations
@@ -53,6 +58,10 @@ CREATE TABLE IF NOT EXISTS candidates (
 );
 CREATE INDEX IF NOT EXISTS decisions_by_episode ON decisions(episode_id, k);
 CREATE INDEX IF NOT EXISTS episodes_by_dataset ON episodes(dataset);
+"""
+UNIQUE_CONFIG = """
+CREATE UNIQUE INDEX IF NOT EXISTS episodes_unique_config ON episodes(dataset, config_hash)
+WHERE dataset IS NOT NULL AND config_hash IS NOT NULL;
 """
 
 
@@ -127,6 +136,36 @@ class Store:
             self._db.executescript(SCHEMA)
         except sqlite3.DatabaseError as exc:
             raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
+        self.already_stored = 0
+        """episodes :meth:`add_episode` did not write because their config was stored already"""
+        self.deduplicated = self._unique_configs()
+        """duplicate rows removed when this database was opened (written before the UNIQUE key)"""
+
+    def _unique_configs(self) -> int:
+        try:
+            self._db.executescript(UNIQUE_CONFIG)
+            return 0
+        except sqlite3.IntegrityError:
+            pass
+        with self.transaction() as db:
+            rows = db.execute(
+                "SELECT id, dataset, config_hash, metrics_json FROM episodes"
+                " WHERE dataset IS NOT NULL AND config_hash IS NOT NULL ORDER BY id"
+            ).fetchall()
+            keep: dict[tuple[str, str], tuple[int, bool]] = {}
+            drop: list[int] = []
+            for rid, ds, h, mj in rows:
+                ok = not (mj and json.loads(mj).get("failed"))
+                if (ds, h) not in keep:
+                    keep[(ds, h)] = (rid, ok)
+                elif ok and not keep[(ds, h)][1]:
+                    drop.append(keep[(ds, h)][0])
+                    keep[(ds, h)] = (rid, ok)
+                else:
+                    drop.append(rid)
+            db.executemany("DELETE FROM episodes WHERE id = ?", [(i,) for i in drop])
+            db.execute(UNIQUE_CONFIG.strip().rstrip(";"))
+        return len(drop)
 
     def close(self) -> None:
         self._db.close()
@@ -158,9 +197,24 @@ class Store:
         config: dict[str, Any] | None = None,
         metrics: dict[str, Any] | None = None,
     ) -> int:
-        """Write an episode with all its decisions in one transaction; returns its id."""
+        """Write an episode with all its decisions in one transaction; returns its id.
+
+        With a ``dataset`` and a ``config``, a config already stored there is not written again: a
+        finished one returns the stored id (and counts in ``already_stored``), a failed one is
+        replaced."""
         m = metrics or {}
+        key = config_hash(config) if config else None
         with self.transaction() as db:
+            if dataset is not None and key is not None:
+                old = db.execute(
+                    "SELECT id, metrics_json FROM episodes WHERE dataset = ? AND config_hash = ?",
+                    (dataset, key),
+                ).fetchone()
+                if old is not None:
+                    if not (old[1] and json.loads(old[1]).get("failed")):
+                        self.already_stored += 1
+                        return int(old[0])
+                    db.execute("DELETE FROM episodes WHERE id = ?", (old[0],))
             cur = db.execute(
                 "INSERT INTO episodes (dataset, world, seed, selector, config_hash, config_json, created,"
                 " exploration_time, completed, metrics_json) VALUES (?,?,?,?,?,?,?,?,?,?)",
@@ -169,7 +223,7 @@ class Store:
                     world,
                     seed,
                     selector,
-                    config_hash(config) if config else None,
+                    key,
                     json.dumps(config, default=str) if config else None,
                     time.time(),
                     m.get("exploration_time"),

@@ -122,9 +122,10 @@ def write_file(path: str | Path, decisions: list[DecisionRow]) -> int:
     return len(lines)
 
 
-def import_folder(store: Store, root: str | Path) -> dict[str, int]:
+def import_folder(store: Store, root: str | Path) -> dict[str, tuple[int, int]]:
     """Import ``root`` = ``.../<env>``: each ``<N>/`` subfolder becomes dataset ``<env>/<N>``, each file an
-    episode. Returns {dataset: files}. Everything is parsed before anything is written."""
+    episode. Returns {dataset: (files added, files stored already)}. Everything is parsed before
+    anything is written; a file is identified by its name and sha256, so importing twice adds nothing."""
     root = Path(root)
     if not root.is_dir():
         raise DatasetFormatError(f"{root}: not a folder")
@@ -138,12 +139,21 @@ def import_folder(store: Store, root: str | Path) -> dict[str, int]:
         raise DatasetFormatError(
             f"{root}: no <N>/*.csv files (expected the original train_data/<env> layout)"
         )
+    out: dict[str, tuple[int, int]] = {}
     for name, runs in parsed.items():
+        before = store.already_stored
         for f, rows in runs:
+            digest = hashlib.sha256(f.read_bytes()).hexdigest()
             store.add_episode(
-                world=env, selector="original", decisions=rows, dataset=name, config={"file": f.name}
+                world=env,
+                selector="original",
+                decisions=rows,
+                dataset=name,
+                config={"file": f.name, "sha256": digest},
             )
-    return {name: len(runs) for name, runs in parsed.items()}
+        again = store.already_stored - before
+        out[name] = (len(runs) - again, again)
+    return out
 
 
 def export_dataset(store: Store, dataset: str, out_root: str | Path) -> list[Path]:
