@@ -131,6 +131,13 @@ def test_malformed_rows_name_file_and_line(tmp_path, line: str, message: str) ->
         read_file(p)
 
 
+def test_a_file_that_is_not_text_is_one_line(tmp_path) -> None:
+    p = tmp_path / "run.csv"
+    p.write_bytes(b"\xff\xfe[1,2];[0,0,0,1]\n")
+    with pytest.raises(DatasetFormatError, match=r"run\.csv: not UTF-8 text \(byte 0\)"):
+        read_file(p)
+
+
 def test_folder_import_and_export(tmp_path) -> None:
     root = tmp_path / "train_data" / "aws_house"
     for n in (1, 2):

@@ -105,6 +105,9 @@ def test_bad_yaml_fields_named(tmp_path, edit, field):
     assert str(path) in str(exc.value)
 
 
+THRESHOLDS = "negate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n"
+
+
 def test_unreadable_yaml_and_missing_file(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("image: [unclosed\n")
@@ -112,8 +115,19 @@ def test_unreadable_yaml_and_missing_file(tmp_path):
         load_map(bad)
     with pytest.raises(MapFormatError, match="not found"):
         load_map(tmp_path / "nope.yaml")
+    deep = tmp_path / "deep.yaml"
+    deep.write_text("a: " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(MapFormatError, match="nested too deeply"):
+        load_map(deep)
+    plain = "image: junk.png\nresolution: 0.05\norigin: [0, 0, 0]\n"
     junk = tmp_path / "junk.yaml"
-    junk.write_text("image: junk.png\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    for key in ("negate", "occupied_thresh", "free_thresh"):
+        kept = "".join(line + "\n" for line in THRESHOLDS.splitlines() if not line.startswith(key))
+        junk.write_text(plain + kept)
+        with pytest.raises(MapFormatError, match=f"{key}: missing"):
+            load_map(junk)
+    junk = tmp_path / "junk.yaml"
+    junk.write_text(f"image: junk.png\nresolution: 0.05\norigin: [0, 0, 0]\n{THRESHOLDS}")
     (tmp_path / "junk.png").write_bytes(b"not an image")
     with pytest.raises(MapFormatError, match="cannot read"):
         load_map(junk)
@@ -153,7 +167,7 @@ def test_reference_maps_import_and_round_trip(reference_maps, tmp_path, name):
 
 def test_empty_image_is_an_error(tmp_path):
     (tmp_path / "map.pgm").write_bytes(b"P5\n0 0\n255\n")
-    (tmp_path / "map.yaml").write_text("image: map.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    (tmp_path / "map.yaml").write_text(f"image: map.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n{THRESHOLDS}")
     with pytest.raises(MapFormatError) as exc:
         load_map(tmp_path / "map.yaml")
     assert exc.value.field == "image"

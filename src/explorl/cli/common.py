@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sqlite3
 import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -105,6 +106,17 @@ def user_errors() -> Iterator[None]:
             "interrupted: what finished is stored; the same command resumes", markup=False, highlight=False
         )
         raise typer.Exit(code=130) from None
+    except sqlite3.DatabaseError as exc:  # a damaged page met after the store opened
+        _one_line(f"the workspace store is damaged or unreadable (sqlite: {exc}); move explorl.db aside")
+        raise typer.Exit(code=2) from None
+    except OSError as exc:  # a read-only workspace, a full disk: the file and the reason
+        where = f"{exc.filename}: " if exc.filename else ""
+        _one_line(f"{where}{exc.strerror or exc}")
+        raise typer.Exit(code=2) from None
+
+
+def _one_line(msg: str) -> None:
+    err_console.print(Text.assemble(("error: ", "bold red"), msg), highlight=False, soft_wrap=True)
 
 
 def print_table(title: str, columns: list[str], rows: Sequence[Sequence[str]]) -> None:

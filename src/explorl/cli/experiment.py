@@ -81,7 +81,7 @@ def run_spec(spec: Any, workspace: Path, workers: int, backend: str, address: st
 def experiment_command(
     world: Annotated[str, typer.Option(help="world spec")] = "aws_house",
     selectors: Annotated[
-        str, typer.Option(help="comma-separated selectors (dqn:MODEL too)")
+        str, typer.Option(help="comma-separated selectors (learned, learned:MODEL.json, dqn:MODEL too)")
     ] = "explorb,nearest",
     rounds: Annotated[str, typer.Option(help="set sizes (nested sets of seeds)")] = "5,10,15,20",
     first_seed: Annotated[int, typer.Option(help="seed of the first round")] = 0,
@@ -129,6 +129,19 @@ def experiment_command(
         from explorl.cli.bench import _seeds
 
         seed_list = tuple(_seeds(seeds)) if seeds else ()
+        cnn_models = tuple(m.strip() for m in cnn_similarity.split(",") if m.strip())
+        if cnn_models:  # refused before any episode runs, not after all of them
+            from explorl.core.errors import ConfigError
+            from explorl.experiments.cnn_similarity import MODELS, weights_file
+
+            for m in cnn_models:
+                if m not in MODELS:
+                    raise ConfigError(f"--cnn-similarity: unknown {m!r}; choose from {', '.join(MODELS)}")
+                if not weights_file(m).exists():
+                    raise ConfigError(
+                        f"--cnn-similarity: {m}'s ImageNet weights are not in the torch hub cache "
+                        f"({weights_file(m)}); nothing is downloaded at run time"
+                    )
         spec = ExperimentSpec(
             name, world, sels, rr, first_seed, perfect_slam, budget or None, seed_list, start_pose
         )
@@ -136,11 +149,10 @@ def experiment_command(
         episodes, _ = run_spec(spec, ws, workers, backend, address or None, f"[bold]{name}")
         cmd = "explorl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
         extra = []
-        if cnn_similarity:
+        if cnn_models:
             from explorl.experiments.report import cnn_section
 
-            models = tuple(m.strip() for m in cnn_similarity.split(",") if m.strip())
-            extra.append(cnn_section(spec, ws / "experiments" / name, models))
+            extra.append(cnn_section(spec, ws / "experiments" / name, cnn_models))
         md, html, stats = write_report(
             spec, episodes, ws / "experiments" / name, extra_sections=extra, command=cmd
         )

@@ -76,9 +76,11 @@ def read_file(path: str | Path) -> list[DecisionRow]:
     path = Path(path)
     rows = []
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise DatasetFormatError(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise DatasetFormatError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     for n, line in enumerate(text.splitlines(), start=1):
         if line.strip():
             rows.append(parse_row(line, f"{path}:{n}"))

@@ -75,6 +75,8 @@ def parse_map_yaml(path: str | Path) -> MapMetadata:
     except (yaml.YAMLError, UnicodeDecodeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise MapFormatError(path, "yaml", f"unreadable YAML ({first})") from None
+    except RecursionError:
+        raise MapFormatError(path, "yaml", "unreadable YAML (nested too deeply)") from None
     if not isinstance(doc, dict):
         raise MapFormatError(path, "yaml", "expected a mapping of map_server fields")
     image = doc.get("image")
@@ -88,6 +90,9 @@ def parse_map_yaml(path: str | Path) -> MapMetadata:
         raise MapFormatError(path, "origin", f"must be [x, y, yaw] (3 numbers), got {origin!r}")
     if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in origin):
         raise MapFormatError(path, "origin", f"must hold finite numbers, got {origin!r}")
+    for key in ("negate", "occupied_thresh", "free_thresh"):  # map_server refuses a map without them
+        if key not in doc:
+            raise MapFormatError(path, key, "missing (map_server requires it)")
     negate = doc.get("negate", 0)
     if negate not in (0, 1, True, False):
         raise MapFormatError(path, "negate", f"must be 0 or 1, got {negate!r}")
