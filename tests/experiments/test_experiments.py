@@ -221,3 +221,65 @@ def test_a_replaced_model_or_an_edited_map_is_run_again(tmp_path: Path, rooms_ma
         eps = store.episodes(spec.dataset)
         assert len(eps) == 3 and len({e.config_hash for e in eps}) == 3
         assert {e.metrics.get("failed", False) for e in eps} == {False}
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for status in Path("/proc").glob("[0-9]*/status"):
+        try:
+            fields = dict(line.split(":\t", 1) for line in status.read_text().splitlines() if ":\t" in line)
+        except OSError:
+            continue
+        if fields.get("PPid", "").strip() == str(pid):
+            out.append(int(status.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/status").read_text().split("State:")[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+def test_sigterm_stops_the_driver_and_its_workers(tmp_path: Path, rooms_map: Path) -> None:
+    ws = tmp_path / "ws"
+    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest,random"]
+    cmd += [
+        "--rounds",
+        "6",
+        "--perfect-slam",
+        "--budget",
+        "300",
+        "--workers",
+        "2",
+        "--name",
+        "t",
+        "-w",
+        str(ws),
+    ]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    db = ws / "explorl.db"
+    deadline = time.time() + 120
+    workers: list[int] = []
+    while time.time() < deadline and p.poll() is None:
+        workers = _children(p.pid)
+        if db.exists() and len(workers) >= 2:
+            try:
+                with sqlite3.connect(db) as c:
+                    if c.execute("SELECT COUNT(*) FROM episodes").fetchone()[0] >= 1:
+                        break
+            except sqlite3.OperationalError:
+                pass
+        time.sleep(0.2)
+    assert p.poll() is None and workers, "the experiment ended before it could be stopped"
+    p.send_signal(signal.SIGTERM)  # the driver alone, as a service manager would
+    err = p.communicate(timeout=60)[1]
+    assert p.returncode == 130 and "interrupted" in err, err
+    time.sleep(0.5)
+    assert not [w for w in workers if _alive(w)], "a worker outlived the command"
+    with sqlite3.connect(db) as c:
+        rows = c.execute("SELECT config_hash FROM episodes").fetchall()
+    assert 1 <= len(rows) == len(set(rows)) < 12

@@ -64,9 +64,10 @@ def main(
     """Common options; see each command's --help."""
     setup_logging(verbose, quiet)
     # every command runs episodes or trains one process per core: one BLAS / numba thread each
-    from explorl.core.threads import pin_threads
+    from explorl.core.threads import pin_threads, terminate_on_sigterm
 
     pin_threads(1)
+    terminate_on_sigterm()
 
 
 @app.command()

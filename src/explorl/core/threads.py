@@ -8,8 +8,9 @@ and 1,058 ms per decision unpinned on a loaded machine, 6 s and 28 ms pinned.
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 _THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS")
 
@@ -47,3 +48,67 @@ def single_threaded_workers() -> Iterator[None]:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def map_pinned(
+    fn: Callable[[Any], Any],
+    items: Sequence[Any],
+    jobs: int | None = None,
+    on_done: Callable[[Any], None] | None = None,
+) -> list[Any]:
+    """``fn`` (a top-level function) on every item in a process pool of ``jobs`` (default: one per
+    core), one BLAS / numba thread per worker; results in the order of ``items``, ``on_done`` called
+    on each as it finishes. ``jobs`` <= 1 runs in this process."""
+    jobs = jobs or os.cpu_count() or 1
+    out: list[Any] = [None] * len(items)
+    if jobs <= 1:
+        for i, c in enumerate(items):
+            out[i] = fn(c)
+            if on_done:
+                on_done(out[i])
+        return out
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    with single_threaded_workers():
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            try:
+                futs = {pool.submit(fn, c): i for i, c in enumerate(items)}
+                for f in as_completed(futs):
+                    out[futs[f]] = f.result()
+                    if on_done:
+                        on_done(out[futs[f]])
+            except BaseException:
+                stop_workers(pool)
+                raise
+    return out
+
+
+def stop_workers(pool: Any) -> None:
+    """Cancel what a ProcessPoolExecutor has not started and terminate its workers now (on Ctrl-C,
+    SIGTERM or an error: the pool's own shutdown would wait for every running episode)."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    for p in procs:
+        p.join(5)
+
+
+def terminate_on_sigterm() -> None:
+    """Make SIGTERM end this process the way Ctrl-C does (KeyboardInterrupt: pools stop their
+    workers, what finished stays stored, the command prints one line). Main thread only; a handler
+    someone else installed is kept."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    if signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        return
+
+    def _raise(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _raise)

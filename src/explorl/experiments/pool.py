@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import os
-from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Callable, Sequence
 from typing import Any
 
-from explorl.core.threads import single_threaded_workers
+from explorl.core.threads import map_pinned
 from explorl.sim.episode import EpisodeConfig, run_episode
 
 
@@ -17,28 +15,12 @@ def run_one(cfg: EpisodeConfig) -> dict[str, Any]:
 
 
 def run_many(
-    configs: list[EpisodeConfig],
+    configs: Sequence[Any],
     jobs: int | None = None,
     on_done: Callable[[Any], None] | None = None,
-    fn: Callable[[EpisodeConfig], Any] = run_one,
+    fn: Callable[[Any], Any] = run_one,
 ) -> list[Any]:
-    """``fn`` (a top-level function) on every config, in parallel when ``jobs`` > 1; results in the
+    """``fn`` (a top-level function; :func:`run_one` on EpisodeConfigs by default) on every config
+    (any picklable job), in parallel when ``jobs`` > 1; results in the
     order of ``configs``, ``on_done`` called on each as it finishes."""
-    jobs = jobs or os.cpu_count() or 1
-    out: list[Any] = [None] * len(configs)
-    if jobs <= 1:
-        for i, c in enumerate(configs):
-            out[i] = fn(c)
-            if on_done:
-                on_done(out[i])
-        return out
-    import multiprocessing as mp
-
-    with single_threaded_workers():
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futs = {pool.submit(fn, c): i for i, c in enumerate(configs)}
-            for f in as_completed(futs):
-                out[futs[f]] = f.result()
-                if on_done:
-                    on_done(out[futs[f]])
-    return out
+    return map_pinned(fn, configs, jobs, on_done)

@@ -250,37 +250,52 @@ def _run_local(
 ) -> None:
     import multiprocessing as mp
 
-    from explorl.core.threads import single_threaded_workers
+    from explorl.core.threads import single_threaded_workers, stop_workers
 
     workers = workers or os.cpu_count() or 1
     pending = list(todo)
     with single_threaded_workers():
         while pending:
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
-                futs: dict[Future, EpisodeConfig] = {}
-                while pending and len(futs) < 2 * workers:
-                    c = pending.pop(0)
-                    futs[pool.submit(task, c)] = c
-                broken = False
-                while futs:
-                    finished, _ = wait(futs, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        c = futs.pop(f)
-                        try:
-                            write(f.result())
-                        except BrokenProcessPool:
-                            broken = True
-                            write({"failed": True, "error": "worker process died", "config": asdict(c)})
-                        except Exception as exc:  # raised by the task itself, outside run_task's guard
-                            tb = "".join(traceback.format_exception(exc))
-                            write({"failed": True, "error": tb, "config": asdict(c)})
-                        if not broken and pending:
-                            c2 = pending.pop(0)
-                            futs[pool.submit(task, c2)] = c2
-                    if broken:
-                        for c in futs.values():
-                            write({"failed": True, "error": "worker process died", "config": asdict(c)})
-                        futs.clear()
+                try:
+                    _drain(pool, pending, workers, write, task)
+                except BaseException:
+                    stop_workers(pool)
+                    raise
+
+
+def _drain(
+    pool: ProcessPoolExecutor,
+    pending: list[EpisodeConfig],
+    workers: int,
+    write: Callable[[dict[str, Any]], None],
+    task: Callable,
+) -> None:
+    """Keep ``2 x workers`` episodes in flight until ``pending`` is empty or the pool breaks."""
+    futs: dict[Future, EpisodeConfig] = {}
+    while pending and len(futs) < 2 * workers:
+        c = pending.pop(0)
+        futs[pool.submit(task, c)] = c
+    broken = False
+    while futs:
+        finished, _ = wait(futs, return_when=FIRST_COMPLETED)
+        for f in finished:
+            c = futs.pop(f)
+            try:
+                write(f.result())
+            except BrokenProcessPool:
+                broken = True
+                write({"failed": True, "error": "worker process died", "config": asdict(c)})
+            except Exception as exc:  # raised by the task itself, outside run_task's guard
+                tb = "".join(traceback.format_exception(exc))
+                write({"failed": True, "error": tb, "config": asdict(c)})
+            if not broken and pending:
+                c2 = pending.pop(0)
+                futs[pool.submit(task, c2)] = c2
+        if broken:
+            for c in futs.values():
+                write({"failed": True, "error": "worker process died", "config": asdict(c)})
+            futs.clear()
 
 
 def _run_ray(
