@@ -198,6 +198,12 @@ def test_hallucinated_nodes_follow_the_path() -> None:
     rnd2 = hallucinated_nodes(path, DoptConfig(random_nodes=True), np.random.default_rng(1))
     np.testing.assert_array_equal(rnd, rnd2)
     assert len(hallucinated_nodes(path[:10], DoptConfig())) == 2
+    # the random draw never repeats the candidate's own node (issue 18): short paths, many seeds
+    for m in (2, 3, 4, 61, 62, 130):
+        for seed in range(30):
+            r = hallucinated_nodes(path[:m], DoptConfig(random_nodes=True), np.random.default_rng(seed))
+            assert len(np.unique(r[:, 0])) == len(r), (m, seed)
+            np.testing.assert_allclose(r[-1, :2], path[m - 1])
 
 
 def test_visibility_of_a_hallucinated_node() -> None:

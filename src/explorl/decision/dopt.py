@@ -161,7 +161,10 @@ def hallucinated_nodes(
     k = math.ceil(m / config.points_per_node) if m else 0
     if m >= 2 and k > 0:
         if config.random_nodes and rng is not None:
-            idx = np.sort(rng.choice(np.arange(1, m), size=min(k, m - 1), replace=False))
+            # interior points only, as the original's draw from [1, n-3]: the candidate's own point
+            # (m - 1) is appended below and must not be drawn twice
+            pool = np.arange(1, max(m - 1, 1))
+            idx = np.sort(rng.choice(pool, size=min(k, len(pool)), replace=False)) if len(pool) else pool
         else:
             idx = np.linspace(0, m - 1, k + 2)[1:-1].round().astype(np.int64)
         idx = np.concatenate([idx, [m - 1]])
