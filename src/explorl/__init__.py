@@ -12,14 +12,30 @@ The episode API (imported lazily, so ``import explorl`` stays cheap)::
 
 from __future__ import annotations
 
+import sys
 from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
+ENV_ID = "explorl/FrontierExploration-v1"
+"""the Gymnasium id of the frontier-selection env (:mod:`explorl.rl.env`)"""
+
+
+def register_envs() -> None:
+    """Register :data:`ENV_ID` with Gymnasium (entry point only: the env module loads on make)."""
+    import gymnasium as gym
+
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="explorl.rl.env:FrontierExplorationEnv")
+
+
+if "gymnasium" in sys.modules:  # ``import gymnasium; import explorl`` registers the env (Gymnasium 1.x)
+    register_envs()
+
 if TYPE_CHECKING:
     from explorl.sim.episode import EpisodeConfig, EpisodeResult, run_episode
 
-__all__ = ["EpisodeConfig", "EpisodeResult", "__version__", "run_episode"]
+__all__ = ["ENV_ID", "EpisodeConfig", "EpisodeResult", "__version__", "register_envs", "run_episode"]
 
 
 def __getattr__(name: str) -> Any:

@@ -239,3 +239,53 @@ def test_ctrl_c_is_one_line_and_exit_130(capsys):
             raise KeyboardInterrupt
     assert info.value.exit_code == 130
     assert "interrupted" in capsys.readouterr().err
+
+
+def test_train_online_search_writes_a_model_that_explores(tmp_path):
+    out = tmp_path / "learned"
+    args = ["train-online", "--generations", "1", "--popsize", "2", "--worlds-per-generation", "1"]
+    args += ["--worlds", "maze", "--jobs", "1", "--size-range", "1-1", "--out", str(out)]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "decisions/s" in r.output and "policy search from" in r.output
+    for name in ("model.json", "model.json.sha256", "search.json", "search.png"):
+        assert (out / name).stat().st_size > 50, name
+    ep = tmp_path / "ep"
+    model = f"learned:{out / 'model.json'}"
+    r = runner.invoke(
+        app, ["explore", "--world", "maze:2", "--selector", model, "--budget", "60", "--out", str(ep)]
+    )
+    assert r.exit_code == 0, r.output
+    m = json.loads((ep / "metrics.json").read_text())
+    assert m["selector"] == "learned:model.json" and m["decisions"] >= 1
+    r = runner.invoke(app, ["train-online", "--size-range", "big", "--out", str(out)])
+    assert r.exit_code == 2 and "--size-range" in r.output
+
+
+def test_experiment_refuses_an_unknown_cnn_model_before_running_anything(tmp_path):
+    ws = tmp_path / "ws"
+    args = ["experiment", "--world", "maze:1", "--selectors", "nearest", "--rounds", "1", "--budget", "5"]
+    r = runner.invoke(app, [*args, "--cnn-similarity", "foo", "-w", str(ws)])
+    assert r.exit_code == 2 and "--cnn-similarity: unknown 'foo'" in r.output
+    assert not (ws / "explorl.db").exists()  # nothing ran
+
+
+def test_a_damaged_store_and_an_unwritable_workspace_are_one_line(tmp_path):
+    from explorl.store.db import DecisionRow, Store
+
+    ws = tmp_path / "ws"
+    with Store(ws / "explorl.db") as store:
+        for _ in range(40):
+            store.add_episode(
+                world="w", selector="s", dataset="d", decisions=[DecisionRow(1.0, 0, 0, 0, (), 0)] * 30
+            )
+        store._db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    with open(ws / "explorl.db", "r+b") as fh:  # a page in the middle overwritten
+        fh.seek(4096 * 4)
+        fh.write(b"\xde\xad" * 2000)
+    r = runner.invoke(app, ["dataset", "stats", "-w", str(ws)])
+    assert r.exit_code == 2 and "store is damaged" in r.output and len(r.output.strip().splitlines()) <= 2
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    r = runner.invoke(app, ["explore", "--world", "maze:1", "--budget", "5", "--out", str(blocker / "ep")])
+    assert r.exit_code == 2 and "a_file" in r.output and "Traceback" not in r.output, r.output

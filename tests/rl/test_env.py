@@ -44,6 +44,25 @@ def test_check_env_passes_and_the_id_is_registered() -> None:
     assert env.action_space.n == k
 
 
+def test_importing_explorl_after_gymnasium_registers_the_env_and_options_are_checked() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium as gym, explorl; gym.register_envs(explorl); "
+        "e = gym.make('explorl/FrontierExploration-v1', worlds=('maze',)); print(type(e.unwrapped).__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.stdout.strip() == "FrontierExplorationEnv", out.stderr
+    import explorl
+
+    assert explorl.ENV_ID == ENV_ID
+    from explorl.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="reset options: unknown 'wrold'"):
+        FrontierExplorationEnv(worlds=("maze",), episode=SHORT).reset(seed=0, options={"wrold": "maze:1"})
+
+
 def test_same_seed_same_rollout_and_masks_are_consistent() -> None:
     a = FrontierExplorationEnv(worlds=("maze", "office"), episode=SHORT)
     b = FrontierExplorationEnv(worlds=("maze", "office"), episode=SHORT)
@@ -98,24 +117,30 @@ def test_invalid_action_falls_back_and_is_reported() -> None:
     assert info["invalid_action"] is True
 
 
-def test_first_slot_policy_is_the_nearest_selector_and_rewards_telescope() -> None:
+def test_first_slot_policy_is_the_nearest_selector_and_the_return_is_the_time() -> None:
     """Slot 0 is the nearest candidate, so always taking it reproduces the ``nearest`` selector's
-    episode exactly; the rewards sum to area_weight * mapped area - time_cost * time."""
-    cfg = EnvConfig(dopt=False)
+    episode on the same candidate set exactly; the rewards sum to minus the exploration time in
+    minutes minus the start's potential (the shaping telescopes to a constant)."""
+    cfg = EnvConfig()
     env = FrontierExplorationEnv(worlds=("maze:1",), episode=EpisodeConfig(), config=cfg)
     _, info = env.reset(seed=0, options={"world": "maze:1", "episode_seed": 4})
     area0, t0 = info["known_area"], info["t"]
     _, rewards, last = _rollout_from(env, info)
     assert env.result is not None
     m = env.result.metrics
-    ref = run_episode(EpisodeConfig(world="maze:1", seed=4, selector="nearest")).metrics
+    ref = run_episode(
+        EpisodeConfig(world="maze:1", seed=4, selector="nearest", candidates=cfg.candidates)
+    ).metrics
     assert m.exploration_time == ref.exploration_time
     assert m.path_length == pytest.approx(ref.path_length)
     assert m.completed and last["terminated"]
-    grid = env.result.grid
-    area = float(np.count_nonzero(grid.data != -1)) * grid.resolution**2
-    expect = cfg.area_weight * (area - area0) - cfg.time_cost * (m.exploration_time - t0)
+    expect = -(m.exploration_time - t0) / cfg.reward_unit_s - cfg.shaping_per_m2 * area0
     assert sum(rewards) == pytest.approx(expect, rel=1e-9, abs=1e-9)
+    assert area0 > 0 and any(r > 0 for r in rewards)  # the shaping pays for new area on the way
+    unshaped = FrontierExplorationEnv(worlds=("maze:1",), config=EnvConfig(shaping_per_m2=0.0))
+    _, info = unshaped.reset(seed=0, options={"world": "maze:1", "episode_seed": 4})
+    _, plain, _ = _rollout_from(unshaped, info)
+    assert sum(plain) == pytest.approx(-(m.exploration_time - t0) / cfg.reward_unit_s, rel=1e-9)
 
 
 def _rollout_from(env: FrontierExplorationEnv, info: dict) -> tuple[int, list[float], dict]:
@@ -166,7 +191,9 @@ def test_online_trainer_learns_checkpoints_resumes_and_the_model_drives(tmp_path
     assert m.decisions >= 2 and m.path_length > 1.0
 
 
-def test_maskable_ppo_trains_on_the_env() -> None:
+def test_maskable_ppo_runs_on_the_env() -> None:
+    """An ecosystem check: sb3-contrib's MaskablePPO steps, updates and predicts on the env (32 steps
+    learn nothing; the learned selector comes from the policy search, docs/rl.md)."""
     sb3c = pytest.importorskip("sb3_contrib")
     env = FrontierExplorationEnv(
         worlds=("maze",), episode=EpisodeConfig(budget_s=100.0), config=EnvConfig(dopt=False)

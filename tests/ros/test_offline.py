@@ -126,11 +126,13 @@ def _drive(robot: SimRobot, explorer: Explorer, budget_s: float) -> None:
         explorer.outcome("reached" if robot.goal_state == "reached" else "aborted", robot.map_pose)
 
 
-def test_explorer_explores_the_simulated_robot_world_and_retries_aborts() -> None:
+@pytest.mark.parametrize("selector", ["nearest", "learned"])
+def test_explorer_explores_the_simulated_robot_world_and_retries_aborts(selector: str) -> None:
     robot = SimRobot(EpisodeConfig(world="two_rooms", perfect_slam=True), world=two_rooms(), abort_goals=2)
     for _ in range(40):  # the SLAM starts mapping while the robot looks around
         robot.step()
-    explorer = Explorer(ExploreParams(selector="nearest"))
+    explorer = Explorer(ExploreParams(selector=selector))
+    assert explorer.selector.name == selector
     _drive(robot, explorer, 600.0)
     s = explorer.stats
     assert s.finished and s.stop_reason in ("no_frontiers", "frontiers_exhausted")

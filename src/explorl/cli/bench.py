@@ -93,7 +93,9 @@ def _seeds(spec: str) -> list[int]:
 @app.command("explore")
 def explore(
     worlds: Annotated[str, typer.Option(help="comma-separated world specs")] = "aws_house,aws_bookstore",
-    selectors: Annotated[str, typer.Option(help="comma-separated selectors, or 'all'")] = "all",
+    selectors: Annotated[
+        str, typer.Option(help="comma-separated selectors, or 'all' (every built-in one and 'learned')")
+    ] = "all",
     seeds: Annotated[str, typer.Option(help="seeds, e.g. 0-19 or 0,4,7")] = "0-19",
     jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
@@ -153,7 +155,9 @@ def explore(
                 return heldout_world(k)
             return w.replace(":SEED", f":{k}") if w.endswith(":SEED") else w
 
-        sel_names = builtin_names() if selectors == "all" else [s.strip() for s in selectors.split(",")]
+        sel_names = (
+            [*builtin_names(), "learned"] if selectors == "all" else [s.strip() for s in selectors.split(",")]
+        )
         for s in sel_names:
             make_selector(s)
         world_names = [w.strip() for w in worlds.split(",") if w.strip()]
@@ -193,6 +197,9 @@ def explore(
             m["world_spec"], m["world"] = m["world"], w
             if cs is not None:  # an explicit candidate set, not the selector's own
                 m["selector"] = f"{m['selector']} [{cs}]"
+        names = {m["selector"] for m in results}
+        if paired and paired not in names and len(cand_sets) == 1 and f"{paired} [{cand_sets[0]}]" in names:
+            paired = f"{paired} [{cand_sets[0]}]"  # the one explicit candidate set renamed every selector
         summary = summarise(results)
         print_table(
             f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'})",

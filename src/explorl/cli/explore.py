@@ -34,7 +34,14 @@ def explore_command(
     world: Annotated[
         str, typer.Option("--world", help="aws_house | aws_bookstore | GENERATOR:SEED | FILE.yaml | name")
     ] = "aws_house",
-    selector: Annotated[str, typer.Option("--selector", help="frontier selector")] = "nearest",
+    selector: Annotated[
+        str,
+        typer.Option(
+            "--selector",
+            help="frontier selector: nearest, explore_lite, greedy_gain, rrt_revenue, random, explorb, "
+            "explorb_paper, learned (the shipped learned rule), learned:MODEL.json, dqn:MODEL.pt",
+        ),
+    ] = "nearest",
     out: Annotated[
         Path | None, typer.Option(help="output folder (default: WORKSPACE/explore/WORLD_SELECTOR_SEED)")
     ] = None,

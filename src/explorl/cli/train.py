@@ -126,38 +126,91 @@ def train_command(
 
 
 def train_online_command(
-    algo: Annotated[str, typer.Option(help="dqn | ddqn | dueling_dqn | dueling_ddqn")] = "dueling_ddqn",
-    steps: Annotated[int, typer.Option(help="decisions to train on (all envs together)", min=1)] = 3000,
-    envs: Annotated[int, typer.Option(help="simulators in parallel processes", min=1)] = 2,
+    method: Annotated[
+        str,
+        typer.Option(help="search (CMA-ES on the learned selector's weights: the shipped model) | dqn"),
+    ] = "search",
+    algo: Annotated[str, typer.Option(help="dqn: dqn | ddqn | dueling_dqn | dueling_ddqn")] = "dueling_ddqn",
+    steps: Annotated[int, typer.Option(help="dqn: decisions to train on (all envs together)", min=1)] = 3000,
+    envs: Annotated[int, typer.Option(help="dqn: simulators in parallel processes", min=1)] = 2,
+    generations: Annotated[int, typer.Option(help="search: CMA-ES generations", min=1)] = 24,
+    popsize: Annotated[int, typer.Option(help="search: weight vectors per generation", min=2)] = 10,
+    worlds_per_generation: Annotated[
+        int, typer.Option(help="search: training worlds per generation (every member runs them all)", min=1)
+    ] = 20,
+    candidates: Annotated[
+        str, typer.Option(help="search: candidate set, mean_shift | components | union")
+    ] = "components",
+    start: Annotated[str, typer.Option(help="search: auto | nearest | explore_lite")] = "auto",
+    perfect_slam: Annotated[
+        bool, typer.Option("--perfect-slam/--slam", help="search: train with perfect localisation")
+    ] = True,
+    jobs: Annotated[int, typer.Option(help="search: episodes in parallel (0 = one per core)", min=0)] = 2,
     worlds: Annotated[
         str, typer.Option(help="comma-separated generators or world specs")
-    ] = "house,office,bookstore,maze",
+    ] = "bookstore,house,maze,office",
     world_seeds: Annotated[
         str, typer.Option(help="generator seeds for training, inclusive: LO-HI")
     ] = "0-999",
-    budget: Annotated[float, typer.Option(help="simulated-time budget of a training episode [s]")] = 1200.0,
+    size_range: Annotated[
+        str,
+        typer.Option(help="search: generated worlds' width, height x a factor in LO-HI, e.g. 0.8-1.5"),
+    ] = "0.8-1.3",
+    budget: Annotated[
+        float | None, typer.Option(help="simulated-time budget of a training episode [s] (dqn: 1200)")
+    ] = None,
     seed: Annotated[int, typer.Option(help="training seed")] = 0,
-    out: Annotated[Path | None, typer.Option(help="folder for model.pt, checkpoint.pt and tb/")] = None,
-    resume: Annotated[bool, typer.Option(help="continue from OUT/checkpoint.pt")] = False,
+    out: Annotated[Path | None, typer.Option(help="output folder (model, logs)")] = None,
+    resume: Annotated[bool, typer.Option(help="dqn: continue from OUT/checkpoint.pt")] = False,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
-    """Train a DQN-family frontier selector online in explorl/FrontierExploration-v0 over generated
-    worlds (TensorBoard logs in OUT/tb; resumable checkpoint); use it as --selector dqn:OUT/model.pt."""
+    """Train a frontier selector on generated worlds. --method search (default) reproduces the shipped
+    'learned' selector: CMA-ES on its weights, objective the mean exploration time (OUT/model.json,
+    OUT/search.json, OUT/search.png; use as --selector learned:OUT/model.json). --method dqn trains a
+    DQN-family network in explorl/FrontierExploration-v1 (OUT/model.pt, TensorBoard in OUT/tb)."""
     with user_errors():
         from explorl.core.errors import ConfigError
-        from explorl.rl.online import OnlineConfig, save_online_model, train_online
 
         try:
             lo, hi = (int(x) for x in world_seeds.split("-"))
         except ValueError:
             raise ConfigError(f"--world-seeds: expected LO-HI, e.g. 0-999, got {world_seeds!r}") from None
+        world_list = tuple(w.strip() for w in worlds.split(",") if w.strip())
+        if method == "search":
+            from explorl.rl.search import SearchConfig
+
+            try:
+                s_lo, s_hi = (float(x) for x in size_range.split("-"))
+            except ValueError:
+                raise ConfigError(f"--size-range: expected LO-HI, e.g. 0.8-1.5, got {size_range!r}") from None
+
+            scfg = SearchConfig(
+                generations=generations,
+                popsize=popsize,
+                worlds_per_generation=worlds_per_generation,
+                worlds=world_list,
+                world_seeds=(lo, hi),
+                size_range=(s_lo, s_hi),
+                candidates=candidates,
+                start=start,
+                perfect_slam=perfect_slam,
+                budget_s=budget,
+                seed=seed,
+                jobs=jobs,
+            )
+            _train_search(scfg, out if out is not None else Path(workspace) / "models" / "learned")
+            return
+        if method != "dqn":
+            raise ConfigError(f"--method: {method!r} is not search or dqn")
+        from explorl.rl.online import OnlineConfig, save_online_model, train_online
+
         cfg = OnlineConfig(
             algo=algo,
             total_steps=steps,
             n_envs=envs,
-            worlds=tuple(w.strip() for w in worlds.split(",") if w.strip()),
+            worlds=world_list,
             world_seeds=(lo, hi),
-            budget_s=budget,
+            budget_s=1200.0 if budget is None else budget,
             seed=seed,
         )
         folder = out if out is not None else Path(workspace) / "models" / f"online_{algo}"
@@ -179,3 +232,72 @@ def train_online_command(
             f"mean time {sum(tail) / max(len(tail), 1):.0f} s, completed {sum(done)}/{len(done)}"
         )
         console.print(f"model {folder / 'model.pt'} (sha256 {digest[:12]}); TensorBoard: {folder / 'tb'}")
+
+
+def _train_search(cfg: Any, folder: Path) -> None:
+    from explorl.core.threads import pin_threads
+    from explorl.rl.search import Generation, episodes_total, search
+
+    pin_threads(1)
+    rows: list[list[Any]] = []
+    with sim_progress("search", counts=True) as bar:
+        task = bar.add_task("search", total=episodes_total(cfg), status="")
+
+        def on_episode(_: Any) -> None:
+            bar.advance(task)
+
+        def on_generation(g: Generation) -> None:
+            gain = 100.0 * (g.start_s - g.mean_model_s) / g.start_s
+            bar.update(task, status=f"gen {g.index + 1}/{cfg.generations}  model vs start {gain:+.1f} %")
+            rows.append(
+                [g.index + 1, f"{g.population_mean_s:.0f}", f"{g.best_s:.0f}", f"{g.mean_model_s:.0f}",
+                 f"{g.start_s:.0f}", f"{gain:+.1f} %"]
+            )  # fmt: skip
+
+        res = search(cfg, folder, on_generation=on_generation, on_episode=on_episode)
+    digest = res.model.save(folder / "model.json")
+    _plot_search(res, folder / "search.png")
+    print_table(
+        f"policy search from {res.start} (mean exploration time per generation, same worlds) [s]",
+        ["gen", "population", "best", "model", res.start, "model vs start"],
+        rows,
+    )
+    w = ", ".join(f"{k} {v:+.3f}" for k, v in res.model.weights.items())
+    console.print(
+        f"{res.episodes} episodes, {res.decisions} decisions in {res.seconds:.0f} s "
+        f"({res.decisions_per_second:.1f} decisions/s); weights: {w}"
+    )
+    model = folder / "model.json"
+    console.print(f"model {model} (sha256 {digest[:12]}); use --selector learned:{model}")
+
+
+def _plot_search(res: Any, path: Path) -> None:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:  # the viz extra is optional
+        return
+    from explorl.core.fileio import atomic_write_bytes
+
+    g = res.generations
+    x = [k.index + 1 for k in g]
+    fig, (ax, rel) = plt.subplots(2, 1, figsize=(6.4, 5.0), sharex=True)
+    ax.plot(x, [k.population_mean_s for k in g], label="population mean", color="0.6")
+    ax.plot(x, [k.mean_model_s for k in g], label="model (distribution mean)", color="C0")
+    ax.plot(x, [k.start_s for k in g], label=f"start: {res.start}", color="C3", ls="--")
+    ax.set_ylabel("mean exploration time [s]")
+    ax.legend(fontsize=8)
+    gain = [100.0 * (k.start_s - k.mean_model_s) / k.start_s for k in g]
+    rel.bar(x, gain, color=["C2" if v > 0 else "C3" for v in gain])
+    rel.axhline(0.0, color="k", lw=0.8)
+    rel.set_ylabel(f"model faster than {res.start} [%]")
+    rel.set_xlabel("generation (fresh worlds each; both on the same ones)")
+    fig.tight_layout()
+    import io
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

@@ -9,6 +9,9 @@ decision cycle never imports them.
 
     [project.entry-points."explorl.selectors"]
     dqn = "explorl.rl.selector:make_dqn_selector"   # called with the text after "dqn:"
+
+A scheme given alone (``learned``) calls its factory with an empty argument: the factory's default
+(the model inside the package), or a one-line error when it has none (``dqn``).
 """
 
 from __future__ import annotations
@@ -94,4 +97,6 @@ def make_selector(spec: str) -> FrontierSelector:
             raise ConfigError(f"selector: {spec!r} needs an argument after '{scheme}:'")
         return _SCHEMES[scheme](arg)
     _load_entry_points()
+    if not sep and spec in _SCHEMES:  # a scheme alone: its factory's default ('learned')
+        return _SCHEMES[spec]("")
     raise ConfigError(f"selector: unknown {spec!r}; choose from {', '.join(selector_names())}")

@@ -99,6 +99,13 @@ class PairedDifference:
     diff_ci_s: float
     completed: int
     baseline_completed: int
+    baseline_mean_s: float = float("nan")
+    """the baseline's mean time over the same seeds (for the relative difference)"""
+
+    @property
+    def relative(self) -> float:
+        """the mean difference as a fraction of the baseline's mean time"""
+        return self.diff_mean_s / self.baseline_mean_s if self.baseline_mean_s > 0 else float("nan")
 
     def row(self) -> tuple[str, ...]:
         sign = (
@@ -112,12 +119,18 @@ class PairedDifference:
             self.baseline,
             str(self.pairs),
             f"{self.diff_mean_s:+.0f} ± {self.diff_ci_s:.0f}",
+            f"{100 * self.relative:+.1f} ± {100 * self.diff_ci_s / self.baseline_mean_s:.1f} %"
+            if self.baseline_mean_s > 0
+            else "-",
             f"{self.completed} vs {self.baseline_completed}",
             sign,
         )
 
 
-PAIRED_HEADER = ["world", "selector", "vs", "pairs", "time difference [s] (95% CI)", "completed", "at 95 %"]
+PAIRED_HEADER = [
+    "world", "selector", "vs", "pairs", "time difference [s] (95% CI)", "of vs's time", "completed",
+    "at 95 %",
+]  # fmt: skip
 
 
 def paired_differences(results: list[dict[str, Any]], subject: str) -> list[PairedDifference]:
@@ -146,6 +159,7 @@ def paired_differences(results: list[dict[str, Any]], subject: str) -> list[Pair
                     ci,
                     sum(bool(by[(w, subject, k)]["completed"]) for k in seeds),
                     sum(bool(by[(w, o, k)]["completed"]) for k in seeds),
+                    float(np.mean([by[(w, o, k)]["exploration_time"] for k in seeds])),
                 )
             )
     return out

@@ -1,12 +1,12 @@
-"""``explorl/FrontierExploration-v0``: the exploration simulator as a Gymnasium environment.
+"""``explorl/FrontierExploration-v1``: the exploration simulator as a Gymnasium environment.
 
 One step is one frontier decision: the simulator runs (robot, odometry, SLAM, mapping, planning)
 until a decision with at least one valid candidate comes up, the agent picks a candidate, and the
 robot drives there (or gives up on it) until the next such decision.
 
     import gymnasium as gym
-    import explorl.rl.env  # registers the id
-    env = gym.make("explorl/FrontierExploration-v0", worlds=("house",), world_seeds=(0, 999))
+    import explorl  # after gymnasium: registers the id (as does importing this module)
+    env = gym.make("explorl/FrontierExploration-v1", worlds=("house",), world_seeds=(0, 999))
 """
 
 from __future__ import annotations
@@ -21,56 +21,95 @@ import numpy as np
 from gymnasium import spaces
 
 from explorl.core.errors import ConfigError
-from explorl.core.types import CellState, wrap_angle
+from explorl.core.types import CellState
 from explorl.decision.base import Candidate, Choice, DecisionContext
+from explorl.rl.features import EXPLORE_LITE_POTENTIAL_SCALE, FEATURES, candidate_features
 from explorl.sim.episode import EpisodeConfig, EpisodeResult, episode_steps
 from explorl.sim.episode_metrics import STOPPED_BY_ITSELF
 
-CANDIDATE_FEATURES = (
-    "valid",
-    "path_distance",
-    "gain",
-    "novelty",
-    "dopt",
-    "heading_change",
-    "visits",
-)
-"""per-candidate features, each in [0, 1] (see :class:`FrontierExplorationEnv`)"""
+CANDIDATE_FEATURES = ("valid", *FEATURES)
+"""per-slot features of the observation, each scaled to [0, 1] (see :data:`FEATURE_SCALES`)"""
 GLOBAL_FEATURES = ("time", "known_area", "candidates", "decisions")
 
-ENV_ID = "explorl/FrontierExploration-v0"
+ENV_ID = "explorl/FrontierExploration-v1"  # the same as explorl.ENV_ID
+"""v1 (issue 14): size, isolation, detour and explore_lite's cost per slot, 16 slots, the reward in
+simulated minutes with area as potential-based shaping; v0 had 7 features, 10 slots and
+``0.1 x area - 0.02 x seconds``"""
+
+
+RESET_OPTIONS = frozenset({"world", "episode_seed", "start"})
+"""the keys ``reset(options=...)`` takes; any other is refused"""
 
 
 @dataclass(frozen=True)
 class EnvConfig:
-    k_max: int = 10
+    k_max: int = 16
     """action slots: the ``k_max`` nearest candidates (by planned path length)"""
-    area_weight: float = 0.1
-    """reward per newly mapped m^2"""
-    time_cost: float = 0.02
-    """reward cost per simulated second (0.02/s = 0.2 m^2 of new map per second of travel)"""
-    distance_scale_m: float = 20.0
+    candidates: str = "components"
+    """the candidate set the agent chooses from: 'mean_shift', 'components' or 'union'
+    (:data:`explorl.decision.candidates.CANDIDATE_SETS`)"""
+    reward_unit_s: float = 60.0
+    """reward -1 per this many simulated seconds: the undiscounted return is minus the exploration
+    time (in minutes; an unfinished episode counts to its budget), the metric itself"""
+    shaping_per_m2: float = 0.05
+    """potential-based shaping: potential = this x known area [m^2], 0 at the episode's end, so the
+    shaped return differs from the unshaped one by a constant (the start's potential) and the best
+    policy is the same (Ng et al. 1999, undiscounted)"""
+    distance_scale_m: float = 50.0
+    size_scale_m: float = 20.0
     gain_scale_m2: float = math.pi
     """the gain of a candidate surrounded by unknown (the 1 m disc)"""
+    isolation_scale_m: float = 20.0
+    detour_scale_m: float = 20.0
+    visits_scale: float = 3.0
     area_scale_m2: float = 500.0
     visit_radius_m: float = 1.0
     time_scale_s: float = 1800.0
-    dopt: bool = True
-    """compute the ExplORB rate score of every candidate for the ``dopt`` feature (~10 ms a step)"""
+    dopt: bool = False
+    """compute the ExplORB rate score of every candidate for the ``dopt`` feature (~10 ms a step and
+    the pose graph; off: the feature is 0)"""
 
     def __post_init__(self) -> None:
+        from explorl.decision.candidates import CANDIDATE_SETS
+
         if self.k_max < 1:
             raise ConfigError(f"EnvConfig.k_max: must be >= 1, got {self.k_max}")
+        if self.candidates not in CANDIDATE_SETS:
+            raise ConfigError(
+                f"EnvConfig.candidates: {self.candidates!r} is not one of {', '.join(CANDIDATE_SETS)}"
+            )
+        if self.reward_unit_s <= 0:
+            raise ConfigError(f"EnvConfig.reward_unit_s: must be > 0, got {self.reward_unit_s}")
+
+    def feature_scales(self) -> tuple[np.ndarray, np.ndarray]:
+        """(offset, scale) per :data:`FEATURES`: observed = clip((raw + offset) / scale, 0, 1)."""
+        el_off = self.size_scale_m
+        scale = {
+            "path_distance": self.distance_scale_m,
+            "size": self.size_scale_m,
+            "gain": self.gain_scale_m2,
+            "novelty": 1.0,
+            "heading_change": math.pi,
+            "arrival_turn": math.pi,
+            "visits": self.visits_scale,
+            "isolation": self.isolation_scale_m,
+            "detour": self.detour_scale_m,
+            "explore_lite_cost": EXPLORE_LITE_POTENTIAL_SCALE * self.distance_scale_m + el_off,
+            "gain_rate": self.gain_scale_m2,
+            "dopt": 1.0,
+        }
+        off = np.array([el_off if f == "explore_lite_cost" else 0.0 for f in FEATURES])
+        return off, np.array([scale[f] for f in FEATURES])
 
 
 class _AgentSelector:
     """Stands in for a selector inside the episode: the env decides (``episode_steps(external=True)``)."""
 
     name = "agent"
-    clustering = "mean_shift"
 
-    def __init__(self, needs_graph: bool) -> None:
+    def __init__(self, needs_graph: bool, clustering: str) -> None:
         self.needs_graph = needs_graph
+        self.clustering = clustering
 
     def select(self, ctx: DecisionContext) -> Choice:  # pragma: no cover - never called
         raise AssertionError("the environment decides")
@@ -92,17 +131,22 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
     ``info["invalid_action"]``.
 
     ## Observation Space
-    ``Box(0, 1, (k_max * 7 + 4,), float32)``: for every slot, in ``CANDIDATE_FEATURES`` order,
-    valid flag, path distance / 20 m, information gain / (pi m^2), novelty (unknown fraction within
-    0.5 m), ExplORB's D-opt rate score / the decision's largest, heading change to the path / pi,
-    earlier goals within 1 m / 3 (each clipped to [0, 1]; invalid slots are zeros); then
-    ``GLOBAL_FEATURES``: time / 1800 s, known area / 500 m^2, candidates / k_max, decisions / 100.
-    Everything is relative to the robot's estimated pose; nothing reads the ground truth.
+    ``Box(0, 1, (k_max * 13 + 4,), float32)``: for every slot, in ``CANDIDATE_FEATURES`` order, the
+    valid flag and :data:`explorl.rl.features.FEATURES` scaled by :meth:`EnvConfig.feature_scales`
+    (path distance / 50 m, frontier size / 20 m, information gain / (pi m^2), novelty, heading
+    change / pi, arrival turn / pi, earlier goals within 1 m / 3, isolation / 20 m, detour / 20 m,
+    explore_lite's cost ``(3 d - size + 20 m) / 170 m``, gain per metre of path / (pi m^2 / m),
+    ExplORB's D-opt rate score over the decision's largest (when ``dopt``), each clipped to [0, 1];
+    invalid slots are zeros); then ``GLOBAL_FEATURES``: time / 1800 s, known area / 500 m^2,
+    candidates / k_max, decisions / 100. Everything is relative to the robot's estimated pose;
+    nothing reads the ground truth.
 
     ## Rewards
-    ``area_weight * (newly mapped area [m^2]) - time_cost * (simulated seconds)`` between two
-    decisions. Over an episode the first term sums to the mapped area, so the return is highest for
-    the policy that maps everything soonest.
+    ``-(simulated seconds) / reward_unit_s`` between two decisions, plus the potential-based shaping
+    ``shaping_per_m2 * (known area after - known area before)``, with the potential 0 at the end.
+    Undiscounted, the return is minus the exploration time in minutes (the budget when the episode is
+    truncated) minus the start's potential: the metric the benches report, so the best policy for
+    the return is the fastest explorer, and the shaping only makes mapped area an early signal.
 
     ## Starting State
     The robot at the world's start pose with an empty map; ``reset(seed=...)`` draws the world (one of
@@ -164,6 +208,11 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         options = options or {}
+        unknown = sorted(set(options) - RESET_OPTIONS)
+        if unknown:
+            raise ConfigError(
+                f"reset options: unknown {unknown[0]!r}; known: {', '.join(sorted(RESET_OPTIONS))}"
+            )
         for _ in range(20):  # a world whose first map has no frontier at all is skipped
             spec = options.get("world") or self._draw_world()
             ep_seed = int(options.get("episode_seed", self.np_random.integers(2**31 - 1)))
@@ -178,7 +227,9 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
             self._observer = Observer(self.config)
             self._area, self._t = 0.0, 0.0
             self.result = None
-            self._steps = episode_steps(cfg, selector=_AgentSelector(self.config.dopt), external=True)
+            self._steps = episode_steps(
+                cfg, selector=_AgentSelector(self.config.dopt, self.config.candidates), external=True
+            )
             try:
                 ctx = next(self._steps)
             except StopIteration as stop:
@@ -207,7 +258,7 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
             self.result = res
             area = float(np.count_nonzero(res.grid.data != CellState.UNKNOWN)) * res.grid.resolution**2
             t_end = float(res.coverage_t[-1])
-            reward = self._reward(area, t_end)
+            reward = self._reward(area, t_end, final=True)
             terminated = res.metrics.stop_reason in STOPPED_BY_ITSELF
             self._steps, self._ctx = None, None
             self._mask = np.zeros_like(self._mask)
@@ -249,9 +300,10 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
             return f"{spec}:{int(self.np_random.integers(lo, hi + 1))}"
         return spec
 
-    def _reward(self, area: float, t: float) -> float:
+    def _reward(self, area: float, t: float, final: bool = False) -> float:
         cfg = self.config
-        r = cfg.area_weight * (area - self._area) - cfg.time_cost * (t - self._t)
+        potential = 0.0 if final else cfg.shaping_per_m2 * area
+        r = potential - cfg.shaping_per_m2 * self._area - (t - self._t) / cfg.reward_unit_s
         self._area, self._t = area, t
         return float(r)
 
@@ -275,6 +327,7 @@ class Observer:
         self.config = config
         self.goals: list[np.ndarray] = []
         self.decisions = 0
+        self._scales = config.feature_scales()
         if config.dopt:
             from explorl.decision.dopt import ExplorbSelector
 
@@ -304,20 +357,14 @@ class Observer:
             u = np.where(np.isfinite(u), u, 0.0)
             top = float(np.max(np.abs(u))) if len(u) else 0.0
             dopt = np.clip(u / top, 0.0, 1.0) if top > 0 else dopt
-        elif len(cands) == 1:
+        elif self._scorer is not None and len(cands) == 1:
             dopt[:] = 1.0
+        raw = candidate_features(ctx, self.goals, dopt, cfg.visit_radius_m)
+        off, scale = self._scales
         feats = np.zeros((cfg.k_max, len(CANDIDATE_FEATURES)), np.float32)
-        for slot, i in enumerate(order):
-            c = cands[i]
-            feats[slot] = (
-                1.0,
-                c.path_length / cfg.distance_scale_m,
-                c.gain / cfg.gain_scale_m2,
-                c.novelty,
-                dopt[i],
-                _heading_change(ctx, c) / math.pi,
-                sum(np.hypot(*(g - c.centroid)) <= cfg.visit_radius_m for g in self.goals) / 3.0,
-            )
+        if order:
+            feats[: len(order), 0] = 1.0
+            feats[: len(order), 1:] = (raw[order] + off) / scale
         glob = np.array(
             [
                 ctx.t / cfg.time_scale_s,
@@ -335,19 +382,6 @@ def _known_area(ctx: DecisionContext) -> float:
     return float(np.count_nonzero(ctx.grid.data != CellState.UNKNOWN)) * ctx.grid.resolution**2
 
 
-def _heading_change(ctx: DecisionContext, c: Candidate) -> float:
-    """|turn| from the robot's heading to the direction of the first metre of the path [rad]."""
-    p = c.path
-    if len(p) < 2:
-        d = c.centroid - np.array([ctx.pose.x, ctx.pose.y])
-    else:
-        far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
-        d = p[far[0] if len(far) else -1] - p[0]
-    if not np.any(d):
-        return 0.0
-    return abs(wrap_angle(math.atan2(float(d[1]), float(d[0])) - ctx.pose.yaw))
-
-
 def _short_metrics(res: EpisodeResult) -> dict[str, Any]:
     m = res.metrics
     return {
@@ -362,7 +396,7 @@ def _short_metrics(res: EpisodeResult) -> dict[str, Any]:
 
 
 def register() -> None:
-    if ENV_ID not in gym.registry:
+    if ENV_ID not in gym.registry:  # as explorl.register_envs (the package root may not be imported here)
         gym.register(id=ENV_ID, entry_point="explorl.rl.env:FrontierExplorationEnv")
 
 

@@ -82,8 +82,11 @@ class ExploreDqnSelector:
 
 
 def make_dqn_selector(model_path: str | Path) -> DqnSelector | ExploreDqnSelector:
+    from explorl.core.errors import ConfigError
     from explorl.rl.paper import read_model_blob
 
+    if not str(model_path):
+        raise ConfigError("selector: 'dqn' needs a model: dqn:MODEL.pt")
     blob = read_model_blob(model_path)
     if blob.get("formulation") == "explore":
         return ExploreDqnSelector(model_path, blob)

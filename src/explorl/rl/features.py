@@ -1,0 +1,128 @@
+"""Per-candidate features of a frontier decision, in physical units: what the env observes (scaled
+to [0, 1]) and what the learned selector scores.
+
+Everything is relative to the robot's estimated pose and map; nothing reads the ground truth. The
+features are chosen so that the hand-written rules are expressible as a weighted sum: ``nearest`` is
+``-path_distance``, explore_lite's cost is ``3 path_distance - size``, greedy_gain is ``gain``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from explorl.core.types import wrap_angle
+from explorl.decision.base import Candidate, DecisionContext
+
+FEATURES = (
+    "path_distance",
+    "size",
+    "gain",
+    "novelty",
+    "heading_change",
+    "arrival_turn",
+    "visits",
+    "isolation",
+    "detour",
+    "explore_lite_cost",
+    "gain_rate",
+    "dopt",
+)
+"""per-candidate features, in this order"""
+
+UNITS = ("m", "m", "m^2", "fraction", "rad", "rad", "goals", "m", "m", "m", "m^2/m", "fraction")
+
+EXPLORE_LITE_POTENTIAL_SCALE = 3.0
+"""explore_lite's launch default: cost = 3.0 x distance - 1.0 x frontier size (metres)"""
+
+ISOLATION_CAP_M = 20.0
+"""the isolation of a lone candidate (no other candidate to measure to)"""
+
+
+def candidate_features(
+    ctx: DecisionContext,
+    goals: Sequence[np.ndarray] = (),
+    dopt: np.ndarray | None = None,
+    visit_radius_m: float = 1.0,
+) -> np.ndarray:
+    """``[n_candidates, len(FEATURES)]`` float64, in :data:`UNITS`.
+
+    - ``path_distance``: planned path length from the robot; ``size``: frontier length (cells of the
+      cluster x resolution); ``gain``: unknown area within 1 m; ``novelty``: unknown fraction within
+      0.5 m;
+    - ``heading_change``: |turn| from the robot's heading to the first metre of the path;
+    - ``arrival_turn``: the turn at the goal to face the frontier's centroid (the executor's arrival
+      turn, beyond its 0.26 rad tolerance) from the heading of the path's last half metre;
+    - ``visits``: earlier goals (``goals``) within ``visit_radius_m`` of the centroid;
+    - ``isolation``: straight-line distance from the centroid to the nearest other candidate's (a
+      lone frontier left behind is a later detour), capped at 20 m;
+    - ``detour``: path length minus the straight-line distance to the goal;
+    - ``explore_lite_cost``: ``3 path_distance - size`` (explore_lite's cost, lower is better);
+    - ``gain_rate``: gain per metre of path, ``gain / (path_distance + 1 m)``;
+    - ``dopt``: ExplORB's rate score over the decision's largest (``dopt``, or 0 when not given).
+    """
+    cands = ctx.candidates
+    n = len(cands)
+    out = np.zeros((n, len(FEATURES)))
+    if n == 0:
+        return out
+    res = ctx.grid.resolution
+    cen = np.array([c.centroid for c in cands], float).reshape(n, 2)
+    dist = np.array([c.path_length for c in cands], float)
+    size = np.array([c.size for c in cands], float) * res
+    out[:, 0] = dist
+    out[:, 1] = size
+    out[:, 2] = [c.gain for c in cands]
+    out[:, 3] = [c.novelty for c in cands]
+    out[:, 4] = [heading_change(ctx, c) for c in cands]
+    out[:, 5] = [arrival_turn(c) for c in cands]
+    if len(goals):
+        g = np.asarray(goals, float).reshape(-1, 2)
+        d = np.hypot(cen[:, None, 0] - g[None, :, 0], cen[:, None, 1] - g[None, :, 1])
+        out[:, 6] = np.count_nonzero(d <= visit_radius_m, axis=1)
+    if n > 1:
+        pair = np.hypot(cen[:, None, 0] - cen[None, :, 0], cen[:, None, 1] - cen[None, :, 1])
+        np.fill_diagonal(pair, np.inf)
+        out[:, 7] = np.minimum(pair.min(axis=1), ISOLATION_CAP_M)
+    else:
+        out[:, 7] = ISOLATION_CAP_M
+    out[:, 8] = np.maximum(dist - np.array([c.euclidean_distance for c in cands]), 0.0)
+    out[:, 9] = EXPLORE_LITE_POTENTIAL_SCALE * dist - size
+    out[:, 10] = out[:, 2] / (dist + 1.0)
+    if dopt is not None:
+        out[:, 11] = dopt
+    return out
+
+
+ARRIVAL_TOLERANCE_RAD = 0.26
+"""the executor's yaw tolerance of the arrival turn (``NavigationConfig.goal_yaw_tolerance_rad``)"""
+
+
+def arrival_turn(c: Candidate) -> float:
+    """The turn at the goal to face the centroid, beyond the tolerance [rad] (0 when the goal is the
+    centroid: the executor does not turn to a point it stands on)."""
+    p = c.path
+    look = np.asarray(c.centroid, float) - p[-1] if len(p) else np.zeros(2)
+    if len(p) < 2 or float(np.hypot(*look)) < 0.1:
+        return 0.0
+    back = np.nonzero(np.hypot(p[:, 0] - p[-1, 0], p[:, 1] - p[-1, 1]) >= 0.5)[0]
+    d = p[-1] - p[back[-1] if len(back) else 0]
+    if not np.any(d):
+        return 0.0
+    turn = abs(wrap_angle(math.atan2(float(look[1]), float(look[0])) - math.atan2(float(d[1]), float(d[0]))))
+    return max(0.0, turn - ARRIVAL_TOLERANCE_RAD)
+
+
+def heading_change(ctx: DecisionContext, c: Candidate) -> float:
+    """|turn| from the robot's heading to the direction of the first metre of the path [rad]."""
+    p = c.path
+    if len(p) < 2:
+        d = c.centroid - np.array([ctx.pose.x, ctx.pose.y])
+    else:
+        far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
+        d = p[far[0] if len(far) else -1] - p[0]
+    if not np.any(d):
+        return 0.0
+    return abs(wrap_angle(math.atan2(float(d[1]), float(d[0])) - ctx.pose.yaw))

@@ -1,0 +1,160 @@
+"""``learned``: the shipped learned frontier selector, a scoring rule found by policy search.
+
+Every candidate is scored by the same function of its own features (:mod:`explorl.rl.features`),
+so the rule does not depend on the order or the number of candidates::
+
+    score = -path_distance + sum_j w_j * feature_j        (in metres of path; the highest wins)
+
+All weights 0 is ``nearest``; ``w_size = 1/3`` is explore_lite's cost. :mod:`explorl.rl.search`
+starts from the better of the two on the training worlds and moves the weights to lower the mean
+exploration time (the env's undiscounted return) with CMA-ES.
+
+``learned`` loads the model inside the package (``explorl/rl/models/learned.json``, checked against
+its sha256 file); ``learned:PATH`` loads another one written by ``explorl train-online --method
+search``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from importlib.resources import files
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explorl.core.errors import ExplorlError
+from explorl.core.fileio import read_verified, write_with_checksum
+from explorl.decision.base import Candidate, Choice, DecisionContext
+from explorl.rl.features import FEATURES, candidate_features
+
+WEIGHTS = tuple(f for f in FEATURES if f not in ("path_distance", "explore_lite_cost", "dopt"))
+"""the features a model weighs (path distance has the fixed weight -1, the unit of the score;
+explore_lite's cost is a sum of two of them; ExplORB's score needs the pose graph, left out so the rule
+runs on any robot without it)"""
+WEIGHT_STEPS = {
+    "size": 0.3,
+    "gain": 1.0,
+    "novelty": 2.0,
+    "heading_change": 1.0,
+    "arrival_turn": 1.0,
+    "visits": 2.0,
+    "isolation": 0.3,
+    "detour": 0.3,
+    "gain_rate": 2.0,
+}
+"""a step of one standard deviation per weight for the search [m of path per unit of the feature]"""
+START_WEIGHTS = {"nearest": {}, "explore_lite": {"size": 1.0 / 3.0}}
+"""the hand-written rules the search can start from, as weights"""
+FORMAT = "explorl-learned-selector"
+PACKAGED = "learned.json"
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    weights: dict[str, float]
+    candidates: str = "components"
+    """the candidate set it chooses from (and was trained on)"""
+    visit_radius_m: float = 1.0
+    meta: dict[str, Any] = field(default_factory=dict)
+    """how it was made: data, command, budget, seed, figures (the model card's facts)"""
+
+    def __post_init__(self) -> None:
+        from explorl.core.errors import ConfigError
+        from explorl.decision.candidates import CANDIDATE_SETS
+
+        unknown = sorted(set(self.weights) - set(WEIGHTS))
+        if unknown:
+            raise ConfigError(f"weights: unknown feature {unknown[0]!r}; known: {', '.join(WEIGHTS)}")
+        if self.candidates not in CANDIDATE_SETS:
+            raise ConfigError(f"candidates: {self.candidates!r} is not one of {', '.join(CANDIDATE_SETS)}")
+
+    @property
+    def vector(self) -> np.ndarray:
+        return np.array([self.weights.get(w, 0.0) for w in WEIGHTS])
+
+    @classmethod
+    def from_vector(cls, v: np.ndarray, **kw: Any) -> LinearModel:
+        return cls({w: float(x) for w, x in zip(WEIGHTS, v, strict=True)}, **kw)
+
+    def scores(self, feats: np.ndarray) -> np.ndarray:
+        """Score of every row of a :func:`candidate_features` matrix."""
+        cols = [FEATURES.index(w) for w in WEIGHTS]
+        out: np.ndarray = -feats[:, FEATURES.index("path_distance")] + feats[:, cols] @ self.vector
+        return out
+
+    def to_json(self) -> str:
+        body = {
+            "format": FORMAT,
+            "version": 1,
+            "score": "-path_distance + sum(weights[f] * f)",
+            "weights": {w: round(self.weights.get(w, 0.0), 6) for w in WEIGHTS},
+            "candidates": self.candidates,
+            "visit_radius_m": self.visit_radius_m,
+            "meta": self.meta,
+        }
+        return json.dumps(body, indent=2, sort_keys=False) + "\n"
+
+    def save(self, path: str | Path) -> str:
+        """Write the model with its sha256 file beside it; returns the sha256."""
+        return write_with_checksum(path, self.to_json().encode())
+
+
+def load_model(path: str | Path) -> LinearModel:
+    """A model file (checked against ``PATH.sha256``), one-line errors naming the file and field."""
+    payload = read_verified(path)
+    try:
+        d = json.loads(payload)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        why = exc.__class__.__name__
+        raise ExplorlError(f"{path}: not a learned-selector model (not JSON: {why})") from None
+    if not isinstance(d, dict) or d.get("format") != FORMAT:
+        raise ExplorlError(f"{path}: not a learned-selector model (format is not {FORMAT!r})")
+    w = d.get("weights")
+    if not isinstance(w, dict) or not all(isinstance(v, int | float) for v in w.values()):
+        raise ExplorlError(f"{path}: weights: a mapping of feature names to numbers is needed")
+    try:
+        return LinearModel(
+            {str(k): float(v) for k, v in w.items()},
+            candidates=str(d.get("candidates", "components")),
+            visit_radius_m=float(d.get("visit_radius_m", 1.0)),
+            meta=dict(d.get("meta") or {}),
+        )
+    except ExplorlError as exc:
+        raise ExplorlError(f"{path}: {exc}") from None
+
+
+def packaged_model_path() -> Path:
+    return Path(str(files("explorl.rl") / "models" / PACKAGED))
+
+
+class LearnedSelector:
+    """A :class:`LinearModel` choosing among the candidates (the highest score wins)."""
+
+    needs_graph = False
+
+    def __init__(self, model: LinearModel, name: str = "learned") -> None:
+        self.model = model
+        self.name = name
+        self.clustering = model.candidates
+        self.goals: list[np.ndarray] = []
+
+    def select(self, ctx: DecisionContext) -> Choice:
+        if not ctx.candidates:
+            return Choice(None)
+        feats = candidate_features(ctx, self.goals, None, self.model.visit_radius_m)
+        s = self.model.scores(feats)
+        best = int(np.argmax(s))
+        self._note(ctx.candidates[best])
+        return Choice(best, tuple(float(v) for v in s))
+
+    def _note(self, c: Candidate) -> None:
+        self.goals.append(np.asarray(c.centroid, float).copy())
+
+
+def make_learned_selector(arg: str = "") -> LearnedSelector:
+    """``learned`` (the packaged model) or ``learned:PATH``."""
+    if not arg:
+        return LearnedSelector(load_model(packaged_model_path()), "learned")
+    return LearnedSelector(load_model(arg), f"learned:{Path(arg).name}")

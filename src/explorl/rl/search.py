@@ -1,0 +1,262 @@
+"""Policy search for the ``learned`` selector: CMA-ES (pycma) on the weights of :mod:`explorl.rl.learned`.
+
+The objective is the metric: the exploration time of whole episodes (an unfinished one counts to its
+budget), i.e. minus the undiscounted return of ``explorl/FrontierExploration-v1`` without shaping, a
+Monte-Carlo estimate from complete episodes; members are ranked on their mean time relative to the
+starting rule's on the same worlds. Every generation draws fresh training
+worlds (every generator, seeds in ``world_seeds``) and episode seeds; every member of the population
+and the starting rule run on the same ones (common random numbers), so the ranking compares rules,
+not worlds. The search starts from the better of ``nearest`` and explore_lite's cost on the first
+generation's worlds (``start='auto'``), so it begins at the best heuristic and moves only when the
+episodes say so.
+
+Why CMA-ES and not the DQN trainer or MaskablePPO: nine weights and an episode-level objective; the
+per-decision value methods spent 30,000 decisions (75 minutes) to end 20-50 % slower than
+explore_lite (docs/rl.md), while a generation here is ~100 episodes in ~1 minute on 2 cores and its
+ranking is the benchmark's own figure.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from explorl.core.errors import ConfigError
+from explorl.core.fileio import atomic_write_text
+from explorl.rl.learned import START_WEIGHTS, WEIGHT_STEPS, WEIGHTS, LinearModel
+from explorl.sim.episode import EpisodeConfig
+
+TRAIN_WORLDS = ("bookstore", "house", "maze", "office")
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    generations: int = 24
+    popsize: int = 10
+    worlds_per_generation: int = 20
+    """every member runs all of them; on 40 worlds two rules' paired difference still has a 95 %
+    interval of +-4 % (one episode's time swings by ~12 % with a small change of rule), so a
+    generation needs tens of worlds to rank anything"""
+    worlds: tuple[str, ...] = TRAIN_WORLDS
+    """generator names (cycled through in every generation) or fixed world specs"""
+    world_seeds: tuple[int, int] = (0, 999)
+    """generated worlds are drawn with seeds in this inclusive range; evaluate outside it"""
+    size_range: tuple[float, float] = (0.8, 1.3)
+    """a generated world's width and height are its generator's default times a factor drawn
+    uniformly in this range, each on its own (``GEN:SEED@WxH``); (1, 1): the default sizes"""
+    candidates: str = "components"
+    start: str = "auto"
+    """'nearest', 'explore_lite' or 'auto' (the better of the two on the first generation's worlds)"""
+    sigma0: float = 0.25
+    """initial step size, in units of :data:`explorl.rl.learned.WEIGHT_STEPS`"""
+    perfect_slam: bool = True
+    """train with perfect localisation (~1.8x faster episodes; the evaluation runs SLAM on)"""
+    budget_s: float | None = None
+    seed: int = 0
+    jobs: int = 2
+
+    def __post_init__(self) -> None:
+        from explorl.decision.candidates import CANDIDATE_SETS
+
+        if self.generations < 1 or self.popsize < 2 or self.worlds_per_generation < 1:
+            raise ConfigError("SearchConfig: generations and worlds_per_generation >= 1, popsize >= 2")
+        if self.start not in ("auto", *START_WEIGHTS):
+            known = ", ".join(START_WEIGHTS)
+            raise ConfigError(f"SearchConfig.start: {self.start!r}; choose from auto, {known}")
+        if self.candidates not in CANDIDATE_SETS:
+            known = ", ".join(CANDIDATE_SETS)
+            raise ConfigError(f"SearchConfig.candidates: {self.candidates!r} is not one of {known}")
+        if not self.worlds:
+            raise ConfigError("SearchConfig.worlds: give at least one world")
+        if self.world_seeds[0] > self.world_seeds[1]:
+            raise ConfigError(f"SearchConfig.world_seeds: empty range {self.world_seeds}")
+        if not 0.4 <= self.size_range[0] <= self.size_range[1] <= 4.0:
+            raise ConfigError(f"SearchConfig.size_range: need 0.4 <= LO <= HI <= 4, got {self.size_range}")
+
+
+@dataclass
+class Generation:
+    index: int
+    worlds: list[str]
+    population_mean_s: float
+    best_s: float
+    mean_model_s: float
+    """the distribution's mean at this generation's start (the model so far) on its worlds"""
+    start_s: float
+    """the starting rule on the same worlds (paired reference)"""
+    weights: dict[str, float]
+    """the distribution's mean after this generation"""
+    seconds: float
+    episodes: int
+
+
+@dataclass
+class SearchResult:
+    config: SearchConfig
+    model: LinearModel
+    start: str
+    start_times: dict[str, float] = field(default_factory=dict)
+    generations: list[Generation] = field(default_factory=list)
+    seconds: float = 0.0
+    episodes: int = 0
+    decisions: int = 0
+
+    @property
+    def decisions_per_second(self) -> float:
+        return self.decisions / self.seconds if self.seconds > 0 else 0.0
+
+
+def episode_job(job: tuple[EpisodeConfig, dict[str, float], str]) -> tuple[float, bool, float, int]:
+    """One episode of a weight vector (top-level, for the process pool): exploration time, completed,
+    coverage_free, decisions."""
+    from explorl.rl.learned import LearnedSelector
+    from explorl.sim.episode import run_episode
+
+    cfg, weights, candidates = job
+    sel = LearnedSelector(LinearModel(weights, candidates))
+    m = run_episode(cfg, selector=sel).metrics
+    return m.exploration_time, m.completed, m.coverage_free, m.decisions
+
+
+def _weights(x: np.ndarray) -> dict[str, float]:
+    steps = np.array([WEIGHT_STEPS[w] for w in WEIGHTS])
+    return {w: float(v) for w, v in zip(WEIGHTS, x * steps, strict=True)}
+
+
+def _x(weights: dict[str, float]) -> np.ndarray:
+    return np.array([weights.get(w, 0.0) / WEIGHT_STEPS[w] for w in WEIGHTS])
+
+
+def draw_worlds(cfg: SearchConfig, rng: np.random.Generator) -> list[tuple[str, int]]:
+    """(world spec, episode seed) for one generation: generators cycled, seeds (and sizes) drawn in
+    range."""
+    from explorl.world.generators import DEFAULT_SIZES, GENERATORS
+
+    out = []
+    lo, hi = cfg.world_seeds
+    for k in range(cfg.worlds_per_generation):
+        spec = cfg.worlds[k % len(cfg.worlds)]
+        if spec in GENERATORS:
+            kind = spec
+            spec = f"{kind}:{int(rng.integers(lo, hi + 1))}"
+            if cfg.size_range != (1.0, 1.0):
+                fx, fy = rng.uniform(*cfg.size_range, size=2)
+                w, h = DEFAULT_SIZES[kind]
+                spec += f"@{w * fx:.1f}x{h * fy:.1f}"
+        out.append((spec, int(rng.integers(2**31 - 1))))
+    return out
+
+
+def episodes_total(cfg: SearchConfig) -> int:
+    """Episodes a whole search runs (for a progress bar)."""
+    starts = len(START_WEIGHTS) if cfg.start == "auto" else 1
+    return cfg.worlds_per_generation * (starts + cfg.generations * (cfg.popsize + 2))
+
+
+def search(
+    cfg: SearchConfig,
+    out: str | Path,
+    on_generation: Callable[[Generation], None] | None = None,
+    on_episode: Callable[[Any], None] | None = None,
+) -> SearchResult:
+    """Run the search; ``out/search.json`` (config, every generation, the current model) is rewritten
+    after each generation; ``on_episode`` is called as each episode finishes (progress bars)."""
+    import cma
+
+    from explorl.core.threads import map_pinned
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(cfg.seed)
+    base = EpisodeConfig(perfect_slam=cfg.perfect_slam, budget_s=cfg.budget_s, candidates=cfg.candidates)
+    t0 = time.perf_counter()
+    result = SearchResult(cfg, LinearModel({}, cfg.candidates), cfg.start)
+
+    def episodes(weight_sets: list[dict[str, float]], worlds: list[tuple[str, int]]) -> np.ndarray:
+        jobs = [(replace(base, world=w, seed=s), ws, cfg.candidates) for ws in weight_sets for w, s in worlds]
+        res = map_pinned(episode_job, jobs, cfg.jobs, on_episode)
+        result.episodes += len(res)
+        result.decisions += sum(int(r[3]) for r in res)
+        return np.array([r[0] for r in res], float).reshape(len(weight_sets), len(worlds))
+
+    worlds = draw_worlds(cfg, rng)
+    names = list(START_WEIGHTS) if cfg.start == "auto" else [cfg.start]
+    first = episodes([START_WEIGHTS[n] for n in names], worlds)
+    result.start_times = {n: float(t) for n, t in zip(names, first.mean(axis=1), strict=True)}
+    start = min(result.start_times, key=result.start_times.__getitem__)
+    result.start = start
+    es = cma.CMAEvolutionStrategy(
+        _x(START_WEIGHTS[start]),
+        cfg.sigma0,
+        {"popsize": cfg.popsize, "seed": cfg.seed + 1, "verbose": -9, "CMA_diagonal": False},
+    )
+    for g in range(cfg.generations):
+        tg = time.perf_counter()
+        n0 = result.episodes
+        if g > 0:
+            worlds = draw_worlds(cfg, rng)
+        xs = es.ask()
+        sets = [_weights(np.asarray(x)) for x in xs] + [_weights(es.mean), START_WEIGHTS[start]]
+        t = episodes(sets, worlds)
+        times = t.mean(axis=1)
+        pop = times[: len(xs)]
+        # rank on the time relative to the starting rule on each world, so a big world's swings do
+        # not outweigh the rest (the same ranking as the mean time when every world weighs alike)
+        es.tell(xs, (t[: len(xs)] / t[-1]).mean(axis=1).tolist())
+        gen = Generation(
+            g,
+            [w for w, _ in worlds],
+            float(pop.mean()),
+            float(pop.min()),
+            float(times[-2]),
+            float(times[-1]),
+            _weights(es.mean),
+            time.perf_counter() - tg,
+            result.episodes - n0,
+        )
+        result.generations.append(gen)
+        result.model = _model(cfg, result, gen.weights)
+        result.seconds = time.perf_counter() - t0
+        atomic_write_text(out / "search.json", json.dumps(_log(result), indent=1) + "\n")
+        if on_generation is not None:
+            on_generation(gen)
+    result.seconds = time.perf_counter() - t0
+    result.model = _model(cfg, result, _weights(es.mean))
+    return result
+
+
+def _model(cfg: SearchConfig, result: SearchResult, weights: dict[str, float]) -> LinearModel:
+    meta = {
+        "trained_by": "explorl train-online --method search",
+        "config": _plain(asdict(cfg)),
+        "start": result.start,
+        "start_times_s": result.start_times,
+        "generations": len(result.generations),
+        "episodes": result.episodes,
+        "decisions": result.decisions,
+        "seconds": round(result.seconds, 1),
+    }
+    return LinearModel(weights, cfg.candidates, meta=meta)
+
+
+def _log(result: SearchResult) -> dict[str, Any]:
+    return {
+        "config": _plain(asdict(result.config)),
+        "start": result.start,
+        "start_times_s": result.start_times,
+        "episodes": result.episodes,
+        "decisions": result.decisions,
+        "seconds": round(result.seconds, 1),
+        "generations": [asdict(g) for g in result.generations],
+        "weights": result.model.weights,
+    }
+
+
+def _plain(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}

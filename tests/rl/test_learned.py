@@ -1,0 +1,142 @@
+"""The learned selector: its features, its scoring rule, its model file and the policy search."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from explorl.core.errors import ExplorlError
+from explorl.core.types import CellState, Pose2
+from explorl.cycle.registry import make_selector
+from explorl.decision import Candidate, DecisionContext
+from explorl.decision.heuristics import ExploreLite
+from explorl.rl.features import FEATURES, candidate_features
+from explorl.rl.learned import (
+    START_WEIGHTS,
+    LearnedSelector,
+    LinearModel,
+    load_model,
+    packaged_model_path,
+)
+from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.world.gridmap import GridMap
+
+GRID = GridMap(np.full((80, 80), CellState.FREE, dtype=np.int8), 0.1)
+
+
+def _cand(x: float, y: float, size: int, path: list[tuple[float, float]], gain: float = 1.0) -> Candidate:
+    p = np.array(path, float)
+    length = float(np.hypot(*np.diff(p, axis=0).T).sum())
+    return Candidate(np.array([x, y]), p[-1].copy(), gain, 0.4, size, p, length)
+
+
+def _ctx(cands: list[Candidate], yaw: float = 0.0) -> DecisionContext:
+    return DecisionContext(0.0, Pose2(0.0, 0.0, yaw), cands, GRID)
+
+
+CANDS = [
+    _cand(2.0, 0.0, 8, [(0, 0), (2, 0)]),  # ahead, 2 m, small
+    _cand(0.0, 3.0, 40, [(0, 0), (0, 1), (0, 3)], gain=2.5),  # to the left, 3 m, big
+    _cand(-3.0, 4.0, 20, [(0, 0), (0, 4), (-3, 4)]),  # behind a corner: 7 m of path for 5 m
+]
+
+
+def test_features_in_physical_units() -> None:
+    f = candidate_features(_ctx(CANDS), goals=[np.array([2.2, 0.1])])
+    col = {n: f[:, i] for i, n in enumerate(FEATURES)}
+    np.testing.assert_allclose(col["path_distance"], [2.0, 3.0, 7.0])
+    np.testing.assert_allclose(col["size"], [0.8, 4.0, 2.0])
+    np.testing.assert_allclose(col["heading_change"], [0.0, np.pi / 2, np.pi / 2])
+    np.testing.assert_array_equal(col["visits"], [1, 0, 0])  # an earlier goal 0.22 m from the first
+    np.testing.assert_allclose(col["isolation"], [np.hypot(2, 3), np.hypot(3, 1), np.hypot(3, 1)])
+    np.testing.assert_allclose(col["detour"], [0.0, 0.0, 2.0])
+    np.testing.assert_allclose(col["explore_lite_cost"], [5.2, 5.0, 19.0])
+    np.testing.assert_allclose(col["gain_rate"], [1 / 3, 2.5 / 4, 1 / 8])
+    assert not col["dopt"].any()  # not given: 0
+
+
+def test_zero_weights_are_nearest_and_explore_lite_weights_are_its_cost() -> None:
+    nearest = LearnedSelector(LinearModel({}))
+    assert nearest.select(_ctx(CANDS)).index == 0
+    lite = LearnedSelector(LinearModel(START_WEIGHTS["explore_lite"]))
+    # explore_lite costs 5.2, 5.0, 19.0: the big frontier 3 m away beats the small one 2 m away
+    assert lite.select(_ctx(CANDS)).index == 1 == ExploreLite().select(_ctx(CANDS)).index
+    choice = lite.select(_ctx(CANDS))
+    assert choice.scores is not None and np.argmax(choice.scores) == 1
+    assert LearnedSelector(LinearModel({})).select(_ctx([])).index is None
+
+
+def test_zero_weights_reproduce_the_nearest_episode() -> None:
+    """In a whole episode the rule with no weights makes the nearest selector's every decision."""
+    cfg = EpisodeConfig(world="maze:1", seed=3, budget_s=300.0, candidates="components")
+    ref = run_episode(cfg).metrics
+    got = run_episode(cfg, selector=LearnedSelector(LinearModel({}))).metrics
+    assert got.decisions == ref.decisions > 3
+    assert got.exploration_time == ref.exploration_time
+    assert got.path_length == pytest.approx(ref.path_length)
+
+
+def test_model_file_round_trip_checksum_and_errors(tmp_path, monkeypatch) -> None:
+    m = LinearModel({"size": 0.25, "heading_change": -0.4}, "union", meta={"seed": 3})
+    path = tmp_path / "m.json"
+    digest = m.save(path)
+    assert (tmp_path / "m.json.sha256").read_text().split()[0] == digest
+    back = load_model(path)
+    assert back.weights["size"] == 0.25 and back.weights["gain"] == 0.0
+    assert back.candidates == "union" and back.meta == {"seed": 3}
+    sel = make_selector(f"learned:{path}")
+    assert sel.name == "learned:m.json" and sel.clustering == "union"
+    # tampered, unverified, malformed: one line naming the file
+    path.write_text(path.read_text().replace("0.25", "0.5"))
+    with pytest.raises(ExplorlError, match="checksum mismatch"):
+        load_model(path)
+    (tmp_path / "m.json.sha256").unlink()
+    with pytest.raises(ExplorlError, match="no checksum file"):
+        load_model(path)
+    monkeypatch.setenv("EXPLORL_TRUST_UNVERIFIED", "1")
+    assert load_model(path).weights["size"] == 0.5
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"format": "explorl-learned-selector", "weights": {"colour": 1.0}}))
+    with pytest.raises(ExplorlError, match=r"bad\.json: weights: unknown feature 'colour'"):
+        load_model(bad)
+    bad.write_text("{not json")
+    with pytest.raises(ExplorlError, match="not JSON"):
+        load_model(bad)
+    bad.write_text(json.dumps({"format": "something else"}))
+    with pytest.raises(ExplorlError, match="format"):
+        load_model(bad)
+
+
+def test_the_packaged_model_loads_verified_and_is_not_a_heuristic() -> None:
+    path = packaged_model_path()
+    assert path.exists() and path.with_name(path.name + ".sha256").exists()
+    sel = make_selector("learned")
+    assert isinstance(sel, LearnedSelector) and sel.name == "learned"
+    model = load_model(path)
+    assert model.meta["trained_by"].startswith("explorl train-online")
+    assert any(abs(v) > 1e-6 for v in model.weights.values())
+    with pytest.raises(ExplorlError, match="dqn:MODEL"):
+        make_selector("dqn")
+
+
+def test_search_runs_generations_on_shared_worlds_and_starts_at_the_better_rule(tmp_path) -> None:
+    pytest.importorskip("cma")
+    from explorl.rl.search import SearchConfig, episodes_total, search
+
+    cfg = SearchConfig(generations=2, popsize=2, worlds_per_generation=1, worlds=("maze",), jobs=1)
+    seen = []
+    res = search(cfg, tmp_path, on_episode=seen.append)
+    assert len(seen) == res.episodes == episodes_total(cfg) == 2 + 2 * 4
+    assert res.start == min(res.start_times, key=res.start_times.__getitem__)
+    assert [g.index for g in res.generations] == [0, 1]
+    g0 = res.generations[0]
+    # the first generation's worlds are the start's: the starting rule scores the same time again
+    assert g0.start_s == pytest.approx(res.start_times[res.start])
+    assert g0.mean_model_s == pytest.approx(g0.start_s)  # the mean starts at the starting rule
+    assert g0.best_s <= g0.population_mean_s
+    log = json.loads((tmp_path / "search.json").read_text())
+    assert len(log["generations"]) == 2 and log["start"] == res.start
+    assert res.decisions > 0 and res.decisions_per_second > 0
+    assert res.model.meta["episodes"] == res.episodes
