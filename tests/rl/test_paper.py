@@ -123,7 +123,7 @@ def test_save_and_load_with_checksum(tmp_path) -> None:
     evil = tmp_path / "evil.pt"
     evil.write_bytes(pickle.dumps(print))
     (tmp_path / "evil.pt.sha256").write_text(hashlib.sha256(evil.read_bytes()).hexdigest() + "  evil.pt\n")
-    with pytest.raises(ExplorlError, match="not an explorl DQN model"):
+    with pytest.raises(ExplorlError, match=r"not an explorl DQN model \(refused by weights_only"):
         load_model(evil)
 
 

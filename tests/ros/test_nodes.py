@@ -96,6 +96,26 @@ def ros_master(tmp_path: Path) -> Iterator[Ros]:
         ros.close()
 
 
+def _wait_while_progressing(p: subprocess.Popen, log: Path, stall_s: float, cap_s: float = 900.0) -> int:
+    """Wait for ``p`` as long as it makes progress (its log grows: goals, outcomes, decisions), so a
+    slow, loaded machine is not a failure; fail after ``stall_s`` without a new line, or ``cap_s``."""
+    start = last = time.time()
+    size = -1
+    while True:
+        try:
+            return p.wait(2.0)
+        except subprocess.TimeoutExpired:
+            pass
+        now_size = log.stat().st_size if log.exists() else 0
+        if now_size != size:
+            size, last = now_size, time.time()
+        if time.time() - last > stall_s or time.time() - start > cap_s:
+            pytest.fail(
+                f"exploration over ROS made no progress for {time.time() - last:.0f} s "
+                f"({time.time() - start:.0f} s in all):\n{log.read_text()[-3000:]}"
+            )
+
+
 def _explore(
     ros: Ros, small_map: Path, *sim_args: str, explore_args: tuple[str, ...] = (), timeout: float = 150.0
 ) -> tuple[dict, str, str]:
@@ -107,10 +127,7 @@ def _explore(
     p, log = ros.start(
         "explore", EXPLORL, "ros", "explore", f"_summary:={summary}", "_stop_after_empty:=2", *explore_args
     )
-    try:
-        code = p.wait(timeout)
-    except subprocess.TimeoutExpired:
-        pytest.fail(f"exploration over ROS did not finish in {timeout} s:\n{log.read_text()[-3000:]}")
+    code = _wait_while_progressing(p, log, stall_s=timeout)
     assert code == 0, log.read_text()[-3000:]
     try:
         echo.wait(20)

@@ -18,7 +18,6 @@ transitions do not bootstrap, and inputs are normalised (``normalise=False`` for
 from __future__ import annotations
 
 import copy
-import hashlib
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -29,7 +28,7 @@ import torch
 from torch import nn
 
 from explorl.core.errors import ConfigError, ExplorlError
-from explorl.core.fileio import atomic_write_bytes
+from explorl.core.fileio import read_verified, write_with_checksum
 from explorl.rl.encoding import SLOTS, STATE_DIM, encode
 from explorl.rl.networks import ALGOS, make_network, masked_argmax, td_targets
 from explorl.store.db import DecisionRow
@@ -308,11 +307,12 @@ def write_model_blob(blob: dict, path: str | Path) -> str:
 
     buf = io.BytesIO()
     torch.save(blob, buf)
-    payload = buf.getvalue()
-    digest = hashlib.sha256(payload).hexdigest()
-    atomic_write_bytes(path, payload)
-    atomic_write_bytes(Path(str(path) + ".sha256"), f"{digest}  {Path(path).name}\n".encode())
-    return digest
+    return write_with_checksum(path, buf.getvalue())
+
+
+def _first(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0][:120] if text else exc.__class__.__name__
 
 
 def read_model_blob(path: str | Path) -> dict:
@@ -320,32 +320,16 @@ def read_model_blob(path: str | Path) -> dict:
     one is refused unless ``EXPLORL_TRUST_UNVERIFIED=1``); loaded with ``weights_only=True``, so a
     pickle payload is refused, never run."""
     import io
-    import os
     import pickle
 
-    path = Path(path)
-    try:
-        payload = path.read_bytes()
-    except OSError as exc:
-        raise ExplorlError(f"{path}: cannot read the model ({exc.strerror})") from None
-    sums = Path(str(path) + ".sha256")
-    if not sums.exists():
-        if os.environ.get("EXPLORL_TRUST_UNVERIFIED") != "1":
-            raise ExplorlError(
-                f"{path}: no checksum file {sums.name} beside it; refusing unverified weights "
-                "(EXPLORL_TRUST_UNVERIFIED=1 loads them anyway)"
-            )
-    else:
-        try:
-            recorded = sums.read_text().split()
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ExplorlError(f"{sums}: cannot read the checksum ({exc.__class__.__name__})") from None
-        if not recorded or recorded[0] != hashlib.sha256(payload).hexdigest():
-            raise ExplorlError(f"{path}: checksum mismatch with {sums.name}")
-
+    payload = read_verified(path)
     try:
         blob = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
-    except (RuntimeError, ValueError, EOFError, pickle.UnpicklingError) as exc:
+    except pickle.UnpicklingError as exc:  # a pickle payload: refused by weights_only, never run
+        raise ExplorlError(
+            f"{path}: not an explorl DQN model (refused by weights_only loading: {_first(exc)})"
+        ) from None
+    except Exception as exc:  # corrupt bytes make torch's reader raise almost anything (fuzzed)
         raise ExplorlError(f"{path}: not an explorl DQN model ({exc.__class__.__name__})") from None
     if not isinstance(blob, dict):
         raise ExplorlError(f"{path}: not an explorl DQN model")
