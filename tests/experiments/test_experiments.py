@@ -35,6 +35,14 @@ def rooms_map(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder / "map.yaml"
 
 
+def _experiment(world: Path, ws: Path, selectors: str, rounds: str, name: str, workers: int) -> list[str]:
+    """The command line of a small perfect-SLAM experiment on ``world`` (300 s budget)."""
+    return [
+        EXPLORL, "experiment", "--world", str(world), "--selectors", selectors, "--rounds", rounds,
+        "--perfect-slam", "--budget", "300", "--workers", str(workers), "--name", name, "-w", str(ws),
+    ]  # fmt: skip
+
+
 def fail_on_seed_1(cfg: EpisodeConfig) -> dict:
     """A task whose worker raises for seed 1 (top level: the process pool pickles it)."""
     if cfg.seed == 1:
@@ -71,20 +79,7 @@ def test_a_worker_exception_is_a_failed_episode_and_is_rerun_on_resume(
 
 def test_killed_experiment_resumes_without_repeating_work(tmp_path: Path, rooms_map: Path) -> None:
     ws = tmp_path / "ws"
-    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest,random"]
-    cmd += [
-        "--rounds",
-        "1,3",
-        "--perfect-slam",
-        "--budget",
-        "300",
-        "--workers",
-        "1",
-        "--name",
-        "k",
-        "-w",
-        str(ws),
-    ]
+    cmd = _experiment(rooms_map, ws, "nearest,random", "1,3", "k", workers=1)
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     db = ws / "explorl.db"
     deadline = time.time() + 120
@@ -182,8 +177,7 @@ def test_sets_are_nested_over_the_first_seeds() -> None:
 
 def test_two_experiments_on_one_workspace_store_every_config_once(tmp_path: Path, rooms_map: Path) -> None:
     ws = tmp_path / "ws"
-    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest", "--rounds", "3"]
-    cmd += ["--perfect-slam", "--budget", "300", "--workers", "1", "--name", "twice", "-w", str(ws)]
+    cmd = _experiment(rooms_map, ws, "nearest", "3", "twice", workers=1)
     procs = [
         subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for _ in (1, 2)
     ]
@@ -246,20 +240,7 @@ def _alive(pid: int) -> bool:
 @pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
 def test_sigterm_stops_the_driver_and_its_workers(tmp_path: Path, rooms_map: Path) -> None:
     ws = tmp_path / "ws"
-    cmd = [EXPLORL, "experiment", "--world", str(rooms_map), "--selectors", "nearest,random"]
-    cmd += [
-        "--rounds",
-        "6",
-        "--perfect-slam",
-        "--budget",
-        "300",
-        "--workers",
-        "2",
-        "--name",
-        "t",
-        "-w",
-        str(ws),
-    ]
+    cmd = _experiment(rooms_map, ws, "nearest,random", "6", "t", workers=2)
     p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     db = ws / "explorl.db"
     deadline = time.time() + 120
