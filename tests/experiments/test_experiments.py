@@ -264,3 +264,41 @@ def test_sigterm_stops_the_driver_and_its_workers(tmp_path: Path, rooms_map: Pat
     with sqlite3.connect(db) as c:
         rows = c.execute("SELECT config_hash FROM episodes").fetchall()
     assert 1 <= len(rows) == len(set(rows)) < 12
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc")
+def test_a_sigkilled_ray_driver_leaves_no_ray_process_behind(tmp_path: Path) -> None:
+    pytest.importorskip("ray")
+    from explorl.core.reaper import descendants
+
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
+    cmd = [EXPLORL, "experiment", "--world", "aws_house", "--selectors", "nearest", "--rounds", "8"]
+    cmd += ["--backend", "ray", "--workers", "2", "--name", "raykill", "-w", str(tmp_path / "ws")]
+    p = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, start_new_session=True
+    )
+    deadline = time.time() + 120
+    seen: dict[int, int] = {}
+    while time.time() < deadline and p.poll() is None:
+        seen.update(descendants(p.pid))
+        agents = [q for q in seen if "Agent" in _cmdline(q)]
+        if len(agents) >= 1 and any("run_task" in _cmdline(q) for q in seen):
+            break
+        time.sleep(0.5)
+    assert p.poll() is None and seen, "the Ray experiment ended before it could be killed"
+    time.sleep(1.0)
+    seen.update(descendants(p.pid))
+    os.kill(p.pid, signal.SIGKILL)  # the driver alone: Ray's agents lose their parent
+    p.wait(10)
+    deadline = time.time() + 30
+    while time.time() < deadline and [q for q in seen if _alive(q) and q != p.pid]:
+        time.sleep(0.5)
+    left = [(q, _cmdline(q)) for q in seen if _alive(q)]
+    assert not left, f"processes outlived the killed driver: {left}"
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""

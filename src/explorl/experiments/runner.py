@@ -28,6 +28,7 @@ from typing import Any
 
 from explorl.core.errors import ConfigError
 from explorl.core.fileio import atomic_write_bytes, check_name, exclusive_lock
+from explorl.core.reaper import start_reaper
 from explorl.sim.episode import EpisodeConfig
 from explorl.store.db import Store, config_hash
 
@@ -322,6 +323,8 @@ def _run_ray(
                 object_store_memory=200 * 1024 * 1024,
             )
         started = True
+    # a SIGKILLed driver would leave the local instance's agents behind: a watchdog removes them
+    reaper = start_reaper() if started and not address else None
     try:
         remote = ray.remote(num_cpus=1)(task)
         refs = {remote.remote(c): c for c in todo}
@@ -336,3 +339,6 @@ def _run_ray(
     finally:
         if started:
             ray.shutdown()
+        if reaper is not None:
+            reaper.terminate()
+            reaper.wait(5)
