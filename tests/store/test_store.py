@@ -75,8 +75,11 @@ def test_not_a_database(tmp_path) -> None:
     p.write_bytes(b"this is not sqlite" * 100)
     from explorl.core.errors import ExplorlError
 
-    with pytest.raises(ExplorlError, match=r"junk\.db"):
+    with pytest.raises(ExplorlError, match=r"junk\.db: not an explorl database"):
         Store(p)
+    (tmp_path / "folder.db").mkdir()  # cannot be opened at all: not called a wrong database
+    with pytest.raises(ExplorlError, match=r"folder\.db: cannot use the store \(unable to open"):
+        Store(tmp_path / "folder.db")
 
 
 def test_original_row_format_round_trip() -> None:

@@ -106,6 +106,9 @@ def user_errors() -> Iterator[None]:
             "interrupted: what finished is stored; the same command resumes", markup=False, highlight=False
         )
         raise typer.Exit(code=130) from None
+    except sqlite3.OperationalError as exc:  # after the store opened: a full disk, a read-only file
+        _one_line(f"the workspace store could not be written (sqlite: {exc})")
+        raise typer.Exit(code=2) from None
     except sqlite3.DatabaseError as exc:  # a damaged page met after the store opened
         _one_line(f"the workspace store is damaged or unreadable (sqlite: {exc}); move explorl.db aside")
         raise typer.Exit(code=2) from None

@@ -134,6 +134,8 @@ class Store:
             self._db.execute("PRAGMA foreign_keys = ON")
             self._db.execute("PRAGMA journal_mode = WAL")
             self._db.executescript(SCHEMA)
+        except sqlite3.OperationalError as exc:  # read-only, locked, no space, cannot open
+            raise ExplorlError(f"{self.path}: cannot use the store ({exc})") from exc
         except sqlite3.DatabaseError as exc:
             raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
         self.already_stored = 0
