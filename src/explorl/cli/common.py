@@ -20,7 +20,10 @@ from rich.text import Text
 from explorl.core.errors import ExplorlError
 from explorl.core.fileio import atomic_write_text
 
-console = Console()
+# Rich draws 80 columns when the output is not a terminal (a log, a pipe, CI), which cut the tables'
+# labels ("dqn…"); tables then get room for their widest cell instead
+NOT_A_TERMINAL_WIDTH = 200
+console = Console(width=None if sys.stdout.isatty() else NOT_A_TERMINAL_WIDTH)
 err_console = Console(stderr=True)
 
 WorkspaceOpt = Annotated[
@@ -123,11 +126,13 @@ def _one_line(msg: str) -> None:
 
 
 def print_table(title: str, columns: list[str], rows: Sequence[Sequence[str]]) -> None:
-    table = Table(title=title, title_justify="left")
+    """A table printed literally: '[s]' in a header or 'learned [components]' in a cell is text, not
+    Rich markup (which would swallow the brackets)."""
+    table = Table(title=Text(title), title_justify="left")
     for c in columns:
-        table.add_column(c)
+        table.add_column(Text(c))
     for r in rows:
-        table.add_row(*[str(v) for v in r])
+        table.add_row(*[Text(str(v)) for v in r])
     console.print(table)
 
 
