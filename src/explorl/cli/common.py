@@ -101,8 +101,7 @@ def user_errors() -> Iterator[None]:
     try:
         yield
     except ExplorlError as exc:
-        # the message is printed literally: file names and values may hold '[...]'
-        err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), highlight=False, soft_wrap=True)
+        _one_line(str(exc))
         raise typer.Exit(code=2) from None
     except KeyboardInterrupt:
         err_console.print(
@@ -122,6 +121,7 @@ def user_errors() -> Iterator[None]:
 
 
 def _one_line(msg: str) -> None:
+    """``error: MSG`` on stderr, printed literally (file names and values may hold '[...]')."""
     err_console.print(Text.assemble(("error: ", "bold red"), msg), highlight=False, soft_wrap=True)
 
 

@@ -32,26 +32,22 @@ def collect(
     Idempotent: runs whose config (and map / model content) the dataset holds already are not run
     again, so collecting the same name and seeds twice adds nothing."""
     with user_errors():
-        from dataclasses import asdict
-
         from explorl.bench.explore import run_many, run_one_with_records
         from explorl.core.fileio import exclusive_lock, slug
         from explorl.cycle.registry import make_selector
-        from explorl.experiments.runner import stored_config
+        from explorl.experiments.runner import StoredConfigs
         from explorl.sim.episode import EpisodeConfig
-        from explorl.store.db import config_hash
         from explorl.world.registry import load_world
 
         make_selector(selector)
         w = load_world(world, workspace=workspace)
         name = dataset or f"{w.name}/{runs}"
         cfgs = [EpisodeConfig(world=world, selector=selector, seed=first_seed + k) for k in range(runs)]
-        stored = {config_hash(asdict(c)): stored_config(c) for c in cfgs}
+        stored = StoredConfigs(cfgs)
         done = 0
         lock = Path(workspace) / "datasets" / ".locks" / f"{slug(name)}.lock"
         with _store(workspace) as store, exclusive_lock(lock, f"dataset {name!r}"):
-            have = store.finished_hashes(name)
-            todo = [c for c in cfgs if config_hash(stored[config_hash(asdict(c))]) not in have]
+            todo = stored.todo(store.finished_hashes(name))
 
             def write(result: tuple) -> None:  # one transaction per episode, as each one finishes
                 nonlocal done
@@ -62,7 +58,7 @@ def collect(
                     seed=m["seed"],
                     dataset=name,
                     decisions=rows,
-                    config=stored.get(config_hash(cfg), cfg),
+                    config=stored.stored(cfg),
                     metrics=m,
                 )
                 done += 1

@@ -117,6 +117,23 @@ def stored_config(cfg: EpisodeConfig) -> dict[str, Any]:
     return d
 
 
+class StoredConfigs:
+    """The configs of a run as stored (:func:`stored_config`, content identity computed once each):
+    which of them a store still lacks, and the stored form of a config a worker sends back."""
+
+    def __init__(self, configs: list[EpisodeConfig]) -> None:
+        self.configs = configs
+        self._by_plain = {config_hash(asdict(c)): stored_config(c) for c in configs}
+
+    def todo(self, done: set[str]) -> list[EpisodeConfig]:
+        """The configs whose stored hash is not among ``done`` (a store's finished hashes)."""
+        return [c for c in self.configs if config_hash(self._by_plain[config_hash(asdict(c))]) not in done]
+
+    def stored(self, plain: dict[str, Any]) -> dict[str, Any]:
+        """The stored form of ``asdict(config)`` (itself for a config not in this run)."""
+        return self._by_plain.get(config_hash(plain), plain)
+
+
 def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
     """One episode in a worker: metrics, decision rows, map similarity and the map picture; an
     exception comes back as ``{"failed": True, "error": traceback}`` instead of breaking the pool."""
@@ -202,13 +219,12 @@ def _run_locked(
 ) -> RunSummary:
     configs = spec.configs()
     store.delete_failed(spec.dataset)
-    done = store.finished_hashes(spec.dataset)
-    stored = {config_hash(asdict(c)): stored_config(c) for c in configs}
-    todo = [c for c in configs if config_hash(stored[config_hash(asdict(c))]) not in done]
+    stored = StoredConfigs(configs)
+    todo = stored.todo(store.finished_hashes(spec.dataset))
     summary = RunSummary(len(configs), len(configs) - len(todo), 0, 0)
 
     def write(result: dict[str, Any]) -> None:
-        cfg = stored.get(config_hash(result["config"]), result["config"])
+        cfg = stored.stored(result["config"])
         if result["failed"]:
             store.add_episode(
                 world=cfg["world"], selector=cfg["selector"], seed=cfg["seed"], dataset=spec.dataset,
