@@ -10,8 +10,10 @@ import pytest
 from explorl.slam.covisibility import (
     bearing_range_jacobians,
     d_optimality,
+    d_optimality_many,
     log_spanning_trees,
     pair_information,
+    pair_informations,
     weighted_laplacian,
 )
 
@@ -82,6 +84,25 @@ def test_pair_information_matches_a_dense_numeric_schur_complement() -> None:
     got = pair_information(pi, pj, lms, 0.01, 0.02, 0.01)
     ref = _numeric_pair_information(pi, pj, lms, 0.01, 0.02, 0.01)
     np.testing.assert_allclose(got, ref, rtol=1e-4, atol=1e-6 * np.abs(ref).max())
+
+
+def test_batched_pair_information_equals_each_pair_alone() -> None:
+    """The SLAM computes every new keyframe's edges in one batch: the same as pair by pair (against the
+    dense numeric Schur complement), and the batched D-opt the same as one at a time."""
+    rng = np.random.default_rng(6)
+    poses_i = rng.uniform([-1, -1, -3], [1, 1, 3], size=(4, 3))
+    poses_j = poses_i + rng.uniform([-0.5, -0.5, -0.4], [0.5, 0.5, 0.4], size=(4, 3))
+    sizes = [2, 7, 3, 12]
+    lms = [rng.uniform([1.5, -1.5], [4.0, 1.5], size=(m, 2)) for m in sizes]
+    pair = np.repeat(np.arange(4), sizes)
+    got = pair_informations(poses_i, poses_j, np.concatenate(lms), pair, 0.01, 0.02, 0.01)
+    for p in range(4):
+        ref = _numeric_pair_information(poses_i[p], poses_j[p], lms[p], 0.01, 0.02, 0.01)
+        np.testing.assert_allclose(got[p], ref, rtol=1e-4, atol=1e-6 * np.abs(ref).max())
+    odd = np.stack([np.diag([1.0, 0.0, 2.0]), np.full((3, 3), np.nan)])
+    weights = d_optimality_many(np.concatenate([got, odd]))
+    assert weights[:4].tolist() == pytest.approx([d_optimality(m) for m in got], rel=1e-12)
+    assert weights[4] == 0.0 and weights[5] == 0.0  # singular, not finite
 
 
 def test_pair_weight_does_not_depend_on_which_keyframe_is_fixed() -> None:

@@ -64,6 +64,25 @@ def test_covisibility_graph_of_the_house_run_is_connected_and_weighted(house_run
     assert max(e.j - e.i for e in covis) > 50
 
 
+def test_a_lower_covisibility_threshold_on_request_equals_the_slam_built_with_it(house_run) -> None:
+    """``graph(min_shared=3)`` adds the weaker pairs; it is the graph a SLAM configured with
+    threshold 3 records (the estimate does not depend on the threshold), edge for edge."""
+    world, _, slam, _ = house_run
+    config = SlamConfig(covisibility_min_shared=3)
+    _, slam3, _ = run_slam_drive(world, duration_s=600.0, seed=0, config=config)
+    key = lambda e: (e.kind, e.i, e.j)  # noqa: E731
+    built = sorted(slam3.graph().edges, key=key)
+    asked = sorted(slam.graph(3).edges, key=key)
+    assert [key(e) for e in asked] == [key(e) for e in built]
+    assert len(asked) > 3 * len(slam.graph().edges_of("covisibility"))  # really denser
+    np.testing.assert_allclose([e.weight for e in asked], [e.weight for e in built], rtol=1e-9)
+    assert slam.graph(3).edges == slam.graph(3).edges  # each edge computed once, then the same objects
+    stricter = slam.graph(15).edges_of("covisibility")
+    assert stricter and all(e.shared >= 15 for e in stricter)
+    with pytest.raises(ConfigError, match="covisibility threshold"):
+        slam.graph(1)
+
+
 def test_same_seed_same_result() -> None:
     world = load_world("aws_house")
     a, sa, _ = run_slam_drive(world, duration_s=60.0, seed=5)

@@ -3,10 +3,14 @@
 Nodes are keyframes. Two keyframes that observe at least ``min_shared`` common landmarks are joined by
 a *covisibility* edge whose 3x3 information matrix is that of the relative pose implied by the shared
 landmarks: the keyframe block of the two-keyframe bearing-range Hessian after marginalising the
-landmarks (a Schur complement), with the first keyframe held fixed (the gauge). This is what ExplORB
-takes from ORB-SLAM's bundle-adjustment Hessian. Consecutive keyframes are also joined by an
-*odometry* edge carrying the inverse of the odometry covariance. Each edge's weight is its D-optimality
-``exp(mean(log(eig(I))))`` (paper eq. 5).
+landmarks (a Schur complement), with the first keyframe held fixed (the gauge). Consecutive keyframes
+are also joined by an *odometry* edge carrying the inverse of the odometry covariance. Each edge's
+weight is its D-optimality ``exp(mean(log(eig(I))))`` (paper eq. 5).
+
+A departure (docs/explorb.md): the original takes the *off-diagonal* 6x6 block of ORB-SLAM's reduced
+camera Hessian between the two keyframes, with weight exp(mean log eigenvalue) of it; this module takes
+the 3-DoF information of one keyframe's pose given the other (the diagonal block of the pair's Schur
+complement), which is positive definite by construction.
 
 Because the adjoint of SE(2) has determinant 1, the D-opt weight does not depend on which keyframe
 is held fixed or in which frame the relative pose is written.
@@ -22,21 +26,32 @@ import numpy as np
 
 def d_optimality(info: np.ndarray) -> float:
     """``exp(mean(log(eigenvalues)))`` of the symmetric part of ``info``; 0 if it is not positive definite."""
-    sym = 0.5 * (np.asarray(info, dtype=np.float64) + np.asarray(info, dtype=np.float64).T)
+    return float(d_optimality_many(np.asarray(info, dtype=np.float64)[None])[0])
+
+
+def d_optimality_many(infos: np.ndarray) -> np.ndarray:
+    """:func:`d_optimality` of every matrix of ``infos`` [N, d, d] in one call."""
+    if len(infos) == 0:
+        return np.zeros(0)
+    sym = 0.5 * (infos + np.transpose(infos, (0, 2, 1)))
+    if not np.all(np.isfinite(sym)):
+        return np.array([d_optimality_many(m[None])[0] if np.all(np.isfinite(m)) else 0.0 for m in sym])
     eig = np.linalg.eigvalsh(sym)
-    if eig[0] <= 0.0 or not np.all(np.isfinite(eig)):
-        return 0.0
-    return float(math.exp(float(np.mean(np.log(eig)))))
+    out = np.zeros(len(infos))
+    ok = eig[:, 0] > 0
+    out[ok] = np.exp(np.mean(np.log(eig[ok]), axis=1))
+    return out
 
 
 def bearing_range_jacobians(pose: np.ndarray, lm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Jacobians of (bearing, range) of landmarks ``lm`` [M, 2] seen from ``pose`` (x, y, yaw).
 
     Returns (J_pose [M, 2, 3], J_landmark [M, 2, 2], range [M]); rows are (bearing, range) and the
-    pose is parametrised in world coordinates.
+    pose is parametrised in world coordinates. ``pose`` may also be [M, 3], one pose per landmark.
     """
-    dx = lm[:, 0] - pose[0]
-    dy = lm[:, 1] - pose[1]
+    pose = np.asarray(pose)
+    dx = lm[:, 0] - pose[..., 0]
+    dy = lm[:, 1] - pose[..., 1]
     q = np.maximum(dx * dx + dy * dy, 1e-12)
     r = np.sqrt(q)
     jp = np.zeros((len(lm), 2, 3))
@@ -62,15 +77,33 @@ def pair_information(
     H = J^T W J over both keyframes' bearing-range measurements of ``landmarks`` [M, 2]; the landmark
     blocks are eliminated: S = H_jj - sum_l H_jl H_ll^-1 H_lj.
     """
-    _jp_i, jl_i, r_i = bearing_range_jacobians(pose_i, landmarks)
-    jp_j, jl_j, r_j = bearing_range_jacobians(pose_j, landmarks)
+    pair = np.zeros(len(landmarks), dtype=np.int64)
+    args = (bearing_sigma_rad, range_sigma_m, range_sigma_per_m)
+    return pair_informations(np.asarray(pose_i)[None], np.asarray(pose_j)[None], landmarks, pair, *args)[0]
+
+
+def pair_informations(
+    poses_i: np.ndarray,
+    poses_j: np.ndarray,
+    landmarks: np.ndarray,
+    pair: np.ndarray,
+    bearing_sigma_rad: float,
+    range_sigma_m: float,
+    range_sigma_per_m: float,
+) -> np.ndarray:
+    """:func:`pair_information` of P keyframe pairs in one call: ``poses_i``, ``poses_j`` [P, 3], the
+    shared landmarks of every pair stacked in ``landmarks`` [L, 2], ``pair`` [L] the pair each belongs
+    to. Returns [P, 3, 3]."""
+    n_pairs = len(poses_i)
+    _jp_i, jl_i, r_i = bearing_range_jacobians(poses_i[pair], landmarks)
+    jp_j, jl_j, r_j = bearing_range_jacobians(poses_j[pair], landmarks)
     wb = 1.0 / bearing_sigma_rad**2
     w_i = np.stack([np.full_like(r_i, wb), 1.0 / (range_sigma_m + range_sigma_per_m * r_i) ** 2], axis=1)
     w_j = np.stack([np.full_like(r_j, wb), 1.0 / (range_sigma_m + range_sigma_per_m * r_j) ** 2], axis=1)
     wjl_j = w_j[:, :, None] * jl_j  # W J_l for keyframe j
     h_ll = np.einsum("mka,mkb->mab", jl_i, w_i[:, :, None] * jl_i) + np.einsum("mka,mkb->mab", jl_j, wjl_j)
-    h_jj = np.einsum("mka,mkb->ab", jp_j, w_j[:, :, None] * jp_j)
-    h_jl = np.einsum("mka,mkb->mab", jp_j, wjl_j)  # [M, 3, 2]
+    h_jj = np.einsum("mka,mkb->mab", jp_j, w_j[:, :, None] * jp_j)  # per landmark [L, 3, 3]
+    h_jl = np.einsum("mka,mkb->mab", jp_j, wjl_j)  # [L, 3, 2]
     det = h_ll[:, 0, 0] * h_ll[:, 1, 1] - h_ll[:, 0, 1] * h_ll[:, 1, 0]
     ok = np.abs(det) > 1e-18
     inv = np.zeros_like(h_ll)
@@ -78,8 +111,12 @@ def pair_information(
     inv[ok, 1, 1] = h_ll[ok, 0, 0] / det[ok]
     inv[ok, 0, 1] = -h_ll[ok, 0, 1] / det[ok]
     inv[ok, 1, 0] = -h_ll[ok, 1, 0] / det[ok]
-    s = h_jj - np.einsum("mab,mbc,mdc->ad", h_jl, inv, h_jl)
-    return 0.5 * (s + s.T)
+    per_lm = h_jj - np.einsum("mab,mbc,mdc->mad", h_jl, inv, h_jl)
+    flat = np.zeros((n_pairs, 9))
+    for c in range(9):  # sum the landmarks of each pair (bincount: one pass per entry)
+        flat[:, c] = np.bincount(pair, weights=per_lm.reshape(-1, 9)[:, c], minlength=n_pairs)
+    s = flat.reshape(n_pairs, 3, 3)
+    return 0.5 * (s + np.transpose(s, (0, 2, 1)))
 
 
 @dataclass(frozen=True)

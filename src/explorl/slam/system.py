@@ -18,10 +18,17 @@ import time
 import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig, OdometryNoiseConfig, SlamConfig
+from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2, compose_poses, wrap_angle
 from explorl.robot.odometry import motion_covariance
 from explorl.sensors.camera import LandmarkObservation
-from explorl.slam.covisibility import CovisibilityGraph, Edge, d_optimality, pair_information
+from explorl.slam.covisibility import (
+    CovisibilityGraph,
+    Edge,
+    d_optimality,
+    d_optimality_many,
+    pair_informations,
+)
 from explorl.slam.occupancy import OccupancyGrid
 from explorl.slam.state import Growing, SensorFeed, SlamEvent, TrackingState
 
@@ -64,6 +71,13 @@ class Slam:
         """current estimate (map frame)"""
         self.events: list[SlamEvent] = []
         self.edges: list[Edge] = []
+        self._weak_pairs: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]] = []
+        """keyframe pairs sharing 2 .. covisibility_min_shared - 1 landmarks: (i, j, pose i, pose j,
+        shared landmarks' xy), all as of j's insertion, for :meth:`graph` with a lower threshold"""
+        self._weak_edges: dict[int, Edge] = {}
+        """the edges of ``_weak_pairs`` computed so far, by their index there"""
+        self._weak_done: dict[int, tuple[int, list[Edge]]] = {}
+        """by threshold: how many weak pairs were looked at, and the edges they gave"""
         # keyframes
         self._kf_est = Growing((3,))
         self._kf_t: list[float] = []
@@ -147,8 +161,56 @@ class Slam:
         ids = np.nonzero(self._mapped)[0]
         return ids, self._lm_xy[ids].copy()
 
-    def graph(self) -> CovisibilityGraph:
-        return CovisibilityGraph(self.keyframe_poses(), list(self.edges))
+    def graph(self, min_shared: int | None = None) -> CovisibilityGraph:
+        """The covisibility pose graph; ``min_shared``: its covisibility threshold, if not the
+        configured one (>= 2). A lower threshold adds the weaker pairs, each edge computed once, on the
+        first request, from the poses and landmarks as they were when its newer keyframe was inserted
+        (so it equals what the SLAM would have recorded with that threshold)."""
+        edges = list(self.edges)
+        if min_shared is not None:
+            if min_shared < 2:
+                raise ConfigError(f"covisibility threshold: must be >= 2 shared landmarks, got {min_shared}")
+            if min_shared > self.config.covisibility_min_shared:
+                edges = [e for e in edges if e.kind != "covisibility" or e.shared >= min_shared]
+            else:
+                edges += self._weak_edges_from(min_shared)
+        return CovisibilityGraph(self.keyframe_poses(), edges)
+
+    def _weak_edges_from(self, min_shared: int) -> list[Edge]:
+        """The weak pairs' edges with at least ``min_shared`` landmarks; only the pairs recorded since
+        the last request are looked at, and their new edges computed in one batch."""
+        done, out = self._weak_done.get(min_shared, (0, []))
+        todo = [a for a in range(done, len(self._weak_pairs)) if len(self._weak_pairs[a][4]) >= min_shared]
+        missing = [a for a in todo if a not in self._weak_edges]
+        if missing:
+            pairs = [self._weak_pairs[a] for a in missing]
+            for a, e in zip(missing, self._pair_edges(pairs), strict=True):
+                self._weak_edges[a] = e
+        out = out + [self._weak_edges[a] for a in todo]
+        self._weak_done[min_shared] = (len(self._weak_pairs), out)
+        return out
+
+    def _pair_edges(self, pairs: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]]) -> list[Edge]:
+        """Covisibility edges of (i, j, pose i, pose j, shared landmarks' xy) pairs, in one batch."""
+        if not pairs:
+            return []
+        cam = self.camera
+        lm = np.concatenate([p[4] for p in pairs])
+        which = np.repeat(np.arange(len(pairs)), [len(p[4]) for p in pairs])
+        infos = pair_informations(
+            np.array([p[2] for p in pairs]),
+            np.array([p[3] for p in pairs]),
+            lm,
+            which,
+            cam.bearing_noise_rad,
+            cam.range_noise_m,
+            cam.range_noise_per_m,
+        )
+        weights = d_optimality_many(infos)
+        return [
+            Edge(i, j, "covisibility", info, float(w), len(xy))
+            for (i, j, _, _, xy), info, w in zip(pairs, infos, weights, strict=True)
+        ]
 
     def occupancy_map(self) -> GridMap:
         """The occupancy grid as ROS cell values (map frame)."""
@@ -437,19 +499,13 @@ class Slam:
             kfs.append(k)
         n_min = self.config.covisibility_min_shared
         est = self._kf_est.view
-        cam = self.camera
+        strong: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]] = []
         for other, lms in shared.items():
-            if len(lms) < n_min:
+            if len(lms) < 2:
                 continue
-            info = pair_information(
-                est[other],
-                est[k],
-                self._lm_xy[np.array(lms)],
-                cam.bearing_noise_rad,
-                cam.range_noise_m,
-                cam.range_noise_per_m,
-            )
-            self.edges.append(Edge(other, k, "covisibility", info, d_optimality(info), len(lms)))
+            pair = (other, k, est[other].copy(), est[k].copy(), self._lm_xy[np.array(lms)].copy())
+            (strong if len(lms) >= n_min else self._weak_pairs).append(pair)
+        self.edges.extend(self._pair_edges(strong))
 
     def _maybe_scan(self, t: float, feed: SensorFeed, keyframe: bool) -> None:
         if self.n_keyframes == 0:
