@@ -150,32 +150,8 @@ def test_utility_rewards_loop_closures() -> None:
     assert choice.scores[1] == pytest.approx(gain / (towards.path_length + 2.0))
 
 
-def test_paper_utility_prefers_long_paths_and_the_rate_does_not() -> None:
-    """Two frontiers in open space with no loop closure, 2 m and 14 m away: the paper's utility grows
-    with the number of hallucinated nodes (the departure's reason), the per-metre rate picks the near one."""
-    grid = GridMap(np.full((60, 200), CellState.FREE, dtype=np.int8), 0.1)
-    k = 6
-    poses = np.column_stack([np.linspace(0.5, 3.0, k), np.full(k, 3.0), np.zeros(k)])
-    edges = [Edge(i, i + 1, "odometry", np.diag([4e3, 4e3, 1e4]), 5e3) for i in range(k - 1)]
-    graph = CovisibilityGraph(poses, edges)
-    start = poses[-1, :2]
-
-    def cand(x: float) -> Candidate:
-        path = np.column_stack(
-            [np.arange(start[0], x + 1e-9, 0.1), np.full(round((x - start[0]) / 0.1) + 1, 3.0)]
-        )
-        return Candidate(np.array([x, 3.0]), np.array([x, 3.0]), 1.0, 0.5, 10, path, x - start[0])
-
-    near, far = cand(5.0), cand(17.0)
-    no_lms: list[np.ndarray] = [np.zeros(0, dtype=np.int64) for _ in range(k)]
-    ctx = DecisionContext(0.0, Pose2(3.0, 3.0, 0.0), [far, near], grid, graph)
-    ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy = (
-        no_lms,
-        np.zeros(0, np.int64),
-        np.zeros((0, 2)),
-    )
-    assert make_selector("explorb_paper").select(ctx).index == 0
-    assert make_selector("explorb").select(ctx).index == 1
+# The paper's utility against distance (a chain with weights 5e3 prefers long paths, a graph of
+# ORB-SLAM's density near ones): tests/decision/test_dopt_original.py
 
 
 def test_rate_score_orders_by_distance_for_gains_and_losses() -> None:

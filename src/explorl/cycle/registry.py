@@ -1,7 +1,8 @@
 """Selectors by name, for every front end.
 
 A name is a built-in selector (``nearest``, ``greedy_gain``, ``explore_lite``, ``rrt_revenue``,
-``random``, ``explorb``, ``explorb_paper``), one added with :func:`register_selector`, or
+``random``, ``explorb``, ``explorb_paper``, ``explorb_original``; ``explorb:KEY=VALUE,...`` sets any
+ExplORB option, e.g. ``explorb:graph=original``), one added with :func:`register_selector`, or
 ``SCHEME:ARGUMENT`` for a factory that takes an argument (``dqn:MODEL.pt``). Packages above this layer
 (the learned selectors in ``explorl.rl``, or a user's own package) register through the
 ``explorl.selectors`` entry-point group, loaded on the first name this module does not know: the
@@ -31,20 +32,30 @@ _SCHEMES: dict[str, Callable[[str], FrontierSelector]] = {}
 _loaded_entry_points = False
 
 
-def _explorb() -> FrontierSelector:
-    from explorl.decision.dopt import ExplorbSelector
-
-    return ExplorbSelector()
-
-
-def _explorb_paper() -> FrontierSelector:
-    from explorl.decision.dopt import DoptConfig, ExplorbSelector
-
-    return ExplorbSelector(DoptConfig(score="paper"), name="explorb_paper")
+_EXPLORB_BASES: dict[str, dict[str, Any]] = {
+    "explorb": {},
+    "explorb_paper": {"score": "paper"},
+    "explorb_original": {"score": "paper", "graph": "original"},
+}
+"""ExplORB's named configurations (DoptConfig overrides): explorl's rate on explorl's graph, the paper's
+utility on it, and the paper's utility on the graph built as the original builds it"""
 
 
-_NAMED["explorb"] = _explorb
-_NAMED["explorb_paper"] = _explorb_paper
+def _explorb_factory(base: str) -> Callable[[str], FrontierSelector]:
+    def make(overrides: str) -> FrontierSelector:
+        from explorl.decision.dopt import DoptConfig, ExplorbSelector, with_overrides
+
+        preset = ",".join(f"{k}={v}" for k, v in _EXPLORB_BASES[base].items())
+        cfg = with_overrides(DoptConfig(), preset)
+        cfg = with_overrides(cfg, overrides, where=f"selector {base}:{overrides}") if overrides else cfg
+        return ExplorbSelector(cfg, name=f"{base}:{overrides}" if overrides else base)
+
+    return make
+
+
+for _base in _EXPLORB_BASES:
+    _NAMED[_base] = (lambda b: lambda: _explorb_factory(b)(""))(_base)
+    _SCHEMES[_base] = _explorb_factory(_base)  # explorb:KEY=VALUE,... (any DoptConfig option)
 
 
 def register_selector(name: str, factory: Callable[[], FrontierSelector]) -> None:

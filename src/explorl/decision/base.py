@@ -3,7 +3,9 @@
 A selector sees what the robot knows (estimated pose and map, candidates, the pose graph), never the
 ground truth, and returns a :class:`Choice`: the index of the candidate to visit (or None for no goal)
 and, when it scores every candidate, the scores. What it needs beyond the candidates is declared:
-``needs_graph`` asks for the pose graph and the landmarks. Nothing is written back into the context.
+``needs_graph`` asks for the pose graph and the landmarks; an optional ``graph_min_shared`` (int or
+None) asks for a covisibility threshold other than the SLAM's own. Nothing is written back into the
+context.
 """
 
 from __future__ import annotations
@@ -62,6 +64,9 @@ class DecisionContext:
     landmark_ids: np.ndarray | None = None
     landmark_xy: np.ndarray | None = None
     """estimated positions of the mapped landmarks (map frame)"""
+    parity: bool = False
+    """the run reproduces the original's quirks (``--parity``); ExplORB then aliases its real edge
+    weights as the original's ``Map.py`` does"""
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,6 +16,11 @@ For a candidate (paper section III, reference section 4):
 6. utility (n * t(G))^(1/n), t = weighted spanning-tree count (matrix-tree theorem) through a
    log-determinant of the reduced weighted Laplacian, node 0 the anchor; a disconnected graph gives 0.
 
+The graph can be built as explorl builds it (the defaults) or as the original does (``graph=original``:
+covisibility edges down to 3 shared landmarks, hallucinated nodes at NavFn's path spacing, no new
+edges at novelty 0; ``real_weights='last'`` or ``--parity``: the original's aliased real edge weights);
+docs/explorb.md measures both.
+
 Speed: the real graph's reduced Laplacian is factorised once per decision (Cholesky); a candidate only
 adds a few nodes and edges, so its determinant follows from the determinant lemma and a Schur
 complement on the few real nodes it touches (no factorisation per candidate).
@@ -33,7 +38,12 @@ from explorl.core.errors import ConfigError
 from explorl.core.types import CellState
 from explorl.decision.base import Candidate, Choice, DecisionContext
 from explorl.sensors.raycast import points_in_view
-from explorl.slam.covisibility import CovisibilityGraph, bearing_range_jacobians
+from explorl.slam.covisibility import (
+    CovisibilityGraph,
+    bearing_range_jacobians,
+    d_optimality_many,
+    weighted_laplacian,
+)
 from explorl.world.gridmap import GridMap
 
 
@@ -68,12 +78,92 @@ class DoptConfig:
     rate_offset_m: float = 2.0
     """added to the path length in the 'rate' score so that a frontier at the robot's feet does not
     win on a near-zero denominator [m]"""
+    covisibility_min_shared: int | None = None
+    """the real graph's covisibility threshold [shared landmarks, >= 2]; None: the SLAM's own
+    (``SlamConfig.covisibility_min_shared``, 10). The original's graph (``graph=original``): 3, ORB-SLAM's
+    50 map points at the 1/20 scale of ``n_min`` / ``n_max``"""
+    path_point_spacing_m: float | None = None
+    """count the path's points as if it were resampled at this spacing [m]; the original's path comes
+    from NavFn, which steps half a cell (0.05 m on its 0.1 m costmap), so one hallucinated node per ~3 m
+    (``graph=original``). None: explorl's own path points, one per cell (0.1-0.14 m apart, one node
+    per ~6-8 m)"""
+    zero_novelty_edges: bool = True
+    """a candidate of novelty 0 still gets its edges, scaled by 1; False (``graph=original``): the
+    original's rule, no new edges, so its hallucinated graph is disconnected and it scores 0 (paper)
+    or -inf (rate)"""
+    real_weights: str = "own"
+    """'own': every real edge weighs its own D-opt; 'last': the original's aliasing defect (``Map.py``
+    appends one Hessian array by reference, so every real edge weighs what the last one read does:
+    here the newest keyframe's last edge). ``--parity`` turns it on for every ExplORB selector"""
 
     def __post_init__(self) -> None:
         if self.score not in ("rate", "paper"):
             raise ConfigError(f"DoptConfig.score: {self.score!r} is not 'rate' or 'paper'")
         if self.rate_offset_m <= 0:
             raise ConfigError(f"DoptConfig.rate_offset_m: must be > 0, got {self.rate_offset_m}")
+        if self.real_weights not in ("own", "last"):
+            raise ConfigError(f"DoptConfig.real_weights: {self.real_weights!r} is not 'own' or 'last'")
+        if self.covisibility_min_shared is not None and self.covisibility_min_shared < 2:
+            raise ConfigError(
+                f"DoptConfig.covisibility_min_shared: must be >= 2, got {self.covisibility_min_shared}"
+            )
+        if self.path_point_spacing_m is not None and self.path_point_spacing_m <= 0:
+            raise ConfigError(
+                f"DoptConfig.path_point_spacing_m: must be > 0, got {self.path_point_spacing_m}"
+            )
+        if self.points_per_node < 1:
+            raise ConfigError(f"DoptConfig.points_per_node: must be >= 1, got {self.points_per_node}")
+
+
+ORIGINAL_GRAPH = {"covisibility_min_shared": 3, "path_point_spacing_m": 0.05, "zero_novelty_edges": False}
+"""the options that build the hallucinated and real graphs as the original does (``graph=original``)"""
+
+
+def with_overrides(base: DoptConfig, text: str, where: str = "explorb") -> DoptConfig:
+    """``base`` with ``KEY=VALUE,KEY=VALUE`` applied: any DoptConfig field (``none`` for None,
+    ``true``/``false`` for flags) or ``graph=original`` (:data:`ORIGINAL_GRAPH`) / ``graph=explorl``
+    (today's graph); a one-line ConfigError naming the key otherwise."""
+    import dataclasses
+
+    types = {f.name: str(f.type) for f in dataclasses.fields(DoptConfig)}
+    changes: dict[str, object] = {}
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        key, sep, raw = (x.strip() for x in item.partition("="))
+        if not sep:
+            raise ConfigError(f"{where}: {item!r} is not KEY=VALUE")
+        if key == "graph":
+            if raw == "original":
+                changes.update(ORIGINAL_GRAPH)
+            elif raw == "explorl":
+                changes.update({k: getattr(DoptConfig(), k) for k in ORIGINAL_GRAPH})
+            else:
+                raise ConfigError(f"{where}: graph={raw!r} is not 'original' or 'explorl'")
+            continue
+        if key not in types:
+            raise ConfigError(f"{where}: unknown option {key!r}; choose from graph, {', '.join(types)}")
+        changes[key] = _parse_value(raw, types[key], f"{where}: {key}")
+    return dataclasses.replace(base, **changes)  # type: ignore[arg-type]
+
+
+def _parse_value(raw: str, type_name: str, where: str) -> object:
+    if raw.lower() == "none" and "None" in type_name:
+        return None
+    kind = type_name.split(" ")[0]
+    try:
+        if kind == "bool":
+            if raw.lower() not in ("true", "false", "1", "0"):
+                raise ValueError(raw)
+            return raw.lower() in ("true", "1")
+        if kind == "int":
+            return int(raw)
+        if kind == "float":
+            return float(raw)
+    except ValueError:
+        wanted = {"bool": "true or false", "int": "an integer", "float": "a number"}[kind]
+        raise ConfigError(f"{where}: {raw!r} is not {wanted}") from None
+    return raw
 
 
 @dataclass
@@ -127,10 +217,17 @@ def prepare_graph(
     lm_ids: np.ndarray,
     lm_xy: np.ndarray,
     last_edge: str = "odometry",
+    real_weights: str = "own",
 ) -> RealGraph:
-    """Factorise the real graph once per decision."""
+    """Factorise the real graph once per decision (``real_weights='last'``: every edge with the weight
+    of the newest keyframe's last edge, the original's aliasing)."""
     n = graph.n_nodes
-    lap = graph.laplacian()
+    if real_weights == "last" and graph.edges:
+        newest = max(max(e.i, e.j) for e in graph.edges)
+        w_last = [e for e in graph.edges if max(e.i, e.j) == newest][-1].weight
+        lap = weighted_laplacian(n, [(e.i, e.j, w_last) for e in graph.edges])
+    else:
+        lap = graph.laplacian()
     chol = None
     logdet = 0.0
     if n > 1:
@@ -156,18 +253,32 @@ def prepare_graph(
 def hallucinated_nodes(
     path: np.ndarray, config: DoptConfig, rng: np.random.Generator | None = None
 ) -> np.ndarray:
-    """[k + 1, 3] poses along ``path`` (heading along the path), the last at the candidate."""
+    """[k + 1, 3] poses along ``path`` (heading along the path), the last at the candidate.
+
+    The path counts v points: its own, or (``path_point_spacing_m``) as many as it would have resampled
+    at that spacing; k = ceil(v / points_per_node) of them are picked (evenly, or seeded-random among
+    the interior ones) and placed at the nearest point of ``path`` by arc length."""
     m = len(path)
-    k = math.ceil(m / config.points_per_node) if m else 0
+    spacing = config.path_point_spacing_m
+    arc = None
+    if spacing is not None and m >= 2:
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
+        v = int(arc[-1] / spacing) + 1
+    else:
+        v = m
+    k = math.ceil(v / config.points_per_node) if v else 0
     if m >= 2 and k > 0:
         if config.random_nodes and rng is not None:
             # interior points only, as the original's draw from [1, n-3]: the candidate's own point
-            # (m - 1) is appended below and must not be drawn twice
-            pool = np.arange(1, max(m - 1, 1))
-            idx = np.sort(rng.choice(pool, size=min(k, len(pool)), replace=False)) if len(pool) else pool
+            # (v - 1) is appended below and must not be drawn twice
+            pool = np.arange(1, max(v - 1, 1))
+            pick = np.sort(rng.choice(pool, size=min(k, len(pool)), replace=False)) if len(pool) else pool
         else:
-            idx = np.linspace(0, m - 1, k + 2)[1:-1].round().astype(np.int64)
-        idx = np.concatenate([idx, [m - 1]])
+            pick = np.linspace(0, v - 1, k + 2)[1:-1].round().astype(np.int64)
+        if arc is not None and spacing is not None:  # virtual point -> nearest interior path point
+            near = np.abs(arc[None, :] - (pick * spacing)[:, None]).argmin(axis=1)
+            pick = np.unique(np.clip(near, 1 if m > 2 else 0, max(m - 2, 0)))
+        idx = np.concatenate([pick, [m - 1]]).astype(np.int64)
     else:
         idx = np.array([m - 1]) if m else np.zeros(0, dtype=np.int64)
     pts = path[idx]
@@ -230,17 +341,6 @@ def _info_blocks(pose: np.ndarray, lm: np.ndarray, cfg: DoptConfig) -> np.ndarra
     )
 
 
-def _dopt_many(infos: np.ndarray) -> np.ndarray:
-    if len(infos) == 0:
-        return np.zeros(0)
-    sym = 0.5 * (infos + np.transpose(infos, (0, 2, 1)))
-    eig = np.linalg.eigvalsh(sym)
-    out = np.zeros(len(infos))
-    ok = eig[:, 0] > 0
-    out[ok] = np.exp(np.mean(np.log(eig[ok]), axis=1))
-    return out
-
-
 def hallucinate(
     real: RealGraph,
     candidate: Candidate,
@@ -254,9 +354,11 @@ def hallucinate(
     k_real = real.n
     nodes = hallucinated_nodes(candidate.path, cfg, rng)
     h = len(nodes)
+    if not cfg.zero_novelty_edges and candidate.novelty <= 0.0:
+        return Hallucination(nodes, [], -math.inf, 0.0)  # the original adds no edge: disconnected
     scale = (1.0 + candidate.novelty) if cfg.novelty_scaling else 1.0
     edges: list[tuple[int, int, float, str]] = []
-    odo_w = float(_dopt_many(real.last_odom_info[None])[0]) * scale
+    odo_w = float(d_optimality_many(real.last_odom_info[None])[0]) * scale
     prev = k_real - 1
     for j in range(h):
         edges.append((prev, k_real + j, odo_w, "odometry"))
@@ -280,7 +382,7 @@ def hallucinate(
             blocks = _info_blocks(nodes[j], real.lm_xy[vis], cfg).reshape(len(vis), 9)
             p = np.minimum(counts[kfs] / cfg.n_max, 1.0)
             infos = (shared[kfs].astype(np.float64) @ blocks).reshape(-1, 3, 3) * (p * scale)[:, None, None]
-            for kf, wgt in zip(kfs.tolist(), _dopt_many(infos).tolist(), strict=True):
+            for kf, wgt in zip(kfs.tolist(), d_optimality_many(infos).tolist(), strict=True):
                 if wgt > 0:
                     edges.append((kf, k_real + j, wgt, "loop"))
     log_t = _log_trees_with(real, h, edges)
@@ -375,6 +477,11 @@ class ExplorbSelector:
         self.config = config or DoptConfig()
         self.name = name
 
+    @property
+    def graph_min_shared(self) -> int | None:
+        """the covisibility threshold the real graph is built with (None: the SLAM's own)"""
+        return self.config.covisibility_min_shared
+
     def select(self, ctx: DecisionContext) -> Choice:
         cands = ctx.candidates
         if not cands:
@@ -385,8 +492,9 @@ class ExplorbSelector:
         if g is None or g.n_nodes < 2 or ctx.keyframe_landmarks is None or ctx.landmark_xy is None:
             return Choice(int(np.argmin([c.path_length for c in cands])))
         assert ctx.landmark_ids is not None
+        weights = "last" if ctx.parity else self.config.real_weights
         real = prepare_graph(
-            g, ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy, self.config.last_edge
+            g, ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy, self.config.last_edge, weights
         )
         solid = solid_from_grid(ctx.grid)
         hals = [hallucinate(real, c, ctx.grid, solid, self.config, ctx.rng) for c in cands]

@@ -162,7 +162,9 @@ def episode_steps(
                 )
                 if cleared:
                     plant.contacts.clear()
-                ctx = _context(t, pose, cset.candidates, grid, slam, selector, sel_rng, executor.goal)
+                ctx = _context(
+                    t, pose, cset.candidates, grid, slam, selector, sel_rng, executor.goal, cfg.parity
+                )
                 t1 = time.perf_counter()
                 choice = Choice(None)
                 if cset.candidates:
@@ -241,11 +243,13 @@ def _context(
     selector: FrontierSelector,
     rng: np.random.Generator,
     last_goal: np.ndarray | None,
+    parity: bool,
 ) -> DecisionContext:
-    """The decision's context; the pose graph and landmarks only for selectors that declare the need."""
-    ctx = DecisionContext(t, pose, candidates, grid, None, last_goal, rng)
+    """The decision's context; the pose graph and landmarks only for selectors that declare the need
+    (at the covisibility threshold they ask for)."""
+    ctx = DecisionContext(t, pose, candidates, grid, None, last_goal, rng, parity=parity)
     if selector.needs_graph:
-        ctx.graph = slam.graph()
+        ctx.graph = slam.graph(getattr(selector, "graph_min_shared", None))
         ctx.keyframe_landmarks = slam.keyframe_landmark_lists()
         ctx.landmark_ids, ctx.landmark_xy = slam.landmark_estimates()
     return ctx
