@@ -160,6 +160,22 @@ def test_bench_explore_runs_every_selector_on_each_candidate_set(tmp_path):
     assert r.exit_code == 2 and "--candidates" in r.output
 
 
+def test_bench_explore_decisions_reports_score_against_distance(tmp_path):
+    """--decisions: the distance-score table for the selectors that score candidates (not nearest),
+    beside the original's logs; a bad ExplORB option is a one-line error before any episode."""
+    args = ["bench", "explore", "--worlds", "aws_house", "--seeds", "0", "--jobs", "1", "--budget", "150"]
+    sel = "explorb_original,nearest"
+    r = runner.invoke(app, [*args, "--selectors", sel, "--decisions", "--out", str(tmp_path)])
+    assert r.exit_code == 0, r.output
+    rows = json.loads((tmp_path / "summary.json").read_text())["distance_score"]
+    assert [d["selector"] for d in rows] == ["explorb_original"]
+    assert rows[0]["decisions"] >= 1 and -1.0 <= rows[0]["spearman_euclid"] <= 1.0
+    assert "original's logs" in r.output and "-0.40" in r.output
+    r = runner.invoke(app, [*args, "--selectors", "explorb:n_min=lots", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "'lots' is not an integer" in r.output
+    assert len(r.output.strip().splitlines()) == 1
+
+
 def test_bench_explore_rejects_bad_seeds(tmp_path):
     r = runner.invoke(app, ["bench", "explore", "--seeds", "a-b", "--out", str(tmp_path)])
     assert r.exit_code == 2 and "--seeds" in r.output

@@ -113,6 +113,14 @@ def explore(
     paired: Annotated[
         str, typer.Option(help="also compare this selector seed by seed with every other one")
     ] = "",
+    decisions: Annotated[
+        bool,
+        typer.Option(
+            "--decisions",
+            help="also how each scoring selector's score depends on distance within a decision, beside "
+            "the original's logs",
+        ),
+    ] = False,
     start: StartOpt = "",
     budget: BudgetOpt = None,
     json_out: JsonOpt = None,
@@ -137,6 +145,7 @@ def explore(
             heldout_world,
             paired_differences,
             run_many,
+            run_one_with_records,
             short_rows,
             summarise,
         )
@@ -192,7 +201,13 @@ def explore(
                 lines.append(json.dumps({k: v for k, v in m.items() if k != "coverage_curve"}))
                 progress.advance(task)
 
-            results = run_many(configs, jobs=jobs or None, on_done=done)
+            if decisions:
+                with_rows = run_many(
+                    configs, jobs=jobs or None, on_done=lambda r: done(r[0]), fn=run_one_with_records
+                )
+                results = [r[0] for r in with_rows]
+            else:
+                results = run_many(configs, jobs=jobs or None, on_done=done)
         for m, (w, _, cs, _) in zip(results, runs, strict=True):
             m["world_spec"], m["world"] = m["world"], w
             if cs is not None:  # an explicit candidate set, not the selector's own
@@ -215,6 +230,18 @@ def explore(
             print_table(
                 f"paired by seed: {paired} minus each other selector", PAIRED_HEADER, [d.row() for d in diffs]
             )
+        dist_stats = _distance_score(results, with_rows) if decisions else []
+        if decisions:
+            from explorl.experiments.stats import DISTANCE_SCORE_HEADER, ORIGINAL_DISTANCE_SCORE
+
+            o = ORIGINAL_DISTANCE_SCORE
+            original_row = ["original's logs", "explorb (paper)", "648", f"{o['spearman_euclid']:+.2f}", "-"]
+            original_row += [f"{o['nearest_pct']:.0f}", f"{o['farthest_pct']:.0f}", "-", "-"]
+            print_table(
+                "score against distance within a decision (>= 3 candidates; the argmax is the pick)",
+                DISTANCE_SCORE_HEADER,
+                [d.row() for d in dist_stats] + [tuple(original_row)],
+            )
         console.print(
             "original on aws_house at 0.2 m/s: "
             + ", ".join(f"{k} {v:.0f} s" for k, v in ORIGINAL_TIMES_S.items())
@@ -226,6 +253,7 @@ def explore(
                 "benchmark": "explore",
                 "summary": [asdict(s) for s in summary],
                 "paired": [asdict(d) for d in diffs],
+                "distance_score": [asdict(d) for d in dist_stats],
             },
         )
         try:
@@ -235,6 +263,18 @@ def explore(
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+
+
+def _distance_score(results: list[dict], with_rows: list[tuple]) -> list:
+    """Distance-score statistics per (world, selector) over the runs' decision rows, for selectors
+    that record a score per candidate."""
+    from explorl.experiments.stats import distance_score_stats
+
+    groups: dict[tuple[str, str], list] = {}
+    for m, (_, rows, _) in zip(results, with_rows, strict=True):
+        groups.setdefault((m["world"], m["selector"]), []).extend(rows)
+    out = [distance_score_stats(w, s, rows) for (w, s), rows in groups.items()]
+    return [d for d in out if d is not None]
 
 
 def _plot_coverage(results: list[dict], folder: Path, seeds: str) -> None:

@@ -163,3 +163,103 @@ def paired_differences(results: list[dict[str, Any]], subject: str) -> list[Pair
                 )
             )
     return out
+
+
+ORIGINAL_DISTANCE_SCORE = {"spearman_euclid": -0.40, "nearest_pct": 33.0, "farthest_pct": 25.0}
+"""the original's own decision logs (the RL study's 73 CSVs, 648 decisions with >= 3 centroids):
+median Spearman of utility against distance within a decision, and how often the pick (its argmax)
+is the nearest / the farthest centroid (distances from the robot: the logs hold no paths)"""
+
+
+@dataclass(frozen=True)
+class DistanceScoreStats:
+    """How a selector's recorded score depends on distance within a decision (decisions with >= 3
+    candidates and a score for each)."""
+
+    world: str
+    selector: str
+    decisions: int
+    spearman_euclid: float
+    """median over decisions of Spearman(distance from the robot, score); decisions whose scores are
+    all equal do not count"""
+    spearman_path: float
+    """the same against the planned path's length"""
+    nearest_pct: float
+    """the argmax of the score is the candidate nearest the robot [%]"""
+    farthest_pct: float
+    chance_nearest_pct: float
+    """the same for a uniform random pick (mean of 1/n): the trivial baseline"""
+    pick_path_m: float
+    """mean planned path of the argmax ..."""
+    candidate_path_m: float
+    """... beside the mean over all candidates"""
+
+    def row(self) -> tuple[str, ...]:
+        return (
+            self.world,
+            self.selector,
+            str(self.decisions),
+            f"{self.spearman_euclid:+.2f}",
+            f"{self.spearman_path:+.2f}",
+            f"{self.nearest_pct:.0f}",
+            f"{self.farthest_pct:.0f}",
+            f"{self.chance_nearest_pct:.0f}",
+            f"{self.pick_path_m:.1f} / {self.candidate_path_m:.1f}",
+        )
+
+
+DISTANCE_SCORE_HEADER = [
+    "world", "selector", "decisions", "Spearman(dist, score)", "Spearman(path, score)", "pick nearest %",
+    "pick farthest %", "random pick nearest %", "pick / mean path [m]",
+]  # fmt: skip
+
+
+def distance_score_stats(world: str, selector: str, rows: Iterable[Any]) -> DistanceScoreStats | None:
+    """:class:`DistanceScoreStats` of decision rows (``store.db.DecisionRow``); None when no decision
+    has >= 3 scored candidates."""
+    rho_e: list[float] = []
+    rho_p: list[float] = []
+    nearest = farthest = 0
+    chance: list[float] = []
+    pick_path: list[float] = []
+    cand_path: list[float] = []
+    n_dec = 0
+    for r in rows:
+        cands = r.candidates
+        if len(cands) < 3 or any(c.utility is None or math.isnan(c.utility) for c in cands):
+            continue  # -inf (the rate of a disconnected hallucinated graph) ranks last, as 0 does
+        score = np.array([c.utility for c in cands], dtype=np.float64)
+        dist = np.hypot([c.x - r.x for c in cands], [c.y - r.y for c in cands])
+        n_dec += 1
+        best = int(np.argmax(score))
+        nearest += int(best == int(np.argmin(dist)))
+        farthest += int(best == int(np.argmax(dist)))
+        chance.append(1.0 / len(cands))
+        varies = len(set(score.tolist())) > 1
+        if varies:
+            rho_e.append(float(stats.spearmanr(dist, score).statistic))
+        paths = [c.path_length for c in cands]
+        if all(p is not None for p in paths):
+            parr = np.asarray(paths, dtype=np.float64)
+            pick_path.append(float(parr[best]))
+            cand_path.append(float(parr.mean()))
+            if varies and np.ptp(parr) > 0:
+                rho_p.append(float(stats.spearmanr(parr, score).statistic))
+    if n_dec == 0:
+        return None
+
+    def med(v: list[float]) -> float:
+        return float(np.nanmedian(v)) if v else math.nan
+
+    return DistanceScoreStats(
+        world,
+        selector,
+        n_dec,
+        med(rho_e),
+        med(rho_p),
+        100.0 * nearest / n_dec,
+        100.0 * farthest / n_dec,
+        100.0 * float(np.mean(chance)),
+        float(np.mean(pick_path)) if pick_path else math.nan,
+        float(np.mean(cand_path)) if cand_path else math.nan,
+    )
