@@ -84,12 +84,14 @@ def experiment_command(
         str, typer.Option(help="comma-separated selectors (learned, learned:MODEL.json, dqn:MODEL too)")
     ] = "explorb,nearest",
     rounds: Annotated[str, typer.Option(help="set sizes (nested sets of seeds)")] = "5,10,15,20",
-    first_seed: Annotated[int, typer.Option(help="seed of the first round")] = 0,
+    first_seed: Annotated[int, typer.Option("--first-seed", "--seed", help="seed of the first round")] = 0,
     seeds: Annotated[
         str, typer.Option(help="explicit seeds of the rounds, e.g. 0-19 or 3,5,8 (overrides --first-seed)")
     ] = "",
     name: Annotated[str, typer.Option(help="experiment name (default: from the world and options)")] = "",
-    workers: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
+    workers: Annotated[
+        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+    ] = 0,
     backend: Annotated[str, typer.Option(help="local (process pool) or ray")] = "local",
     address: Annotated[str, typer.Option(help="Ray cluster address (with --backend ray)")] = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
@@ -176,7 +178,12 @@ def reproduce_command(
     quick: Annotated[
         bool, typer.Option("--quick", help="a small study (minutes) with every table and figure")
     ] = False,
-    workers: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
+    seed: Annotated[
+        int, typer.Option("--seed", help="seed of the first collection run (the test runs start 100 later)")
+    ] = 0,
+    workers: Annotated[
+        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+    ] = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """The whole study: explorb collection runs, the decision dataset, the four DQN variants trained per
@@ -199,12 +206,13 @@ def reproduce_command(
         t0 = time.perf_counter()
         ws = Path(workspace)
         tag = world.replace(":", "_").replace("/", "_") + ("-quick" if quick else "")
+        tag += f"-seed{seed}" if seed else ""  # seed 0 keeps the names made before --seed
         sizes = (2, 4) if quick else (5, 10, 15, 20)
         held = 1 if quick else 5
         budget = None
         # 1. collection runs with explorb: the decision dataset
         collect = ExperimentSpec(
-            f"{tag}-collect", world, ("explorb",), (max(sizes) + held,), 0, False, budget
+            f"{tag}-collect", world, ("explorb",), (max(sizes) + held,), seed, False, budget
         )
         eps, _ = run_spec(collect, ws, workers, "local", None, "[bold]collection runs (explorb)")
         with Store(ws / "explorl.db") as store:
@@ -239,8 +247,9 @@ def reproduce_command(
             "explorb", "explorb_paper", "nearest", "explore_lite", "greedy_gain", "rrt_revenue"
         )  # fmt: skip
         test_models = [f"dqn:{f}" for f in model_files if quick is False or f.stem.endswith(f"_{max(sizes)}")]
+        test_rounds = (3,) if quick else sizes
         test = ExperimentSpec(
-            f"{tag}-test", world, (*test_models, *baselines), (3,) if quick else sizes, 100, False, budget
+            f"{tag}-test", world, (*test_models, *baselines), test_rounds, seed + 100, False, budget
         )
         eps, _ = run_spec(test, ws, workers, "local", None, "[bold]test runs")
         from explorl.experiments.report import _md_table
@@ -249,6 +258,7 @@ def reproduce_command(
             "explorl reproduce"
             + (f" --world {world}" if world != "aws_house" else "")
             + (" --quick" if quick else "")
+            + (f" --seed {seed}" if seed else "")
         )
         intro = (
             f"Trained on the first N of {len(runs)} explorb runs of {world} (nested sets, ours; the "
@@ -266,3 +276,21 @@ def reproduce_command(
         )
         print_table(f"test runs on {world}", STATS_HEADER, [s.row() for s in stats])
         console.print(f"report: {md}\n        {html}\n({time.perf_counter() - t0:.0f} s)")
+        best_model = models / f"dueling_ddqn_{max(sizes)}.pt"
+        console.print(next_steps(world, ws, best_model, html))
+
+
+def next_steps(world: str, workspace: Path, model: Path, report: Path) -> str:
+    """What the study made and three commands to try next, with the paths it wrote (they run as
+    printed from the folder the study ran in)."""
+    w = "" if Path(workspace) == DEFAULT_WORKSPACE else f" -w {workspace}"
+    lines = [
+        "made: the decision dataset in "
+        + str(workspace / "explorl.db")
+        + f", models in {model.parent}, the report above",
+        "next:",
+        f"  explorl explore --world {world} --selector dqn:{model} --gif{w}   # a trained selector",
+        f"  explorl explore --world {world} --selector learned --gif{w}   # the shipped learned selector",
+        f"  xdg-open {report}   # the report (or open it in any browser)",
+    ]
+    return "\n".join(lines)

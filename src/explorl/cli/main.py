@@ -70,8 +70,21 @@ def main(
     terminate_on_sigterm()
 
 
-@app.command()
+@app.command("demo")
 def demo(
+    workers: Annotated[
+        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+    ] = 0,
+    seed: SeedOpt = 0,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """What `make demo` runs: the quick study (`explorl reproduce --quick`), ending with what it made
+    and the commands to try next. `explorl tour` shows the worlds, sensors and SLAM instead."""
+    reproduce_command(quick=True, seed=seed, workers=workers, workspace=workspace)
+
+
+@app.command("tour")
+def tour(
     seconds: Annotated[float, typer.Option(help="simulated seconds of the scripted drive", min=1)] = 400.0,
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
@@ -83,7 +96,7 @@ def demo(
     from explorl.world.registry import builtin_names, load_world
 
     with user_errors():
-        out = Path(workspace) / "demo"
+        out = Path(workspace) / "tour"
         rows = []
         for name in [*builtin_names(), "house:1", "office:1", "bookstore:1", "maze:1"]:
             world = load_world(name, seed=seed)
@@ -122,7 +135,7 @@ def demo(
             seed=seed,
             workspace=workspace,
         )
-        console.print(f"demo output in {out}")
+        console.print(f"tour output in {out}")
 
 
 if __name__ == "__main__":  # pragma: no cover

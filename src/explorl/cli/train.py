@@ -74,7 +74,13 @@ def train_command(
         def load(name: str, store: Store) -> list:
             eps = sorted(store.episodes(name), key=lambda e: (e.seed is None, e.seed, e.id))
             if not eps:
-                raise ConfigError(f"--dataset: {name!r} is not in {store.path}")
+                have = ", ".join(sorted(store.datasets())) or "none"
+                world = name.split("/")[0]
+                raise ConfigError(
+                    f"--dataset: {name!r} is not in {store.path} (datasets: {have}); make it with "
+                    f"`explorl dataset collect --world {world} --runs 20` or `explorl dataset import "
+                    "train_data/<env>`"
+                )
             return [store.decisions(e.id) for e in eps]
 
         with Store(Path(workspace) / "explorl.db") as store:

@@ -70,6 +70,16 @@ def write_with_checksum(path: str | Path, payload: bytes) -> str:
     return digest
 
 
+def _models_hint(path: Path) -> str:
+    """'; models found: ...' with up to three models of the same kind under ./explorl-runs (the default
+    workspace), so a path copied from the docs points to what ``make demo`` or ``explorl train`` wrote."""
+    found = sorted(Path("explorl-runs").glob(f"**/*{path.suffix}")) if path.suffix else []
+    found = [f for f in found if f.is_file()][:3]
+    if not found:
+        return "; train one with `explorl train` or run `make demo`"
+    return "; models found: " + ", ".join(str(f) for f in found)
+
+
 def read_verified(path: str | Path) -> bytes:
     """The bytes of ``path`` after checking the sha256 file beside it: required (a file without one
     is refused unless ``EXPLORL_TRUST_UNVERIFIED=1``), one-line errors naming the file."""
@@ -81,7 +91,7 @@ def read_verified(path: str | Path) -> bytes:
     try:
         payload = path.read_bytes()
     except OSError as exc:
-        raise ExplorlError(f"{path}: cannot read the model ({exc.strerror})") from None
+        raise ExplorlError(f"{path}: cannot read the model ({exc.strerror}){_models_hint(path)}") from None
     sums = Path(str(path) + ".sha256")
     if not sums.exists():
         if os.environ.get("EXPLORL_TRUST_UNVERIFIED") != "1":
