@@ -103,10 +103,13 @@ def test_rows_with_fewer_than_two_centroids_are_not_written() -> None:
     assert format_row(_decision(1, 0)) is None
 
 
-def test_more_than_ten_centroids_keep_the_ten_best(caplog) -> None:
+def test_more_than_ten_centroids_keep_the_ten_best(caplog, tmp_path) -> None:
     d = _decision(12, chosen=0)  # the chosen one has the lowest utility
     line = format_row(d, "run.csv: ")
     assert "keeping the 10" in caplog.text
+    caplog.clear()
+    write_file(tmp_path / "r.csv", [d] * 30)  # a run: no warning per decision (issue 15)
+    assert "keeping" not in caplog.text and not [r for r in caplog.records if r.levelname == "WARNING"]
     back = parse_row(line, "f:1")
     assert len(back.candidates) == 10
     assert (back.candidates[back.chosen].x, back.candidates[back.chosen].y) == (1.0, -2.0)
@@ -159,6 +162,10 @@ def test_folder_import_and_export(tmp_path) -> None:
         assert read_file(paths[0])[1].chosen == 2
         with pytest.raises(DatasetFormatError, match="dataset 'nope'"):
             export_dataset(store, "nope", tmp_path / "out")
+        # a name that is not <env>/<N> keeps every part (an experiment's dataset keeps its name)
+        store.add_episode(world="w", selector="s", seed=0, dataset="experiment/abc", decisions=[_decision()])
+        (p,) = export_dataset(store, "experiment/abc", tmp_path / "out")
+        assert p.parent == tmp_path / "out" / "experiment" / "abc" / "1"
     with pytest.raises(DatasetFormatError, match="no <N>/"):
         import_folder(Store(tmp_path / "y.db"), tmp_path / "out" / "aws_house" / "2")
 

@@ -97,7 +97,9 @@ def explore(
         str, typer.Option(help="comma-separated selectors, or 'all' (every built-in one and 'learned')")
     ] = "all",
     seeds: Annotated[str, typer.Option(help="seeds, e.g. 0-19 or 0,4,7")] = "0-19",
-    jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+    ] = 0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
     candidates: Annotated[

@@ -23,9 +23,11 @@ def collect(
     world: Annotated[str, typer.Option("--world", help="world spec")] = "aws_house",
     runs: Annotated[int, typer.Option(help="episodes (seeds 0..RUNS-1 after --first-seed)", min=1)] = 20,
     selector: Annotated[str, typer.Option(help="selector whose decisions are recorded")] = "explorb",
-    first_seed: Annotated[int, typer.Option(help="seed of the first run")] = 0,
+    first_seed: Annotated[int, typer.Option("--first-seed", "--seed", help="seed of the first run")] = 0,
     dataset: Annotated[str | None, typer.Option(help="dataset name (default WORLD/RUNS)")] = None,
-    jobs: Annotated[int, typer.Option(help="parallel episodes (default: one per core)", min=0)] = 0,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+    ] = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each.
@@ -99,11 +101,15 @@ def export(
 ) -> None:
     """Write a dataset in the original CSV layout."""
     with user_errors():
-        from explorl.store.original_csv import export_dataset
+        from explorl.store.original_csv import SLOTS, export_dataset, truncated_decisions
 
         with _store(workspace) as store:
             paths = export_dataset(store, dataset, out)
-        console.print(f"wrote {len(paths)} files to {paths[0].parent if paths else out}")
+            cut = sum(truncated_decisions(store.decisions(e.id)) for e in store.episodes(dataset))
+        console.print(
+            f"wrote {len(paths)} files to {paths[0].parent if paths else out}"
+            + (f"; {cut} decisions had more than {SLOTS} centroids and keep the {SLOTS} best" if cut else "")
+        )
 
 
 @app.command("stats")

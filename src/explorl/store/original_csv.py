@@ -91,14 +91,17 @@ def _fmt(v: float) -> str:
     return repr(float(v))
 
 
-def format_row(d: DecisionRow, where: str = "") -> str | None:
-    """The original line for a decision, or None when it has fewer than two candidates."""
+def format_row(d: DecisionRow, where: str = "", quiet: bool = False) -> str | None:
+    """The original line for a decision, or None when it has fewer than two candidates. More than
+    ten candidates keep the ten with the highest utility (a warning, unless ``quiet``: the caller
+    counts them)."""
     cands = list(d.candidates)
     if len(cands) < 2 or d.chosen is None:
         return None
     chosen = cands[d.chosen]
     if len(cands) > SLOTS:
-        log.warning("%s%d centroids: keeping the %d with the highest utility", where, len(cands), SLOTS)
+        if not quiet:
+            log.warning("%s%d centroids: keeping the %d with the highest utility", where, len(cands), SLOTS)
         cands = sorted(cands, key=lambda c: -(c.utility or 0.0))[:SLOTS]
         if chosen not in cands:
             cands[-1] = chosen
@@ -118,10 +121,19 @@ def format_row(d: DecisionRow, where: str = "") -> str | None:
 
 
 def write_file(path: str | Path, decisions: list[DecisionRow]) -> int:
-    """Write one run; returns the number of rows (decisions with >= 2 candidates)."""
-    lines = [r for d in decisions if (r := format_row(d, f"{path}: ")) is not None]
+    """Write one run; returns the number of rows (decisions with >= 2 candidates). Decisions with
+    more than ten candidates are cut to the ten best (one warning per file, with the count)."""
+    lines = [r for d in decisions if (r := format_row(d, quiet=True)) is not None]
+    cut = truncated_decisions(decisions)
+    if cut:
+        log.info("%s: %d decisions had more than %d centroids; kept the %d best", path, cut, SLOTS, SLOTS)
     atomic_write_text(path, "".join(line + "\n" for line in lines))
     return len(lines)
+
+
+def truncated_decisions(decisions: list[DecisionRow]) -> int:
+    """Decisions the original layout cuts to ten centroids."""
+    return sum(1 for d in decisions if len(d.candidates) > SLOTS and d.chosen is not None)
 
 
 def import_folder(store: Store, root: str | Path) -> dict[str, tuple[int, int]]:
@@ -163,8 +175,11 @@ def export_dataset(store: Store, dataset: str, out_root: str | Path) -> list[Pat
     eps = store.episodes(dataset)
     if not eps:
         raise DatasetFormatError(f"dataset {dataset!r}: not in {store.path}")
-    env = dataset.split("/")[0]
-    folder = Path(out_root) / env / str(len(eps))
+    # the original's <env>/<N>/: 'aws_house/20' goes to OUT/aws_house/20/; any other name keeps every
+    # part ('experiment/NAME' goes to OUT/experiment/NAME/<N>/)
+    parts = dataset.split("/")
+    base = parts[:-1] if len(parts) > 1 and parts[-1] == str(len(eps)) else parts
+    folder = Path(out_root).joinpath(*base) / str(len(eps))
     paths = []
     for k, ep in enumerate(eps):
         decisions = store.decisions(ep.id)
