@@ -21,7 +21,16 @@ import numpy as np
 
 from explorl.core.fileio import atomic_write_bytes, atomic_write_text
 from explorl.experiments.runner import ExperimentSpec, _safe
-from explorl.experiments.stats import PAIRED_HEADER, mean_ci, paired_differences
+from explorl.experiments.stats import (
+    PAIRED_HEADER,
+    CompletionCurve,
+    completion_curve,
+    holm,
+    logrank_p,
+    mean_ci,
+    paired_differences,
+    with_holm,
+)
 from explorl.store.db import EpisodeRow
 
 
@@ -176,9 +185,101 @@ def plot_completed(stats: list[SetStats], path: Path, title: str) -> Path:
     )
     ax.set_xticks(x, [s.selector for s in ss], rotation=20, ha="right", fontsize=8)
     ax.set_ylabel(f"runs (set of {n})")
+    ax.set_ylim(0, n * 1.05)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_title(title)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the bars, not on them
     return _save(fig, path)
+
+
+def _largest_set_runs(
+    spec: ExperimentSpec, episodes: list[EpisodeRow]
+) -> dict[str, tuple[list[float], list[bool]]]:
+    """Per selector of the largest set: (exploration times, completed) of its runs that did not fail."""
+    seeds = set(spec.set_seeds(max(spec.rounds)))
+    out: dict[str, tuple[list[float], list[bool]]] = {}
+    for sel in spec.selectors:
+        ok = [e for e in episodes if e.seed in seeds and not e.metrics.get("failed")]
+        ok = [e for e in ok if e.metrics.get("selector", e.selector) == _sel_name(sel, e)]
+        if ok:
+            times = [float(e.metrics["exploration_time"]) for e in ok]
+            out[_sel_name(sel, ok[0])] = (times, [bool(e.metrics.get("completed")) for e in ok])
+    return out
+
+
+def completion_curves(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[CompletionCurve]:
+    """Kaplan-Meier completion curves of the largest set, one per selector (unfinished runs censored
+    at the budget)."""
+    return [completion_curve(name, *r) for name, r in _largest_set_runs(spec, episodes).items()]
+
+
+def plot_completion_km(curves: list[CompletionCurve], path: Path, title: str, budget: float | None) -> Path:
+    """Fraction of runs completed by time t (Kaplan-Meier; unfinished runs censored at the budget)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7.5, 4.0))
+    cmap = plt.get_cmap("tab20" if len(curves) > 10 else "tab10")
+    for i, c in enumerate(curves):
+        t = np.concatenate([[0.0], c.t])
+        f = np.concatenate([[0.0], c.fraction])
+        label = f"{c.selector} ({c.completed}/{c.runs})"
+        ax.step(t, 100 * f, where="post", color=cmap(i % cmap.N), label=label)
+    if budget:
+        ax.axvline(budget, color="0.5", lw=0.8, ls="--")
+    ax.set_xlabel("simulated time [s]")
+    ax.set_ylabel("runs completed [%] (Kaplan-Meier)")
+    ax.set_ylim(0, 102)
+    ax.set_title(title)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _save(fig, path)
+
+
+def logrank_rows(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[tuple[str, ...]]:
+    """Log-rank tests of time to completion between every pair of selectors (largest set), Holm-adjusted
+    together: (selector, vs, KM median of each, p, adjusted p, verdict at 5 %)."""
+    runs = _largest_set_runs(spec, episodes)
+    names = list(runs)
+    pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1 :]]
+    ps = [logrank_p(*runs[a], *runs[b]) for a, b in pairs]
+    adj = holm(ps)
+    medians = {n: completion_curve(n, *runs[n]).median_s for n in names}
+
+    def num(v: float, fmt: str, missing: str = "-") -> str:
+        return missing if not math.isfinite(v) else format(v, fmt)
+
+    rows: list[tuple[str, ...]] = []
+    for (a, b), p, q in zip(pairs, ps, adj, strict=True):
+        verdict = "differ" if math.isfinite(q) and q < 0.05 else "no difference"
+        meds = (num(medians[a], ".0f", "not reached"), num(medians[b], ".0f", "not reached"))
+        rows.append((a, b, *meds, num(p, ".3f"), num(q, ".3f"), verdict))
+    return rows
+
+
+LOGRANK_HEADER = [
+    "selector", "vs", "median completion [s]", "vs's median [s]", "log-rank p", "p (Holm)", "at 5 %",
+]  # fmt: skip
+
+
+def small_sample_warning(stats: list[SetStats], n_diffs: int) -> str | None:
+    """A visible warning when the runs per selector are too few for the comparisons the report makes:
+    fewer than 10 in the largest set, or a CI wider than its mean."""
+    if not stats:
+        return None
+    n = max(s.rounds for s in stats)
+    big = [s for s in stats if s.rounds == n]
+    wide = [s.selector for s in big if math.isfinite(s.time_all_ci) and s.time_all_ci > 0.5 * s.time_all_mean]
+    runs = min(s.runs for s in big)
+    if runs >= 10 and not wide:
+        return None
+    why = [f"{runs} runs per selector in the largest set"]
+    if wide:
+        why.append(f"95 % CIs wider than half the mean for {', '.join(wide)}")
+    return (
+        "**Warning: too few runs for the comparisons below** (" + "; ".join(why) + f"; {n_diffs} paired "
+        "comparisons, Holm-adjusted). Treat every difference here as a smoke test, not a finding; run "
+        "sets of >= 10 (`--rounds 10,20`) for claims."
+    )
 
 
 def plot_coverage_curves(spec: ExperimentSpec, episodes: list[EpisodeRow], path: Path) -> Path:
@@ -194,31 +295,35 @@ def plot_coverage_curves(spec: ExperimentSpec, episodes: list[EpisodeRow], path:
 
 
 def map_grid(spec: ExperimentSpec, artifacts: Path, path: Path, per_selector: int = 4) -> Path | None:
-    """A grid of finished maps: one row per selector, its first seeds."""
-    from PIL import Image
+    """A grid of finished maps: one row per selector (its full name), its first seeds (labelled),
+    with the estimated trajectory and the truth's walls where the run recorded them."""
+    from PIL import Image, ImageDraw
 
     rows = []
     for sel in spec.selectors:
         ims = []
         for k in spec.seeds[:per_selector]:
-            f = artifacts / "maps" / f"{_safe(sel)}_{k}.png"
+            base = artifacts / "maps" / f"{_safe(sel)}_{k}"
+            f = base.with_name(base.name + "_annotated.png")
+            f = f if f.exists() else base.with_name(base.name + ".png")
             if f.exists():
-                ims.append(Image.open(f).convert("RGB"))
+                ims.append((k, Image.open(f).convert("RGB")))
         if ims:
             rows.append((_sel_name(sel), ims))
     if not rows:
         return None
-    tw = 220
-    cells = [[im.resize((tw, max(1, int(im.height * tw / im.width)))) for im in ims] for _, ims in rows]
-    th = max(im.height for r in cells for im in r)
-    canvas = Image.new("RGB", (120 + tw * max(len(r) for r in cells), th * len(rows)), "white")
-    from PIL import ImageDraw
-
+    tw, label_w, top = 220, 170, 14
+    cells = [[(k, im.resize((tw, max(1, int(im.height * tw / im.width))))) for k, im in r] for _, r in rows]
+    th = max(im.height for r in cells for _, im in r) + top
+    canvas = Image.new("RGB", (label_w + tw * max(len(r) for r in cells), th * len(rows)), "white")
     d = ImageDraw.Draw(canvas)
     for i, ((sel, _), r) in enumerate(zip(rows, cells, strict=True)):
-        d.text((4, i * th + th // 2), sel[:18], fill="black")
-        for j, im in enumerate(r):
-            canvas.paste(im, (120 + j * tw, i * th))
+        words = [sel[j : j + 26] for j in range(0, len(sel), 26)]  # the whole name, wrapped
+        for li, w in enumerate(words):
+            d.text((4, i * th + th // 2 - 6 * len(words) + 12 * li), w, fill="black")
+        for j, (k, im) in enumerate(r):
+            d.text((label_w + j * tw + 4, i * th + 1), f"seed {k}", fill="black")
+            canvas.paste(im, (label_w + j * tw, i * th + top))
     import io
 
     buf = io.BytesIO()
@@ -251,9 +356,19 @@ def write_report(
             ("Completed and not completed", plot_completed(stats, artifacts / "completed.png", spec.world))
         )
         figs.append(("Coverage over time", plot_coverage_curves(spec, episodes, artifacts / "coverage.png")))
+        budget = max((e.metrics.get("budget") or 0.0) for e in episodes) or None
+        curves = completion_curves(spec, episodes)
+        if curves:
+            title = f"{spec.world}: completion over time (set of {max(spec.rounds)})"
+            km = plot_completion_km(curves, artifacts / "completion_km.png", title, budget)
+            figs.append(
+                ("Runs completed over time (Kaplan-Meier; unfinished runs censored at the budget)", km)
+            )
         grid = map_grid(spec, artifacts, artifacts / "maps.png")
         if grid is not None:
-            figs.append(("Finished maps (first seeds)", grid))
+            figs.append(("Finished maps (first seeds; green: the trajectory, blue: the true walls)", grid))
+        if (artifacts / "reference.png").exists():
+            figs.append(("The true map (the reference of the map scores)", artifacts / "reference.png"))
     for title, f in extra_figures or []:  # figures made elsewhere (the loss curves) go beside the report
         local = artifacts / f.name
         if f.resolve() != local.resolve():
@@ -271,6 +386,7 @@ def write_report(
         for d in paired_differences(results, sel)
         if d.baseline in names[i + 1 :]
     ]
+    diffs = with_holm(diffs)
     failed = [e for e in episodes if e.metrics.get("failed")]
     md = [f"# Experiment `{spec.name}`: {spec.world}", ""]
     if command:
@@ -280,6 +396,11 @@ def write_report(
         f"(nested: the set of N is the first N of seeds {_seed_text(spec.seeds)}); "
         f"{'perfect localisation' if spec.perfect_slam else 'SLAM on'}.",
         "",
+    ]
+    warning = small_sample_warning(stats, len(diffs))
+    if warning:
+        md += [warning, ""]
+    md += [
         "## Per selector and set",
         _md_table(STATS_HEADER, [s.row() for s in stats]),
         "",
@@ -287,7 +408,19 @@ def write_report(
     if diffs:
         md += [
             "## Paired differences (same seeds, largest set)",
+            "Exploration time with unfinished runs at the budget; p from a paired t-test, Holm-adjusted over "
+            "every comparison in the table.",
+            "",
             _md_table(PAIRED_HEADER, [d.row() for d in diffs]),
+            "",
+        ]
+    lr = logrank_rows(spec, episodes) if any(s.runs for s in stats) else []
+    if lr:
+        md += [
+            "## Time to completion (unfinished runs censored, not counted at the budget)",
+            "Kaplan-Meier median completion time and the log-rank test per pair, Holm-adjusted.",
+            "",
+            _md_table(LOGRANK_HEADER, lr),
             "",
         ]
     for title, body in extra_sections or []:

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from explorl.core.errors import ConfigError
 from explorl.core.fileio import atomic_write_bytes, check_name, exclusive_lock
 from explorl.core.reaper import start_reaper
@@ -156,6 +158,8 @@ def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
         render_grid(GridMap(truth, res.grid.resolution, res.grid.origin), scale=2).image.save(
             ref_buf, format="PNG"
         )
+        annotated = io.BytesIO()
+        annotated_map(res.grid, truth, res.est_trajectory).save(annotated, format="PNG")
         return {
             "failed": False,
             "metrics": m,
@@ -163,10 +167,35 @@ def run_task(cfg: EpisodeConfig) -> dict[str, Any]:
             "config": asdict(cfg),
             "png": buf.getvalue(),
             "reference_png": ref_buf.getvalue(),
+            "annotated_png": annotated.getvalue(),
             "worker": {"pid": os.getpid(), "rss_mb": rss_mb()},
         }
     except Exception:
         return {"failed": True, "error": traceback.format_exc(), "config": asdict(cfg)}
+
+
+def annotated_map(grid: Any, truth: np.ndarray, trajectory: np.ndarray) -> Any:
+    """The finished map with the truth's walls as a blue outline and the estimated trajectory in
+    green (the report's map grid; the plain map stays for the similarity measures)."""
+    from explorl.viz.render import draw_path, render_grid
+
+    canvas = render_grid(grid, scale=2)
+    img = np.asarray(canvas.image).copy()
+    occ, free = truth == 100, truth == 0
+    near_free = np.zeros_like(free)  # occupied cells with a free 4-neighbour: the walls' faces
+    near_free[1:] |= free[:-1]
+    near_free[:-1] |= free[1:]
+    near_free[:, 1:] |= free[:, :-1]
+    near_free[:, :-1] |= free[:, 1:]
+    wall = np.flipud(occ & near_free).repeat(2, axis=0).repeat(2, axis=1)
+    img[wall] = (0.45 * img[wall] + 0.55 * np.array([40, 110, 230])).astype(np.uint8)
+    from PIL import Image, ImageDraw
+
+    canvas.image = Image.fromarray(img)
+    canvas.draw = ImageDraw.Draw(canvas.image)
+    if len(trajectory):
+        draw_path(canvas, np.asarray(trajectory)[:, :2], color=(20, 160, 60), width=1)
+    return canvas.image
 
 
 def rss_mb() -> float:
@@ -236,6 +265,11 @@ def _run_locked(
             atomic_write_bytes(
                 artifacts / "maps" / f"{_safe(cfg['selector'])}_{cfg['seed']}.png", result["png"]
             )
+            if "annotated_png" in result:  # the report's picture: trajectory and the truth's walls
+                atomic_write_bytes(
+                    artifacts / "maps" / f"{_safe(cfg['selector'])}_{cfg['seed']}_annotated.png",
+                    result["annotated_png"],
+                )
             if not (artifacts / "reference.png").exists():  # the truth on the map grid, for similarity
                 atomic_write_bytes(artifacts / "reference.png", result["reference_png"])
             store.add_episode(

@@ -101,6 +101,10 @@ class PairedDifference:
     baseline_completed: int
     baseline_mean_s: float = float("nan")
     """the baseline's mean time over the same seeds (for the relative difference)"""
+    p_value: float = float("nan")
+    """two-sided paired t-test of the differences (the test behind the CI)"""
+    p_holm: float | None = None
+    """``p_value`` Holm-adjusted over the comparisons shown together (:func:`holm`); None: alone"""
 
     @property
     def relative(self) -> float:
@@ -108,11 +112,13 @@ class PairedDifference:
         return self.diff_mean_s / self.baseline_mean_s if self.baseline_mean_s > 0 else float("nan")
 
     def row(self) -> tuple[str, ...]:
-        sign = (
-            "faster"
-            if self.diff_mean_s + self.diff_ci_s < 0
-            else ("slower" if self.diff_mean_s - self.diff_ci_s > 0 else "no difference")
-        )
+        if self.p_holm is None:  # one comparison: the CI says it
+            differs = self.diff_mean_s - self.diff_ci_s > 0 or self.diff_mean_s + self.diff_ci_s < 0
+            p_text = f"{self.p_value:.3f}" if math.isfinite(self.p_value) else "-"
+        else:
+            differs = self.p_holm < 0.05
+            p_text = f"{self.p_holm:.3f} (Holm)"
+        sign = ("faster" if self.diff_mean_s < 0 else "slower") if differs else "no difference"
         return (
             self.world,
             self.selector,
@@ -123,14 +129,41 @@ class PairedDifference:
             if self.baseline_mean_s > 0
             else "-",
             f"{self.completed} vs {self.baseline_completed}",
+            p_text,
             sign,
         )
 
 
 PAIRED_HEADER = [
     "world", "selector", "vs", "pairs", "time difference [s] (95% CI)", "of vs's time", "completed",
-    "at 95 %",
+    "p", "at 5 %",
 ]  # fmt: skip
+
+
+def holm(p_values: list[float]) -> list[float]:
+    """Holm's step-down adjustment of ``p_values`` (family-wise error over all of them); NaN stays NaN."""
+    idx = [i for i, p in enumerate(p_values) if math.isfinite(p)]
+    order = sorted(idx, key=lambda i: p_values[i])
+    m = len(order)
+    out = [math.nan] * len(p_values)
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (m - rank) * p_values[i]))
+        out[i] = running
+    return out
+
+
+def with_holm(diffs: list[PairedDifference]) -> list[PairedDifference]:
+    """The comparisons with their p-values Holm-adjusted together (when there is more than one)."""
+    import dataclasses
+
+    if len(diffs) < 2:
+        return diffs
+    adjusted = holm([d.p_value for d in diffs])
+    return [
+        dataclasses.replace(d, p_holm=a if math.isfinite(a) else None)
+        for d, a in zip(diffs, adjusted, strict=True)
+    ]
 
 
 def paired_differences(results: list[dict[str, Any]], subject: str) -> list[PairedDifference]:
@@ -149,6 +182,11 @@ def paired_differences(results: list[dict[str, Any]], subject: str) -> list[Pair
                 continue
             d = [by[(w, subject, k)]["exploration_time"] - by[(w, o, k)]["exploration_time"] for k in seeds]
             mean, ci = mean_ci(d)
+            p = math.nan
+            if len(d) >= 2 and np.std(d) > 0:
+                p = float(stats.ttest_1samp(d, 0.0).pvalue)
+            elif len(d) >= 2:
+                p = 1.0 if mean == 0 else 0.0  # identical differences: no spread to test against
             out.append(
                 PairedDifference(
                     w,
@@ -160,9 +198,54 @@ def paired_differences(results: list[dict[str, Any]], subject: str) -> list[Pair
                     sum(bool(by[(w, subject, k)]["completed"]) for k in seeds),
                     sum(bool(by[(w, o, k)]["completed"]) for k in seeds),
                     float(np.mean([by[(w, o, k)]["exploration_time"] for k in seeds])),
+                    p,
                 )
             )
     return out
+
+
+@dataclass(frozen=True)
+class CompletionCurve:
+    """Kaplan-Meier estimate of the fraction of runs completed by time t, a run that did not complete
+    being censored at its end (the budget) instead of counted as completing there."""
+
+    selector: str
+    runs: int
+    completed: int
+    t: np.ndarray
+    fraction: np.ndarray
+    """1 - S(t) at ``t`` (a step function, right-continuous)"""
+    median_s: float
+    """the time by which half the runs complete (inf when fewer than half do)"""
+
+
+def completion_curve(selector: str, times: list[float], completed: list[bool]) -> CompletionCurve:
+    """:class:`CompletionCurve` of runs with exploration times ``times`` (unfinished: at the budget)."""
+    done = [t for t, c in zip(times, completed, strict=True) if c]
+    cens = [t for t, c in zip(times, completed, strict=True) if not c]
+    if not done:
+        return CompletionCurve(selector, len(times), 0, np.zeros(1), np.zeros(1), math.inf)
+    res = stats.ecdf(stats.CensoredData(uncensored=done, right=cens))
+    t = np.asarray(res.sf.quantiles, dtype=np.float64)
+    frac = 1.0 - np.asarray(res.sf.probabilities, dtype=np.float64)
+    half = np.nonzero(frac >= 0.5)[0]
+    return CompletionCurve(
+        selector, len(times), len(done), t, frac, float(t[half[0]]) if len(half) else math.inf
+    )
+
+
+def logrank_p(times_a: list[float], done_a: list[bool], times_b: list[float], done_b: list[bool]) -> float:
+    """Two-sided log-rank test of two sets of runs' time to completion (unfinished runs censored)."""
+    if not any(done_a) and not any(done_b):
+        return math.nan
+
+    def data(times: list[float], done: list[bool]) -> Any:
+        return stats.CensoredData(
+            uncensored=[t for t, c in zip(times, done, strict=True) if c],
+            right=[t for t, c in zip(times, done, strict=True) if not c],
+        )
+
+    return float(stats.logrank(data(times_a, done_a), data(times_b, done_b)).pvalue)
 
 
 ORIGINAL_DISTANCE_SCORE = {"spearman_euclid": -0.40, "nearest_pct": 33.0, "farthest_pct": 25.0}

@@ -52,7 +52,8 @@ def plot_coverage(
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
-    ax.legend(loc="lower right", fontsize=8)
+    if curves:
+        ax.legend(loc="lower right", fontsize=8)
     buf = io.BytesIO()
     fig.tight_layout()
     fig.savefig(buf, format="png")

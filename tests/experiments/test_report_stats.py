@@ -1,0 +1,100 @@
+"""The report's statistics a reviewer relies on (issue 15, item 4): Holm-adjusted paired comparisons,
+Kaplan-Meier completion with unfinished runs censored, the log-rank test, the small-sample warning."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from explorl.experiments.report import write_report
+from explorl.experiments.runner import ExperimentSpec
+from explorl.experiments.stats import (
+    completion_curve,
+    holm,
+    logrank_p,
+    paired_differences,
+    with_holm,
+)
+from explorl.store.db import EpisodeRow
+
+
+def test_holm_on_a_textbook_case() -> None:
+    # four p-values: sorted 0.01, 0.02, 0.03, 0.04 -> 0.04, 0.06, 0.06, 0.06 (step-down, monotone)
+    assert holm([0.03, 0.01, 0.04, 0.02]) == pytest.approx([0.06, 0.04, 0.06, 0.06])
+    assert holm([0.5]) == [0.5]
+    assert holm([0.9, 0.8]) == pytest.approx([1.0, 1.0])  # 2 x 0.8 capped at 1; never below an earlier one
+    out = holm([0.01, math.nan])
+    assert out[0] == pytest.approx(0.01) and math.isnan(out[1])
+
+
+def _runs(sel: str, times: list[float], completed: list[bool]) -> list[dict]:
+    return [
+        {"world": "w", "selector": sel, "seed": k, "exploration_time": t, "completed": c}
+        for k, (t, c) in enumerate(zip(times, completed, strict=True))
+    ]
+
+
+def test_paired_differences_carry_a_t_test_and_holm_changes_the_verdict() -> None:
+    rng = np.random.default_rng(0)
+    base = rng.uniform(500, 700, 12)
+    a = _runs("a", list(base), [True] * 12)
+    b = _runs("b", list(base + 30 + rng.normal(0, 20, 12)), [True] * 12)
+    c = _runs("c", list(base + 12 + rng.normal(0, 20, 12)), [True] * 12)
+    diffs = paired_differences(a + b + c, "a")
+    d_b = next(d for d in diffs if d.baseline == "b")
+    want = stats.ttest_rel([r["exploration_time"] for r in a], [r["exploration_time"] for r in b]).pvalue
+    assert d_b.p_value == pytest.approx(want)
+    adjusted = with_holm(diffs)
+    assert [d.p_holm for d in adjusted] == pytest.approx(holm([d.p_value for d in diffs]))
+    assert all(d.row()[-2].endswith("(Holm)") for d in adjusted)
+    assert with_holm(diffs[:1])[0].p_holm is None  # one comparison: nothing to adjust
+
+
+def test_kaplan_meier_censors_unfinished_runs_instead_of_counting_them_at_the_budget() -> None:
+    times = [400.0, 500.0, 600.0, 900.0, 900.0]
+    done = [True, True, True, False, False]
+    c = completion_curve("s", times, done)
+    # no censoring before 900 s: 1/5, 2/5, 3/5 completed, and the censored runs never complete
+    np.testing.assert_allclose(c.fraction[:3], [0.2, 0.4, 0.6])
+    assert c.fraction.max() == pytest.approx(0.6) and c.median_s == 600.0
+    # an early censored run (a failure at 100 s) raises the later steps: the others are 1/4 each
+    c2 = completion_curve("s", [100.0, 400.0, 500.0, 600.0, 700.0], [False, True, True, True, True])
+    np.testing.assert_allclose(c2.fraction[-1], 1.0)
+    assert c2.fraction[np.searchsorted(c2.t, 400.0)] == pytest.approx(0.25)
+    assert math.isinf(completion_curve("s", [900.0] * 3, [False] * 3).median_s)
+
+
+def test_log_rank_separates_fast_from_slow_and_not_equal_sets() -> None:
+    fast = [300.0 + 10 * k for k in range(10)]
+    slow = [600.0 + 10 * k for k in range(8)] + [900.0, 900.0]
+    assert logrank_p(fast, [True] * 10, slow, [True] * 8 + [False] * 2) < 0.001
+    assert logrank_p(fast, [True] * 10, fast, [True] * 10) == pytest.approx(1.0)
+    assert math.isnan(logrank_p([900.0], [False], [900.0], [False]))
+
+
+def _episodes(times: dict[str, list[float]], budget: float = 900.0) -> list[EpisodeRow]:
+    out = []
+    for sel, ts in times.items():
+        for k, t in enumerate(ts):
+            m = {"selector": sel, "seed": k, "exploration_time": t, "completed": t < budget, "budget": budget}
+            out.append(EpisodeRow(len(out) + 1, "d", "w", k, sel, None, t, t < budget, m))
+    return out
+
+
+def test_the_report_warns_on_small_sets_and_shows_censored_completion(tmp_path: Path) -> None:
+    small = ExperimentSpec("s", "aws_house", ("a", "b"), (3,))
+    eps = _episodes({"a": [500.0, 600.0, 900.0], "b": [550.0, 650.0, 700.0]})
+    md, _, _ = write_report(small, eps, tmp_path / "s")
+    text = md.read_text()
+    assert "Warning: too few runs" in text and "3 runs per selector" in text
+    assert "## Time to completion (unfinished runs censored" in text and "log-rank" in text
+    assert "completion_km.png" in text and (tmp_path / "s" / "completion_km.png").stat().st_size > 1000
+    big = ExperimentSpec("b", "aws_house", ("a", "b"), (12,))
+    rng = np.random.default_rng(1)
+    eps = _episodes({"a": list(rng.uniform(500, 520, 12)), "b": list(rng.uniform(505, 525, 12))})
+    md, _, _ = write_report(big, eps, tmp_path / "b")
+    assert "Warning" not in md.read_text()
