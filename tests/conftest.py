@@ -19,7 +19,10 @@ REFERENCE_MAPS = SHARED / "reference_maps"
 @pytest.fixture
 def reference_maps() -> Path:
     if not REFERENCE_MAPS.is_dir():
-        pytest.skip(f"reference maps not available at {REFERENCE_MAPS}")
+        pytest.skip(
+            f"reference maps not at {REFERENCE_MAPS}: set EXPLORL_SHARED to the folder that holds "
+            "reference_maps/<world>/map.yaml (README, 'Reference data')"
+        )
     return REFERENCE_MAPS
 
 

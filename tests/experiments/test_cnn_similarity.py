@@ -11,11 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-torch = pytest.importorskip("torch")
+torch = pytest.importorskip("torch", reason="the CNN map similarity needs torch: `make setup`")
 try:
     import torchvision
 except (ImportError, RuntimeError) as exc:  # PyPI's torchvision beside another torch fails on import
-    pytest.skip(f"torchvision not usable: {exc}", allow_module_level=True)
+    pytest.skip(
+        f"torchvision not usable ({exc}); the CNN map similarity needs the pair `make setup` installs "
+        "(torch==2.14.1 torchvision==0.29.1); `make setup LIGHT=1` leaves it out",
+        allow_module_level=True,
+    )
 
 from explorl.core.errors import ExplorlError  # noqa: E402
 from explorl.experiments.cnn_similarity import CnnSimilarity, build, weights_file  # noqa: E402

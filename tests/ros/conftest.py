@@ -36,4 +36,6 @@ def ros() -> None:
     if reason is not None:
         if os.environ.get("REQUIRE_ROS") == "1":
             pytest.fail(f"REQUIRE_ROS=1 but ROS is not usable: {reason}")
-        pytest.skip(f"ROS 1 not installed: {reason}")
+        from explorl.ros.env import INSTALL_HINT
+
+        pytest.skip(f"ROS 1 not installed ({reason}); {INSTALL_HINT}")

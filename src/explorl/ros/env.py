@@ -33,16 +33,20 @@ def ros_import_error() -> str | None:
     return None
 
 
+INSTALL_HINT = (
+    "on Debian: apt-get install python3-rospy python3-actionlib python3-tf2-ros python3-nav-msgs "
+    "python3-sensor-msgs python3-visualization-msgs ros-move-base-msgs (`.ci/run` installs them all; "
+    "see docs/ros.md)"
+)
+"""what to install for the ROS 1 bridge (the CLI's error and the tests' skip reason)"""
+
+
 def require_ros() -> None:
     reason = ros_import_error()
     if reason is not None:
         from explorl.core.errors import ExplorlError
 
-        raise ExplorlError(
-            f"ROS 1 is not usable ({reason}); on Debian: apt-get install python3-rospy python3-actionlib "
-            "python3-tf2-ros python3-nav-msgs python3-sensor-msgs python3-visualization-msgs "
-            "ros-move-base-msgs (see docs/ros.md)"
-        )
+        raise ExplorlError(f"ROS 1 is not usable ({reason}); {INSTALL_HINT}")
 
 
 def require_master() -> None:
