@@ -7,10 +7,10 @@ PIP := $(PY) -m pip
 # `experiment --cnn-similarity`, and its tests); ~5.6 GB. `make setup LIGHT=1` installs the CPU wheel
 # torch==2.13.0 alone (~750 MB) and leaves the similarity out (its tests skip, saying so).
 ifdef LIGHT
-EXTRAS := dev,viz,slam,rl,ray
+EXTRAS := dev,viz,slam,rl,ray,bag
 TORCH_PIN := torch==2.13.0
 else
-EXTRAS := dev,viz,slam,rl,ray,similarity
+EXTRAS := dev,viz,slam,rl,ray,bag,similarity
 TORCH_PIN := torch==2.14.1 torchvision==0.29.1
 endif
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache

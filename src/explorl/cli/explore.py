@@ -39,7 +39,8 @@ def explore_command(
         typer.Option(
             "--selector",
             help="frontier selector: nearest, explore_lite, greedy_gain, rrt_revenue, random, explorb, "
-            "explorb_paper, learned (the shipped learned rule), learned:MODEL.json, dqn:MODEL.pt",
+            "explorb_paper, explorb_original, explorb:KEY=VALUE,... (any ExplORB option), learned (the "
+            "shipped learned rule), learned:MODEL.json, dqn:MODEL.pt",
         ),
     ] = "nearest",
     out: Annotated[
@@ -52,6 +53,13 @@ def explore_command(
         float | None, typer.Option(help="re-decide at this period [s] instead of blocking goals")
     ] = None,
     gif: Annotated[bool, typer.Option("--gif", help="write an animation (one frame per 5 s)")] = False,
+    bag: Annotated[
+        Path | None,
+        typer.Option(
+            help="also record the episode as a ROS 1 bag (FILE.bag) or a ROS 2 MCAP file (FILE.mcap): "
+            "/map, /tf, /odom, /scan, frontier markers, the goal and its path, at 2 Hz"
+        ),
+    ] = None,
     detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
     candidates: Annotated[
         str,
@@ -76,6 +84,10 @@ def explore_command(
         from explorl.world.registry import load_world
 
         sel = make_selector(selector)  # bad names fail before any work
+        if bag is not None:
+            from explorl.ros.bag import bag_format
+
+            bag_format(bag)  # a bad extension fails before any work too
         cfg = EpisodeConfig(
             world=world,
             selector=selector,
@@ -101,8 +113,21 @@ def explore_command(
         folder = out if out is not None else Path(workspace) / "explore" / slug(f"{w.name}_{sel_tag}_{seed}")
         frames = []
         trail: list[tuple[float, float]] = []
+        recorder = None
+        if bag is not None:
+            from explorl.ros.bag import BagRecorder
+
+            bag.parent.mkdir(parents=True, exist_ok=True)
+            recorder = BagRecorder(bag)
+        frame_every = 0.5 if recorder is not None else 5.0
+        next_gif = [0.0]
 
         def on_frame(f: Frame) -> None:
+            if recorder is not None:
+                recorder.on_frame(f)
+            if f.t < next_gif[0]:
+                return
+            next_gif[0] = f.t + 5.0
             trail.append((f.pose.x, f.pose.y))
             if not gif:
                 return
@@ -129,7 +154,21 @@ def explore_command(
             def on_progress(t: float, cov: float) -> None:
                 progress.update(task, completed=t, status=f"t={t:5.0f} s  coverage {100 * cov:5.1f} %")
 
-            result = run_episode(cfg, world=w, selector=sel, on_frame=on_frame, on_progress=on_progress)
+            try:
+                result = run_episode(
+                    cfg,
+                    world=w,
+                    selector=sel,
+                    on_frame=on_frame,
+                    frame_every_s=frame_every,
+                    on_progress=on_progress,
+                )
+            except BaseException:
+                if recorder is not None:
+                    recorder.abort()
+                raise
+        if recorder is not None:
+            console.print(f"recorded {recorder.messages} messages to {recorder.close()} ({recorder.kind})")
         m = result.metrics
         folder.mkdir(parents=True, exist_ok=True)
         atomic_write_text(folder / "metrics.json", json.dumps(m.to_dict(), indent=2) + "\n")

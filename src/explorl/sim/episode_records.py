@@ -9,6 +9,7 @@ import numpy as np
 from explorl.core.types import Pose2
 from explorl.cycle.records import DecisionRecord
 from explorl.decision.base import Candidate
+from explorl.sensors.scans import Scan
 from explorl.sim.episode_config import EpisodeConfig
 from explorl.sim.episode_metrics import EpisodeMetrics
 from explorl.slam.system import Slam
@@ -32,6 +33,12 @@ class Frame:
     keyframes: np.ndarray
     coverage: float
     tracking: str
+    scan: Scan | None = None
+    """the last lidar scan (robot frame angles; its pose is the true pose)"""
+    odom: Pose2 | None = None
+    """the odometry reading (odom frame)"""
+    velocity: tuple[float, float] = (0.0, 0.0)
+    """(v [m/s], w [rad/s]) commanded at this step"""
 
 
 @dataclass

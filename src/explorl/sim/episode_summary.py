@@ -102,7 +102,7 @@ class TraceLog:
         if plant.k >= self._next_k:
             self.record(plant)
             self._next_k = plant.k + self.every
-        if self.on_frame is not None and plant.t >= self._next_frame_t:
+        if self.on_frame is not None and plant.t >= self._next_frame_t - 1e-9:  # steps of dt add up inexactly
             self._next_frame_t = plant.t + self.frame_every_s
             cs, slam = self.last_cset, plant.slam
             self.on_frame(
@@ -118,6 +118,9 @@ class TraceLog:
                     slam.keyframe_estimates.copy(),
                     self.free[-1] if self.free else 0.0,
                     slam.state.value,
+                    plant.last_scan,
+                    plant.odom.pose,
+                    (plant.state.v, plant.state.w),
                 )
             )
 

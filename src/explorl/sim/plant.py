@@ -17,6 +17,7 @@ from explorl.core.rng import make_rng
 from explorl.core.types import Pose2
 from explorl.robot.kinematics import DiffDriveRobot, RobotState
 from explorl.robot.odometry import Odometry
+from explorl.sensors.scans import Scan
 from explorl.sensors.suite import SensorSuite
 from explorl.sim.drive import LiveSensors
 from explorl.sim.episode_config import EpisodeConfig
@@ -44,6 +45,8 @@ class Plant:
         self.k = 0
         self.state: RobotState = self.robot.state
         self.lidar_xy = np.zeros((0, 2))
+        self.last_scan: Scan | None = None
+        """the last lidar scan read (for recordings)"""
         self.contacts: list[tuple[float, float]] = []
         self._last_lidar_t = -math.inf
         self.timers: dict[str, float] = {}
@@ -91,6 +94,7 @@ class Plant:
         if self.t - self._last_lidar_t < self.config.navigation.lidar_interval_s - 1e-9:
             return False
         scan = self.feed.lidar_scan()
+        self.last_scan = scan
         p = self.slam.pose
         a = p.yaw + scan.angles[scan.hit]
         r = scan.ranges[scan.hit]
