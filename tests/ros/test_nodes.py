@@ -151,6 +151,24 @@ def test_a_small_world_is_explored_to_completion_over_ros(ros_master: Ros, small
     assert 'ns: "frontiers"' in markers and 'ns: "centroids"' in markers and 'ns: "goal"' in markers
 
 
+def test_explorb_runs_over_ros_on_the_published_pose_graph(ros_master: Ros, small_map: Path) -> None:
+    """The simulator publishes its pose graph (std_msgs/Float64MultiArray, /explorl/pose_graph); the
+    explore node's explorb decides on it instead of falling back to the nearest candidate."""
+    echo, echo_log = ros_master.start(
+        "graph_echo", "/usr/bin/rostopic", "echo", "-n", "1", "/explorl/pose_graph/layout"
+    )
+    s, _, _ = _explore(ros_master, small_map, explore_args=("_selector:=explorb",))
+    assert s["finished"], s
+    assert s["graph_decisions"] >= 1 and s["graph_decisions"] <= s["decisions"], s
+    try:
+        echo.wait(20)
+    except subprocess.TimeoutExpired:
+        pass
+    layout = echo_log.read_text()
+    for label in ("keyframes", "edges", "landmarks", "observations"):
+        assert f'label: "{label}"' in layout, layout
+
+
 def test_a_move_base_abort_triggers_the_retry_policy(ros_master: Ros, small_map: Path) -> None:
     s, log, _ = _explore(ros_master, small_map, "_abort_goals:=2")
     assert s["aborted"] >= 2 and s["retries"] >= 2, s

@@ -23,6 +23,8 @@ from explorl.cycle.registry import make_selector
 from explorl.decision.base import Choice, DecisionContext, FrontierSelector
 from explorl.decision.candidates import CANDIDATE_SETS, CandidateSet, FrontierConfig
 from explorl.navigation.costmap import CostmapConfig
+from explorl.ros.pose_graph import PoseGraphData
+from explorl.ros.pose_graph import decode as decode_graph
 from explorl.world.gridmap import GridMap
 
 
@@ -59,6 +61,9 @@ class ExploreParams:
     not send the robot to a frontier it has already seen (0: decide on the map at hand)"""
     empty_wait_s: float = 2.0
     """pause after a decision without candidates (the map may still grow)"""
+    graph_topic: str = "/explorl/pose_graph"
+    """ExplORB's pose graph (std_msgs/Float64MultiArray, :mod:`explorl.ros.pose_graph`), read when the
+    selector needs it ('' for none: ExplORB then takes the nearest candidate)"""
     seed: int = 0
     summary: str = ""
     """write a JSON summary here when the node stops ('' for none)"""
@@ -144,6 +149,15 @@ class Explorer:
             params.candidates or self.selector.clustering,
         )
         self.last: Decision | None = None
+        self.graph: PoseGraphData | None = None
+        """the latest pose graph received (selectors with ``needs_graph``)"""
+        self.graph_decisions = 0
+        """decisions taken with a pose graph"""
+
+    def set_graph(self, dims: list[tuple[str, int, int]], data: Any) -> None:
+        """Take a pose-graph message (its layout and data); a malformed one raises BadMessage and the
+        previous graph stays."""
+        self.graph = decode_graph(dims, data)
 
     @property
     def stats(self) -> PolicyStats:
@@ -161,6 +175,15 @@ class Explorer:
         t0 = time.perf_counter()
         cset, _ = self.policy.candidates(grid, pose, obstacles)
         ctx = DecisionContext(t, pose, cset.candidates, grid, None, None, self.rng)
+        if self.selector.needs_graph and self.graph is not None and cset.candidates:
+            g = self.graph
+            ctx.graph = g.at_threshold(getattr(self.selector, "graph_min_shared", None))
+            ctx.keyframe_landmarks, ctx.landmark_ids, ctx.landmark_xy = (
+                g.keyframe_landmarks,
+                g.landmark_ids,
+                g.landmark_xy,
+            )
+            self.graph_decisions += 1
         t1 = time.perf_counter()
         choice = self.policy.adjust(self.selector.select(ctx)) if cset.candidates else Choice(None)
         t2 = time.perf_counter()

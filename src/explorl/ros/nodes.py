@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from explorl.ros.env import require_master, require_ros
+from explorl.ros.pose_graph import TOPIC as GRAPH_TOPIC
 
 SIM_DEFAULTS: dict[str, Any] = {
     "world": "aws_house",
@@ -110,6 +111,7 @@ def run_sim_node(argv: list[str]) -> int:
     from nav_msgs.msg import OccupancyGrid, Odometry
     from rosgraph_msgs.msg import Clock
     from sensor_msgs.msg import LaserScan
+    from std_msgs.msg import Float64MultiArray
 
     from explorl.ros.convert import BadMessage, pose_from_parts, scan_to_fields, yaw_to_quaternion
     from explorl.sim.episode_config import EpisodeConfig
@@ -127,6 +129,7 @@ def run_sim_node(argv: list[str]) -> int:
     lock = threading.Lock()
     clock_pub = rospy.Publisher("/clock", Clock, queue_size=10) if p["publish_clock"] else None
     map_pub = rospy.Publisher("/map", OccupancyGrid, queue_size=1, latch=True)
+    graph_pub = rospy.Publisher(GRAPH_TOPIC, Float64MultiArray, queue_size=1, latch=True)
     odom_pub = rospy.Publisher("/odom", Odometry, queue_size=10)
     scan_pub = rospy.Publisher("/scan", LaserScan, queue_size=5)
     tfb = tf2_ros.TransformBroadcaster()
@@ -194,6 +197,7 @@ def run_sim_node(argv: list[str]) -> int:
             v, w = robot.velocity
             grid = robot.occupancy() if t >= next_map else None
             scan = robot.scan() if t >= next_scan else None
+            graph = _graph_parts(robot.slam) if grid is not None else None
         if clock_pub is not None:
             clock_pub.publish(Clock(clock=_stamp(t)))
         # map -> odom is the SLAM correction of the odometry: map_pose = (map->odom) o odom_pose
@@ -215,6 +219,8 @@ def run_sim_node(argv: list[str]) -> int:
         if grid is not None:
             next_map = t + p["map_period_s"]
             map_pub.publish(grid_message(grid, fr_map, t))
+            if graph is not None:
+                graph_pub.publish(graph_message(*graph))
         if scan is not None:
             next_scan = t + p["scan_period_s"]
             f = scan_to_fields(scan)
@@ -230,6 +236,28 @@ def run_sim_node(argv: list[str]) -> int:
         if lag > 0:
             time.sleep(lag)
     return 0
+
+
+def _graph_parts(slam: Any) -> tuple[Any, ...]:
+    """What the pose-graph message carries: every covisibility pair sharing >= 2 landmarks (the
+    reader keeps its selector's threshold), each keyframe's landmarks, the landmarks."""
+    ids, xy = slam.landmark_estimates()
+    return slam.graph(2), slam.keyframe_landmark_lists(), ids, xy
+
+
+def graph_message(graph: Any, keyframe_landmarks: Any, ids: Any, xy: Any) -> Any:
+    """ExplORB's pose graph as a std_msgs/Float64MultiArray (the layout of :mod:`explorl.ros.pose_graph`)."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from explorl.ros.pose_graph import encode
+
+    dims, data = encode(graph, keyframe_landmarks, ids, xy)
+    m = Float64MultiArray()
+    m.layout.dim = [
+        MultiArrayDimension(label=label, size=size, stride=stride) for label, size, stride in dims
+    ]
+    m.data = data.tolist()
+    return m
 
 
 def _marker_array(specs: list[Any], frame: str, stamp: Any) -> Any:
@@ -273,6 +301,7 @@ def run_explore_node(argv: list[str]) -> int:
     from move_base_msgs.msg import MoveBaseAction
     from nav_msgs.msg import OccupancyGrid, Odometry
     from sensor_msgs.msg import LaserScan
+    from std_msgs.msg import Float64MultiArray
     from visualization_msgs.msg import MarkerArray
 
     from explorl.core.errors import ExplorlError
@@ -328,7 +357,16 @@ def run_explore_node(argv: list[str]) -> int:
         state["scan"] = (msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, msg.ranges)
         state["scan_t"] = msg.header.stamp.to_sec()
 
+    def on_graph(msg: Any) -> None:
+        try:
+            explorer.set_graph([(d.label, d.size, d.stride) for d in msg.layout.dim], msg.data)
+        except BadMessage as exc:
+            explorer.stats.bad_messages += 1
+            rospy.logerr(f"{params.graph_topic}: message dropped: {exc}")
+
     rospy.Subscriber(params.map_topic, OccupancyGrid, on_map, queue_size=1)
+    if params.graph_topic and explorer.selector.needs_graph:
+        rospy.Subscriber(params.graph_topic, Float64MultiArray, on_graph, queue_size=1)
     if params.scan_topic:
         rospy.Subscriber(params.scan_topic, LaserScan, on_scan, queue_size=1)
     buf = tf2_ros.Buffer()
@@ -365,6 +403,7 @@ def run_explore_node(argv: list[str]) -> int:
             grid = state["grid"]
             out = explorer.stats.as_dict() | {
                 "markers_published": state["markers"],
+                "graph_decisions": explorer.graph_decisions,
                 "t": rospy.get_time(),
                 "map_free_m2": None if grid is None else round(grid.free_area_m2(), 3),
             }
