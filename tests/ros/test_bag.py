@@ -107,6 +107,8 @@ def test_debian_rosbag_reads_the_ros1_bag(recorded: tuple[Path, Path]) -> None:
         "_, m, _ = next(b.read_messages(topics=['/map']))\n"
         "print(n['/tf'], n['/map'], m.info.width * m.info.height == len(m.data))\n"
     )
+    if not Path("/usr/bin/python3").exists():
+        pytest.skip("no system python3 for Debian's python3-rosbag")
     env = {**os.environ, "PYTHONPATH": "/usr/lib/python3/dist-packages"}
     p = subprocess.run(["/usr/bin/python3", "-c", code, str(bag)], capture_output=True, text=True, env=env)
     if p.returncode != 0 and "No module named 'rosbag'" in p.stderr:

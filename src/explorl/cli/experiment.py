@@ -260,10 +260,17 @@ def reproduce_command(
             + (" --quick" if quick else "")
             + (f" --seed {seed}" if seed else "")
         )
+        held_out = len(runs) - max(sizes)
+        few = (
+            f" **{held_out} held-out run{'s' if held_out != 1 else ''}: too few for the accuracy to mean "
+            "more than a smoke test.**"
+            if held_out < 5
+            else ""
+        )
         intro = (
             f"Trained on the first N of {len(runs)} explorb runs of {world} (nested sets, ours; the "
             f"original trained model N on its own independent set N); held-out accuracy on the last "
-            f"{len(runs) - max(sizes)} runs. {IMITATION_NOTE}\n\n"
+            f"{held_out} runs.{few} {IMITATION_NOTE}\n\n"
         )
         training = ("Offline training (paper formulation)", intro + _md_table(train_header, rows))
         md, html, stats = write_report(
