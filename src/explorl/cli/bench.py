@@ -72,6 +72,158 @@ def slam(
             write_json(json_out, {"benchmark": "slam", **asdict(result)})
 
 
+@app.command("profile")
+def profile(
+    world: Annotated[str, typer.Option(help="world spec")] = "aws_house",
+    selector: Annotated[str, typer.Option(help="selector")] = "nearest",
+    seed: Annotated[int, typer.Option(help="episode seed")] = 0,
+    perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
+    candidates: Annotated[
+        str, typer.Option(help="candidate set: own, mean_shift, components, union")
+    ] = "own",
+    budget: BudgetOpt = None,
+    json_out: JsonOpt = None,
+) -> None:
+    """One whole episode (after a 30 s warm-up that compiles what numba caches), its wall time per
+    stage: robot and sensors, SLAM (front end, iSAM2, occupancy, covisibility), the decision (map
+    read, costmap, Dijkstra, frontiers, clustering, candidate paths, selection), following, evaluation.
+    The stages add up to the wall time; one core, threads pinned."""
+    with user_errors():
+        from explorl.bench.profile import PROFILE_HEADER, profile_episode
+        from explorl.cli.common import console, parse_candidates
+        from explorl.cycle.registry import make_selector
+        from explorl.sim.episode import EpisodeConfig, run_episode
+
+        make_selector(selector)
+        cfg = EpisodeConfig(
+            world=world,
+            selector=selector,
+            seed=seed,
+            perfect_slam=perfect_slam,
+            budget_s=budget,
+            candidates=parse_candidates(candidates)[0],
+        )
+        from dataclasses import replace
+
+        with console.status("warm-up (30 s simulated)"):
+            run_episode(replace(cfg, budget_s=30.0))
+        with console.status(f"profiling one episode of {selector} on {world}"):
+            p = profile_episode(cfg)
+        title = (
+            f"{p.world}, {p.selector}, seed {seed}: {p.simulated_s:.0f} s simulated in {p.wall_s:.2f} s "
+            f"({p.real_time_factor:.0f}x real time); {p.decisions} decisions, median "
+            f"{p.decision_ms_median:.1f} ms, p95 {p.decision_ms_p95:.1f} ms"
+        )
+        print_table(title, PROFILE_HEADER, p.table())
+        if json_out is not None:
+            write_json(json_out, {"benchmark": "profile", **asdict(p)})
+
+
+@app.command("scale")
+def scale(
+    generator: Annotated[str, typer.Option(help="world generator (sizes set its outer size)")] = "office",
+    sizes: Annotated[
+        str, typer.Option(help="outer sizes WxH [m], comma-separated")
+    ] = "12x10,20x16,32x25,50x40,70x55,84x68",
+    selector: Annotated[str, typer.Option(help="selector")] = "nearest",
+    seeds: Annotated[str, typer.Option(help="generator and episode seeds, e.g. 0-2")] = "0",
+    budget: Annotated[
+        float, typer.Option(help="simulated seconds per episode (the same on every size)", min=1)
+    ] = 900.0,
+    perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
+    jobs: Annotated[
+        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+    ] = 0,
+    out: Annotated[Path | None, typer.Option(help="folder for scale.json and scale.png")] = None,
+    workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
+) -> None:
+    """Cost against map size: GENERATOR:SEED@WxH worlds, each episode for BUDGET simulated seconds (or
+    until it completes) in a fresh process: wall time per simulated second, decision median and p95,
+    peak resident memory, against the reachable free area; a table and a log-log plot."""
+    with user_errors():
+        import json
+
+        from explorl.bench.profile import scale_task
+        from explorl.cli.common import console
+        from explorl.core.errors import ConfigError
+        from explorl.core.fileio import atomic_write_text
+        from explorl.core.threads import map_pinned
+        from explorl.cycle.registry import make_selector
+        from explorl.sim.episode import EpisodeConfig
+        from explorl.world.registry import load_world
+
+        make_selector(selector)
+        size_list = [s.strip() for s in sizes.split(",") if s.strip()]
+        if not size_list:
+            raise ConfigError("--sizes: give at least one WxH")
+        ks = _seeds(seeds)
+        specs = [f"{generator}:{k}@{s}" for s in size_list for k in ks]
+        for spec in specs:
+            load_world(spec, workspace=workspace)  # a bad generator or size fails before any episode
+        cfgs = [
+            EpisodeConfig(world=w, selector=selector, seed=k, budget_s=budget, perfect_slam=perfect_slam)
+            for w, k in zip(specs, [k for _ in size_list for k in ks], strict=True)
+        ]
+        with sim_progress("[bold]scale episodes", counts=True) as progress:
+            task = progress.add_task("", total=len(cfgs), status="")
+            rows = map_pinned(
+                scale_task, cfgs, jobs or None, lambda _: progress.advance(task), fresh_workers=True
+            )
+        rows.sort(key=lambda r: r["free_m2"])
+        table = [
+            (
+                r["world"], f"{r['free_m2']:.0f}", f"{r['sim_s']:.0f}", f"{r['ms_per_sim_s']:.2f}",
+                f"{1e3 / r['ms_per_sim_s']:.0f}x", f"{r['decision_ms_median']:.1f}",
+                f"{r['decision_ms_p95']:.1f}",
+                f"{100 * r['coverage_free']:.0f}", f"{r['peak_rss_mb']:.0f}",
+            )
+            for r in rows
+        ]  # fmt: skip
+        header = [
+            "world", "reachable free [m²]", "simulated [s]", "wall ms per simulated s", "real time",
+            "decision median [ms]", "decision p95 [ms]", "coverage_free %", "peak RSS [MB]",
+        ]  # fmt: skip
+        print_table(
+            f"cost against map size ({selector}, {'perfect' if perfect_slam else 'SLAM on'})", header, table
+        )
+        growth = rows[-1]["ms_per_sim_s"] / rows[0]["ms_per_sim_s"] if len(rows) > 1 else float("nan")
+        console.print(
+            f"cost per simulated second grows {growth:.1f}x from {rows[0]['free_m2']:.0f} to "
+            f"{rows[-1]['free_m2']:.0f} m² (the issue's bar: < 3x)"
+        )
+        folder = out if out is not None else Path(workspace) / "bench" / "scale"
+        atomic_write_text(folder / "scale.json", json.dumps(rows, indent=1) + "\n")
+        try:
+            _plot_scale(rows, folder / "scale.png")
+            console.print(f"results in {folder}")
+        except Exception as exc:  # the figures are printed and written above
+            console.print(f"(no plot: {exc})")
+
+
+def _plot_scale(rows: list[dict], path: Path) -> None:
+    from explorl.viz.plots import _pyplot
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6.5, 4.0))
+    area = [r["free_m2"] for r in rows]
+    ax.loglog(area, [r["ms_per_sim_s"] for r in rows], "o-", label="wall ms per simulated s")
+    ax.loglog(area, [r["decision_ms_median"] for r in rows], "s-", label="decision median [ms]")
+    ax.loglog(area, [r["decision_ms_p95"] for r in rows], "^-", label="decision p95 [ms]")
+    ax.loglog(area, [r["peak_rss_mb"] for r in rows], "d--", label="peak RSS [MB]")
+    ax.set_xlabel("reachable free area [m²]")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    ax.set_title("cost against map size")
+    import io
+
+    from explorl.core.fileio import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())
+
+
 def _seeds(spec: str) -> list[int]:
     from explorl.core.errors import ConfigError
 

@@ -55,13 +55,15 @@ def map_pinned(
     items: Sequence[Any],
     jobs: int | None = None,
     on_done: Callable[[Any], None] | None = None,
+    fresh_workers: bool = False,
 ) -> list[Any]:
     """``fn`` (a top-level function) on every item in a process pool of ``jobs`` (default: one per
     core), one BLAS / numba thread per worker; results in the order of ``items``, ``on_done`` called
-    on each as it finishes. ``jobs`` <= 1 runs in this process."""
+    on each as it finishes. ``jobs`` <= 1 runs in this process, unless ``fresh_workers``: a new
+    process per item (what a peak-memory figure needs)."""
     jobs = jobs or os.cpu_count() or 1
     out: list[Any] = [None] * len(items)
-    if jobs <= 1:
+    if jobs <= 1 and not fresh_workers:
         for i, c in enumerate(items):
             out[i] = fn(c)
             if on_done:
@@ -71,7 +73,9 @@ def map_pinned(
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     with single_threaded_workers():
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        per_child = 1 if fresh_workers else None
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, max_tasks_per_child=per_child) as pool:
             try:
                 futs = {pool.submit(fn, c): i for i, c in enumerate(items)}
                 for f in as_completed(futs):

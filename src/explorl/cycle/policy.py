@@ -25,6 +25,7 @@ import numpy as np
 
 from explorl.core.config import _check_positive
 from explorl.core.errors import ConfigError
+from explorl.core.timing import stage
 from explorl.core.types import CellState, Pose2
 from explorl.cycle.executor import Outcome
 from explorl.cycle.records import DecisionRecord
@@ -216,9 +217,11 @@ class ExplorationPolicy:
         detector_points: np.ndarray | None,
         costmap_config: CostmapConfig | None = None,
     ) -> CandidateSet:
-        costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
-        planner = Planner(costmap, escape_m=escape_m)
-        on_map = planner.from_robot(pose.x, pose.y)
+        with stage("costmap"):
+            costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
+        with stage("dijkstra from the robot"):
+            planner = Planner(costmap, escape_m=escape_m)
+            on_map = planner.from_robot(pose.x, pose.y)
         free = grid.data == CellState.FREE
         n_free = int(np.count_nonzero(free))
         reached = np.count_nonzero(np.isfinite(planner.dist) & free) if on_map else 0

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from explorl.core.timing import stage
 from explorl.core.types import Pose2
 from explorl.decision.base import Candidate
 from explorl.frontiers.detect import (
@@ -86,15 +87,17 @@ def find_candidates(
     frontier cells. ``origin_filter``: the original's drop of centroids with |x| + |y| < 0.1 (parity).
     """
     c = config or FrontierConfig()
-    pts = frontier_points(grid) if use_grid else np.zeros((0, 2))
-    if detector_points is not None and len(detector_points):
-        pts = np.vstack([pts, detector_points])
-    if clustering == "components":
-        clusters = connected_frontiers(grid, c.min_cluster_cells)
-    elif clustering == "union":
-        clusters = mean_shift(pts, c.bandwidth_m) + connected_frontiers(grid, c.min_cluster_cells)
-    else:
-        clusters = mean_shift(pts, c.bandwidth_m)
+    with stage("frontier detection"):
+        pts = frontier_points(grid) if use_grid else np.zeros((0, 2))
+        if detector_points is not None and len(detector_points):
+            pts = np.vstack([pts, detector_points])
+    with stage("clustering"):
+        if clustering == "components":
+            clusters = connected_frontiers(grid, c.min_cluster_cells)
+        elif clustering == "union":
+            clusters = mean_shift(pts, c.bandwidth_m) + connected_frontiers(grid, c.min_cluster_cells)
+        else:
+            clusters = mean_shift(pts, c.bandwidth_m)
     dropped = {"small": 0, "near_robot": 0, "cost": 0, "gain": 0, "unreachable": 0, "blacklisted": 0}
     if not clusters:
         return CandidateSet([], [], pts, dropped)
@@ -142,7 +145,8 @@ def find_candidates(
         if not np.isfinite(reach[k]):
             dropped["unreachable"] += 1
             continue
-        path = planner.path_to(x, y)
+        with stage("candidate paths"):
+            path = planner.path_to(x, y)
         if path is None:
             dropped["unreachable"] += 1
             continue

@@ -22,6 +22,7 @@ from collections.abc import Callable, Generator
 import numpy as np
 
 from explorl.core.rng import make_rng
+from explorl.core.timing import stage
 from explorl.core.types import Pose2
 from explorl.cycle.executor import GoalExecutor, Outcome
 from explorl.cycle.policy import ExplorationPolicy
@@ -156,7 +157,8 @@ def episode_steps(
                 break
             if due or periodic:
                 t0 = time.perf_counter()
-                grid = slam.occupancy_map()
+                with stage("map read (estimate refresh, grid)"):
+                    grid = slam.occupancy_map()
                 cset, cleared = policy.candidates(
                     grid, pose, plant.obstacles(), plant.lidar_xy, rrt.points(t) if rrt else None
                 )
@@ -176,7 +178,8 @@ def episode_steps(
                             )
                         choice = Choice(int(idx))
                     else:
-                        choice = policy.adjust(selector.select(ctx))
+                        with stage("selection"):
+                            choice = policy.adjust(selector.select(ctx))
                 t2 = time.perf_counter()
                 last_decision_t = t
                 cand = policy.commit(
@@ -202,7 +205,8 @@ def episode_steps(
         elif recovery.active:
             v, w = recovery.command(pose, t, lambda: _keyframe_path(plant, cfg, nav))
         elif executor.active:
-            cmd = executor.command(pose)
+            with stage("path follower"):
+                cmd = executor.command(pose)
             if isinstance(cmd, Outcome):  # reached
                 policy.outcome(Outcome.REACHED, pose, t, slam.occupancy.known_area_m2())
             else:
@@ -229,7 +233,8 @@ def episode_steps(
                     plant.add_contact()
                     turn_until = plant.t + nav.recovery_turn_s
             plant.add_time("planning", time.perf_counter() - t_n)
-        log.measure(plant, executor)
+        with stage("trace"):
+            log.measure(plant, executor)
     policy.close(Outcome.UNFINISHED, plant.t, slam.occupancy.known_area_m2())
     return summarise(cfg, world, selector, plant, policy, recovery, log, budget, stop_reason, wall0)
 

@@ -1,0 +1,117 @@
+"""Where an episode's wall time goes, stage by stage (``explorl bench profile``), and how the cost grows
+with the map (``explorl bench scale``)."""
+
+from __future__ import annotations
+
+import resource
+import sys
+from dataclasses import dataclass
+from typing import Any
+
+from explorl.core.timing import collecting
+from explorl.sim.episode import EpisodeConfig, run_episode
+
+DECISION_STAGES = (
+    "map read (estimate refresh, grid)", "costmap", "dijkstra from the robot", "frontier detection",
+    "clustering", "candidate paths", "selection",
+)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class Profile:
+    world: str
+    selector: str
+    simulated_s: float
+    wall_s: float
+    rows: list[tuple[str, str, float]]
+    """(group, stage, seconds); the stages add up to ``wall_s``"""
+    decisions: int
+    decision_ms_median: float
+    decision_ms_p95: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.simulated_s / self.wall_s if self.wall_s > 0 else float("nan")
+
+    def table(self) -> list[tuple[str, ...]]:
+        per = 1e3 / self.simulated_s if self.simulated_s > 0 else float("nan")
+        return [
+            (group, name, f"{s:.3f}", f"{100 * s / self.wall_s:.1f}", f"{s * per:.2f}")
+            for group, name, s in self.rows
+        ]
+
+
+PROFILE_HEADER = ["layer", "stage", "wall [s]", "share %", "ms per simulated s"]
+
+
+def profile_episode(cfg: EpisodeConfig) -> Profile:
+    """Run ``cfg`` once with the stage timers on; SLAM's parts come from its own counters."""
+    with collecting() as st:
+        res = run_episode(cfg)
+    m = res.metrics
+    wb = dict(m.wall_breakdown)
+    slam = res.slam
+    isam = float(sum(slam.optimisation_seconds))
+    occ = float(slam.mapping_seconds)
+    cov = float(slam.covisibility_seconds)
+    rows: list[tuple[str, str, float]] = [
+        ("robot", "kinematics, odometry, camera, depth", wb.get("robot", 0.0)),
+        ("robot", "lidar", wb.get("lidar", 0.0)),
+        (
+            "SLAM",
+            "front end (tracking, keyframes, read-backs, rebuilds)",
+            wb.get("slam", 0.0) - isam - occ - cov,
+        ),
+        ("SLAM", "iSAM2 updates", isam),
+        ("SLAM", "occupancy updates", occ),
+        ("SLAM", "covisibility graph", cov),
+    ]
+    inside = 0.0
+    for name in DECISION_STAGES:
+        rows.append(("decision", name, st.get(name, 0.0)))
+        inside += st.get(name, 0.0)
+    rows.append(
+        ("decision", "the rest (gains, novelty, filter, bookkeeping)", wb.get("decisions", 0.0) - inside)
+    )
+    rows.append(("following", "goal checks, replanning", wb.get("planning", 0.0)))
+    rows.append(("evaluation", "coverage against the truth", wb.get("coverage", 0.0)))
+    if "rrt" in wb:
+        rows.append(("decision", "RRT detectors", wb["rrt"]))
+    follower, trace = st.get("path follower", 0.0), st.get("trace", 0.0)
+    rows.append(("following", "path follower (carrot)", follower))
+    rows.append(("loop", "trace (coverage curve, frames)", trace - wb.get("coverage", 0.0)))
+    rows.append(
+        (
+            "loop",
+            "the rest (the loop itself, recovery, records)",
+            m.wall_time - sum(wb.values()) - follower - trace + wb.get("coverage", 0.0),
+        )
+    )
+    return Profile(
+        m.world, m.selector, float(m.exploration_time), float(m.wall_time), rows, int(m.decisions),
+        float(m.decision_ms_median or 0.0), float(m.decision_ms_p95 or 0.0),
+    )  # fmt: skip
+
+
+def peak_rss_mb() -> float:
+    """This process's peak resident memory [MB] (ru_maxrss: KiB on Linux, bytes on macOS)."""
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
+
+
+def scale_task(cfg: EpisodeConfig) -> dict[str, Any]:
+    """One episode of ``bench scale`` in a fresh worker: its cost, decision times and peak memory."""
+    res = run_episode(cfg)
+    m = res.metrics
+    return {
+        "world": m.world,
+        "free_m2": float(m.reachable_area_m2),
+        "sim_s": float(m.exploration_time),
+        "wall_s": float(m.wall_time),
+        "ms_per_sim_s": 1e3 * float(m.wall_time) / max(float(m.exploration_time), 1e-9),
+        "decision_ms_median": float(m.decision_ms_median or 0.0),
+        "decision_ms_p95": float(m.decision_ms_p95 or 0.0),
+        "decisions": int(m.decisions),
+        "coverage_free": float(m.coverage_free),
+        "peak_rss_mb": peak_rss_mb(),
+    }

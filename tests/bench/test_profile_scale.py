@@ -1,0 +1,73 @@
+"""``explorl bench profile`` and ``bench scale`` (issue 16): the stages add up to the wall time, the
+scale run measures every size in a fresh process."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from explorl.bench.profile import DECISION_STAGES, profile_episode
+from explorl.cli.main import app
+from explorl.core.timing import collecting, stage
+from explorl.sim.episode import EpisodeConfig
+
+runner = CliRunner()
+
+
+def test_stages_cost_nothing_when_off_and_accumulate_when_on() -> None:
+    with stage("x"):
+        pass  # no profile: nothing is kept anywhere
+    with collecting() as outer:
+        with stage("a"), stage("b"):
+            pass
+        with collecting() as inner:
+            with stage("a"):
+                pass
+        with stage("a"):
+            pass
+    assert set(outer) == {"a", "b"} and set(inner) == {"a"} and outer["a"] >= 0
+
+
+def test_the_profile_adds_up_to_the_wall_time() -> None:
+    p = profile_episode(EpisodeConfig(world="maze:2", selector="nearest", seed=0, budget_s=90))
+    total = sum(s for _, _, s in p.rows)
+    assert total == pytest.approx(p.wall_s, rel=1e-6)
+    by = {name: s for _, name, s in p.rows}
+    for name in DECISION_STAGES[:-1]:  # every decision stage ran (selection is ~0 for nearest)
+        assert by[name] > 0, name
+    assert by["iSAM2 updates"] > 0 and by["occupancy updates"] > 0
+    assert all(s >= -1e-3 for s in by.values()), by  # the subtracted rows are not negative
+    assert p.decisions >= 1 and p.real_time_factor > 1
+
+
+def test_bench_profile_and_scale_from_the_command_line(tmp_path: Path) -> None:
+    r = runner.invoke(
+        app, ["bench", "profile", "--world", "maze:2", "--budget", "60", "--json", str(tmp_path / "p.json")]
+    )
+    assert r.exit_code == 0, r.output
+    assert "dijkstra from the robot" in r.output and "iSAM2 updates" in r.output
+    assert json.loads((tmp_path / "p.json").read_text())["benchmark"] == "profile"
+    args = [
+        "bench",
+        "scale",
+        "--sizes",
+        "8x6,12x10",
+        "--budget",
+        "30",
+        "--jobs",
+        "2",
+        "--out",
+        str(tmp_path / "s"),
+    ]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0, r.output
+    rows = json.loads((tmp_path / "s" / "scale.json").read_text())
+    assert [row["world"] for row in rows] == ["office:0@8x6", "office:0@12x10"]
+    assert rows[0]["free_m2"] < rows[1]["free_m2"] and all(row["peak_rss_mb"] > 50 for row in rows)
+    assert (tmp_path / "s" / "scale.png").stat().st_size > 1000
+    assert "cost per simulated second grows" in r.output
+    r = runner.invoke(app, ["bench", "scale", "--generator", "castle", "--out", str(tmp_path / "x")])
+    assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1
