@@ -125,7 +125,7 @@ def explore_command(
         def on_frame(f: Frame) -> None:
             if recorder is not None:
                 recorder.on_frame(f)
-            if f.t < next_gif[0]:
+            if f.t < next_gif[0] - 1e-6:  # the frames come every frame_every; keep one per 5 s
                 return
             next_gif[0] = f.t + 5.0
             trail.append((f.pose.x, f.pose.y))
