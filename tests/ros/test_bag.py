@@ -42,16 +42,19 @@ def _compose(a: tuple[float, float, float], b: tuple[float, float, float]) -> tu
     return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
 
 
-@pytest.fixture(scope="module", params=["bag", "mcap"])
-def recorded(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
-    tmp = tmp_path_factory.mktemp(request.param)
-    bag = tmp / f"run.{request.param}"
+def _record(tmp: Path, suffix: str) -> tuple[Path, Path]:
+    bag = tmp / f"run.{suffix}"
     out = tmp / "out"
     args = ["explore", "--world", "maze:2", "--budget", "40", "--bag", str(bag), "--out", str(out)]
     r = runner.invoke(app, [*args, "-w", str(tmp / "ws")])
     assert r.exit_code == 0, r.output
     assert f"to {bag}" in r.output
     return bag, out
+
+
+@pytest.fixture(scope="module", params=["bag", "mcap"])
+def recorded(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    return _record(tmp_path_factory.mktemp(request.param), request.param)
 
 
 def test_the_recording_reads_back_with_rosbags(recorded: tuple[Path, Path]) -> None:
@@ -96,10 +99,8 @@ def test_the_recording_reads_back_with_rosbags(recorded: tuple[Path, Path]) -> N
     assert matched >= 30
 
 
-def test_debian_rosbag_reads_the_ros1_bag(recorded: tuple[Path, Path]) -> None:
-    bag, _ = recorded
-    if bag.suffix != ".bag":
-        pytest.skip("python3-rosbag reads ROS 1 bags only")
+def test_debian_rosbag_reads_the_ros1_bag(tmp_path: Path) -> None:
+    bag, _ = _record(tmp_path, "bag")
     code = (
         "import sys, rosbag, collections\n"
         "b = rosbag.Bag(sys.argv[1])\n"
