@@ -186,11 +186,12 @@ def scale(
         print_table(
             f"cost against map size ({selector}, {'perfect' if perfect_slam else 'SLAM on'})", header, table
         )
-        growth = rows[-1]["ms_per_sim_s"] / rows[0]["ms_per_sim_s"] if len(rows) > 1 else float("nan")
-        console.print(
-            f"cost per simulated second grows {growth:.1f}x from {rows[0]['free_m2']:.0f} to "
-            f"{rows[-1]['free_m2']:.0f} m² (the issue's bar: < 3x)"
-        )
+        if len(rows) > 1:
+            growth = rows[-1]["ms_per_sim_s"] / rows[0]["ms_per_sim_s"]
+            console.print(
+                f"cost per simulated second grows {growth:.1f}x from {rows[0]['free_m2']:.0f} to "
+                f"{rows[-1]['free_m2']:.0f} m² (the issue's bar: < 3x)"
+            )
         folder = out if out is not None else Path(workspace) / "bench" / "scale"
         atomic_write_text(folder / "scale.json", json.dumps(rows, indent=1) + "\n")
         try:
