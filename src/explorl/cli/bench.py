@@ -11,6 +11,7 @@ import typer
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
     BudgetOpt,
+    JobsOpt,
     JsonOpt,
     SeedOpt,
     StartOpt,
@@ -131,9 +132,7 @@ def scale(
         float, typer.Option(help="simulated seconds per episode (the same on every size)", min=1)
     ] = 900.0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
-    jobs: Annotated[
-        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
-    ] = 0,
+    jobs: JobsOpt = 0,
     out: Annotated[Path | None, typer.Option(help="folder for scale.json and scale.png")] = None,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
@@ -250,9 +249,7 @@ def explore(
         str, typer.Option(help="comma-separated selectors, or 'all' (every built-in one and 'learned')")
     ] = "all",
     seeds: Annotated[str, typer.Option(help="seeds, e.g. 0-19 or 0,4,7")] = "0-19",
-    jobs: Annotated[
-        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
-    ] = 0,
+    jobs: JobsOpt = 0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     detectors: Annotated[str, typer.Option(help="frontier detectors: grid, rrt or grid,rrt")] = "grid",
     candidates: Annotated[

@@ -30,6 +30,10 @@ WorkspaceOpt = Annotated[
     Path, typer.Option("--workspace", "-w", help="folder holding the database and artifacts of every command")
 ]
 SeedOpt = Annotated[int, typer.Option("--seed", help="seed of every random stream of the run", min=0)]
+JobsOpt = Annotated[
+    int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
+]
+"""parallel episodes, the same name in every command (``--workers`` is the same option)"""
 JsonOpt = Annotated[Path | None, typer.Option("--json", help="also write the figures to this JSON file")]
 DEFAULT_WORKSPACE = Path("explorl-runs")
 StartOpt = Annotated[

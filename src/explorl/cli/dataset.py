@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from explorl.cli.common import DEFAULT_WORKSPACE, WorkspaceOpt, console, print_table, user_errors
+from explorl.cli.common import DEFAULT_WORKSPACE, JobsOpt, WorkspaceOpt, console, print_table, user_errors
 
 app = typer.Typer(help="Decision records: collect, import, export, stats.", no_args_is_help=True)
 
@@ -25,9 +25,7 @@ def collect(
     selector: Annotated[str, typer.Option(help="selector whose decisions are recorded")] = "explorb",
     first_seed: Annotated[int, typer.Option("--first-seed", "--seed", help="seed of the first run")] = 0,
     dataset: Annotated[str | None, typer.Option(help="dataset name (default WORLD/RUNS)")] = None,
-    jobs: Annotated[
-        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
-    ] = 0,
+    jobs: JobsOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """Run RUNS episodes and store every decision (the paper's "training runs"); one transaction each.

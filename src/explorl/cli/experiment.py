@@ -13,6 +13,7 @@ import typer
 
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
+    JobsOpt,
     StartOpt,
     WorkspaceOpt,
     console,
@@ -89,9 +90,7 @@ def experiment_command(
         str, typer.Option(help="explicit seeds of the rounds, e.g. 0-19 or 3,5,8 (overrides --first-seed)")
     ] = "",
     name: Annotated[str, typer.Option(help="experiment name (default: from the world and options)")] = "",
-    workers: Annotated[
-        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
-    ] = 0,
+    workers: JobsOpt = 0,
     backend: Annotated[str, typer.Option(help="local (process pool) or ray")] = "local",
     address: Annotated[str, typer.Option(help="Ray cluster address (with --backend ray)")] = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
@@ -181,9 +180,7 @@ def reproduce_command(
     seed: Annotated[
         int, typer.Option("--seed", help="seed of the first collection run (the test runs start 100 later)")
     ] = 0,
-    workers: Annotated[
-        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
-    ] = 0,
+    workers: JobsOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """The whole study: explorb collection runs, the decision dataset, the four DQN variants trained per

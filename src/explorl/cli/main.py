@@ -13,6 +13,7 @@ from explorl.cli import dataset as dataset_cmd
 from explorl.cli import maps as maps_cmd
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
+    JobsOpt,
     SeedOpt,
     WorkspaceOpt,
     console,
@@ -72,9 +73,7 @@ def main(
 
 @app.command("demo")
 def demo(
-    workers: Annotated[
-        int, typer.Option("--jobs", "--workers", help="parallel episodes (default: one per core)", min=0)
-    ] = 0,
+    workers: JobsOpt = 0,
     seed: SeedOpt = 0,
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
