@@ -201,7 +201,7 @@ def scale(
 
 
 def _plot_scale(rows: list[dict], path: Path) -> None:
-    from explorl.viz.plots import _pyplot
+    from explorl.viz.plots import _pyplot, save_figure
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.0))
@@ -214,14 +214,7 @@ def _plot_scale(rows: list[dict], path: Path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     ax.set_title("cost against map size")
-    import io
-
-    from explorl.core.fileio import atomic_write_bytes
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    save_figure(fig, path)
 
 
 def _seeds(spec: str) -> list[int]:

@@ -139,13 +139,9 @@ def _pyplot():  # type: ignore[no-untyped-def]
 
 
 def _save(fig: Any, path: Path) -> Path:
-    import io
+    from explorl.viz.plots import save_figure
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
-    _pyplot().close(fig)
-    atomic_write_bytes(path, buf.getvalue())
-    return path
+    return save_figure(fig, path)
 
 
 def plot_times(stats: list[SetStats], path: Path, title: str) -> Path:

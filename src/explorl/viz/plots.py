@@ -22,6 +22,15 @@ def _pyplot():  # type: ignore[no-untyped-def]
     return plt
 
 
+def save_figure(fig: object, path: str | Path) -> Path:
+    """``fig`` as a PNG at ``path`` (110 dpi, tight), written atomically; the figure is closed."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")  # type: ignore[attr-defined]
+    _pyplot().close(fig)
+    atomic_write_bytes(Path(path), buf.getvalue())
+    return Path(path)
+
+
 def plot_coverage(
     curves: dict[str, list[tuple[np.ndarray, np.ndarray]]],
     path: str | Path,
