@@ -95,12 +95,7 @@ def set_stats(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[SetStats
     out = []
     for sel in spec.selectors:
         for n in sorted(spec.rounds):
-            seeds = set(spec.set_seeds(n))
-            eps = [
-                e
-                for e in episodes
-                if e.seed in seeds and e.metrics.get("selector", e.selector) == _sel_name(sel, e)
-            ]
+            eps = _episodes_of(sel, set(spec.set_seeds(n)), episodes)
             ok = [e for e in eps if not e.metrics.get("failed")]
             t_all = mean_ci(e.metrics["exploration_time"] for e in ok) if ok else (math.nan, math.nan)
             comp = [e for e in ok if e.metrics.get("completed")]
@@ -123,6 +118,13 @@ def set_stats(spec: ExperimentSpec, episodes: list[EpisodeRow]) -> list[SetStats
                 )
             )
     return out
+
+
+def _episodes_of(sel: str, seeds: set[int], episodes: list[EpisodeRow]) -> list[EpisodeRow]:
+    """The episodes of spec selector ``sel`` on ``seeds`` (failed ones included)."""
+    return [
+        e for e in episodes if e.seed in seeds and e.metrics.get("selector", e.selector) == _sel_name(sel, e)
+    ]
 
 
 def _sel_name(spec_selector: str, e: EpisodeRow | None = None) -> str:
@@ -197,8 +199,7 @@ def _largest_set_runs(
     seeds = set(spec.set_seeds(max(spec.rounds)))
     out: dict[str, tuple[list[float], list[bool]]] = {}
     for sel in spec.selectors:
-        ok = [e for e in episodes if e.seed in seeds and not e.metrics.get("failed")]
-        ok = [e for e in ok if e.metrics.get("selector", e.selector) == _sel_name(sel, e)]
+        ok = [e for e in _episodes_of(sel, seeds, episodes) if not e.metrics.get("failed")]
         if ok:
             times = [float(e.metrics["exploration_time"]) for e in ok]
             out[_sel_name(sel, ok[0])] = (times, [bool(e.metrics.get("completed")) for e in ok])
