@@ -376,17 +376,6 @@ def explore(
                 f"paired by seed: {paired} minus each other selector", PAIRED_HEADER, [d.row() for d in diffs]
             )
         dist_stats = _distance_score(results, with_rows) if decisions else []
-        if decisions:
-            from explorl.experiments.stats import DISTANCE_SCORE_HEADER, ORIGINAL_DISTANCE_SCORE
-
-            o = ORIGINAL_DISTANCE_SCORE
-            original_row = ["original's logs", "explorb (paper)", "648", f"{o['spearman_euclid']:+.2f}", "-"]
-            original_row += [f"{o['nearest_pct']:.0f}", f"{o['farthest_pct']:.0f}", "-", "-"]
-            print_table(
-                "score against distance within a decision (>= 3 candidates; the argmax is the pick)",
-                DISTANCE_SCORE_HEADER,
-                [d.row() for d in dist_stats] + [tuple(original_row)],
-            )
         console.print(
             "original on aws_house at 0.2 m/s: "
             + ", ".join(f"{k} {v:.0f} s" for k, v in ORIGINAL_TIMES_S.items())
@@ -412,14 +401,25 @@ def explore(
 
 def _distance_score(results: list[dict], with_rows: list[tuple]) -> list:
     """Distance-score statistics per (world, selector) over the runs' decision rows, for selectors
-    that record a score per candidate."""
+    that record a score per candidate; printed beside the original's logs."""
     from explorl.experiments.stats import distance_score_stats
 
     groups: dict[tuple[str, str], list] = {}
     for m, (_, rows, _) in zip(results, with_rows, strict=True):
         groups.setdefault((m["world"], m["selector"]), []).extend(rows)
     out = [distance_score_stats(w, s, rows) for (w, s), rows in groups.items()]
-    return [d for d in out if d is not None]
+    stats = [d for d in out if d is not None]
+    from explorl.experiments.stats import DISTANCE_SCORE_HEADER, ORIGINAL_DISTANCE_SCORE
+
+    o = ORIGINAL_DISTANCE_SCORE
+    original_row = ["original's logs", "explorb (paper)", "648", f"{o['spearman_euclid']:+.2f}", "-"]
+    original_row += [f"{o['nearest_pct']:.0f}", f"{o['farthest_pct']:.0f}", "-", "-"]
+    print_table(
+        "score against distance within a decision (>= 3 candidates; the argmax is the pick)",
+        DISTANCE_SCORE_HEADER,
+        [d.row() for d in stats] + [tuple(original_row)],
+    )
+    return stats
 
 
 def _plot_coverage(results: list[dict], folder: Path, seeds: str) -> None:
