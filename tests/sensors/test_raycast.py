@@ -138,3 +138,26 @@ def test_observation_noise_statistics(small_world):
         errs.append(np.angle(np.exp(1j * (obs.bearings - true_b))))
     errs = np.concatenate(errs)
     assert np.std(errs) == pytest.approx(cfg.bearing_noise_rad, rel=0.15)
+
+
+def test_the_bucketed_camera_query_equals_the_scan_of_every_landmark() -> None:
+    """The camera reads only the landmark buckets near it: the same indices, in the same order, as
+    :func:`points_in_view` over every landmark of the world (a 40 m x 32 m office, ~4,000 landmarks)."""
+    from explorl.sensors.raycast import points_in_view
+    from explorl.world.registry import load_world
+
+    world = load_world("office:2@40x32", seed=0)
+    cam = LandmarkCamera(world.truth, world.solid, world.landmarks.xy)
+    assert len(world.landmarks.xy) > 2000 and cam._nbx * cam._nby > 20
+    buf = np.empty(len(world.landmarks.xy), dtype=np.int64)
+    seen = 0
+    for pose in _free_poses(world, 60, 4):
+        gx, gy = world.truth.grid_point(pose.x, pose.y)
+        for occlusion in (False, True):
+            n = points_in_view(world.solid, cam._gxy, gx, gy, math.cos(pose.yaw), math.sin(pose.yaw),
+                               cam.config.detection_range_m / world.truth.resolution, cam._tan_half,
+                               occlusion, 0.0, buf)  # fmt: skip
+            got = cam.visible(pose) if occlusion else cam.in_frustum(pose)
+            np.testing.assert_array_equal(got, buf[:n])
+            seen += n
+    assert seen > 500

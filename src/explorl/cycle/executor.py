@@ -17,10 +17,10 @@ import numpy as np
 
 from explorl.core.config import RobotConfig
 from explorl.core.types import Pose2
-from explorl.navigation.costmap import CostmapConfig, build_costmap
+from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.follower import FollowerConfig, PathFollower
 from explorl.navigation.planner import Planner
-from explorl.world.gridmap import GridMap
+from explorl.world.gridmap import GridMap, known_window
 
 
 class Outcome(StrEnum):
@@ -168,7 +168,13 @@ class GoalExecutor:
         goal = self.goal
         assert goal is not None
         layer = None if self._map_only else obstacles
-        planner = Planner(build_costmap(grid, layer, self._goal_costmap), escape_m=self.nav.escape_m)
+        c = self._goal_costmap
+        margin = window_margin_m(c, 0.0)
+        pts = [np.array([[pose.x, pose.y], [float(goal[0]), float(goal[1])]])]
+        if layer is not None and len(layer):
+            pts.append(layer)
+        grid = known_window(grid, margin, np.vstack(pts))  # the same path as on the whole map
+        planner = Planner(build_costmap(grid, layer, c), escape_m=self.nav.escape_m)
         return planner.plan((pose.x, pose.y), (float(goal[0]), float(goal[1])))
 
     def check(

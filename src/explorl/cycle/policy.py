@@ -31,9 +31,9 @@ from explorl.cycle.executor import Outcome
 from explorl.cycle.records import DecisionRecord
 from explorl.decision.base import Candidate, Choice
 from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
-from explorl.navigation.costmap import CostmapConfig, build_costmap
+from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.planner import Planner
-from explorl.world.gridmap import GridMap
+from explorl.world.gridmap import GridMap, known_window
 
 
 @dataclass(frozen=True)
@@ -148,6 +148,9 @@ class ExplorationPolicy:
         """the last candidates were found on the map alone (no lidar or bumper layer)"""
         self.reach_fraction = 1.0
         """share of the mapped free cells the last candidate search's planner reached"""
+        f = self.frontiers
+        self.window_margin_m = window_margin_m(self.costmap, max(f.gain_radius_m, f.novelty_radius_m))
+        """the decision works on the known part of the map plus this margin (:func:`known_window`)"""
 
     # -- the decision -----------------------------------------------------------------------------
     @property
@@ -218,6 +221,11 @@ class ExplorationPolicy:
         costmap_config: CostmapConfig | None = None,
     ) -> CandidateSet:
         with stage("costmap"):
+            # the known part of the map, the robot, the obstacle points and the detectors' points plus a
+            # margin of unknown cells: every figure below is the same as on the whole map
+            extra = [np.array([[pose.x, pose.y]])]
+            extra += [p for p in (obstacles, detector_points) if p is not None and len(p)]
+            grid = known_window(grid, self.window_margin_m, np.vstack(extra))
             costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
         with stage("dijkstra from the robot"):
             planner = Planner(costmap, escape_m=escape_m)

@@ -75,3 +75,11 @@ def build_costmap(
     cost[dist <= inscribed] = INSCRIBED
     cost[obstacle] = LETHAL
     return Costmap(grid, cost, grid.data == CellState.UNKNOWN, dist)
+
+
+def window_margin_m(costmap: CostmapConfig, disc_m: float) -> float:
+    """The unknown margin a windowed decision or replan needs around the known cells and points: the
+    inflation (so the window's border cells cost nothing and no path gains by leaving it), plus the
+    largest disc a frontier's figures count in (frontier cells lie a cell beyond the known ones);
+    :func:`~explorl.world.gridmap.known_window` adds two cells of slack."""
+    return costmap.robot_radius_m + costmap.footprint_padding_m + costmap.inflation_radius_m + disc_m

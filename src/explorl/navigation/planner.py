@@ -8,6 +8,11 @@ obstacle (clearance non-decreasing), so it cannot cut through the halo of an obs
 robot (a bumper contact, a box corner) and drive into it again.
 One Dijkstra from the robot gives the path length to every candidate at once; A* (Euclidean
 heuristic, admissible) replans a single goal.
+
+The open list orders cells by (key, row-major cell index), a strict order, so among equal-cost paths
+the one found does not depend on how the heap happened to be arranged, and a search on a window of the
+map (:func:`~explorl.world.gridmap.known_window`; row-major order is kept in a sub-rectangle) settles
+its cells in the same order as on the whole map.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ def _heap_push(hk: np.ndarray, hv: np.ndarray, n: int, key: float, val: int) -> 
     hv[i] = val
     while i > 0:
         p = (i - 1) // 2
-        if hk[p] <= hk[i]:
+        if hk[p] < hk[i] or (hk[p] == hk[i] and hv[p] <= hv[i]):
             break
         hk[p], hk[i] = hk[i], hk[p]
         hv[p], hv[i] = hv[i], hv[p]
@@ -50,9 +55,10 @@ def _heap_pop(hk: np.ndarray, hv: np.ndarray, n: int) -> tuple[float, int, int]:
         if lft >= n:
             break
         m = lft
-        if lft + 1 < n and hk[lft + 1] < hk[lft]:
-            m = lft + 1
-        if hk[i] <= hk[m]:
+        r = lft + 1
+        if r < n and (hk[r] < hk[lft] or (hk[r] == hk[lft] and hv[r] < hv[lft])):
+            m = r
+        if hk[i] < hk[m] or (hk[i] == hk[m] and hv[i] <= hv[m]):
             break
         hk[m], hk[i] = hk[i], hk[m]
         hv[m], hv[i] = hv[i], hv[m]

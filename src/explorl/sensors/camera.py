@@ -15,7 +15,7 @@ import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig
 from explorl.core.types import Pose2
-from explorl.sensors.raycast import points_in_view
+from explorl.sensors.raycast import bucketed_points_in_view
 from explorl.world.gridmap import GridMap
 
 
@@ -51,13 +51,32 @@ class LandmarkCamera:
         self._gxy = np.ascontiguousarray(np.column_stack([gx, gy]))
         self._tan_half = math.tan(self.config.hfov_rad / 2)
         self._buf = np.empty(len(self.xy), dtype=np.int64)
+        # landmarks bucketed by position (buckets of half the detection range): a query reads the
+        # buckets near the camera, not every landmark of the world
+        self._bucket = max(self.config.detection_range_m / grid.resolution / 2, 1.0)
+        self._o = (float(gx.min()), float(gy.min())) if len(gx) else (0.0, 0.0)
+        bx = np.floor((gx - self._o[0]) / self._bucket).astype(np.int64)
+        by = np.floor((gy - self._o[1]) / self._bucket).astype(np.int64)
+        self._nbx = int(bx.max()) + 1 if len(bx) else 1
+        self._nby = int(by.max()) + 1 if len(by) else 1
+        key = by * self._nbx + bx
+        self._items = np.ascontiguousarray(np.argsort(key, kind="stable"), dtype=np.int64)
+        counts = np.bincount(key, minlength=self._nbx * self._nby)
+        self._start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
 
     def _query(self, pose: Pose2, occlusion: bool) -> np.ndarray:
         gx, gy = self.grid.grid_point(pose.x, pose.y)
         heading = pose.yaw - self.grid.origin[2]
-        n = points_in_view(
+        n = bucketed_points_in_view(
             self.solid,
             self._gxy,
+            self._start,
+            self._items,
+            self._bucket,
+            self._o[0],
+            self._o[1],
+            self._nbx,
+            self._nby,
             gx,
             gy,
             math.cos(heading),

@@ -102,6 +102,35 @@ def segments_clear(solid: np.ndarray, gx: float, gy: float, targets: np.ndarray,
 
 
 @njit(cache=True, nogil=True)
+def _in_view(
+    solid: np.ndarray,
+    px: float,
+    py: float,
+    gx: float,
+    gy: float,
+    c: float,
+    s: float,
+    max_depth: float,
+    tan_half: float,
+    occlusion: bool,
+    stop_short: float,
+) -> bool:
+    dx = px - gx
+    dy = py - gy
+    depth = c * dx + s * dy
+    if depth <= 0.0 or depth > max_depth:
+        return False
+    if abs(-s * dx + c * dy) > depth * tan_half:
+        return False
+    if occlusion:
+        d = math.sqrt(dx * dx + dy * dy)
+        t_max = d - stop_short
+        if t_max > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, t_max) < t_max:
+            return False
+    return True
+
+
+@njit(cache=True, nogil=True)
 def points_in_view(
     solid: np.ndarray,
     points: np.ndarray,
@@ -124,20 +153,66 @@ def points_in_view(
     """
     n = 0
     for i in range(points.shape[0]):
-        dx = points[i, 0] - gx
-        dy = points[i, 1] - gy
-        depth = c * dx + s * dy
-        if depth <= 0.0 or depth > max_depth:
-            continue
-        if abs(-s * dx + c * dy) > depth * tan_half:
-            continue
-        if occlusion:
-            d = math.sqrt(dx * dx + dy * dy)
-            t_max = d - stop_short
-            if t_max > 0.0 and cast_ray(solid, gx, gy, dx / d, dy / d, t_max) < t_max:
-                continue
-        out[n] = i
-        n += 1
+        if _in_view(
+            solid, points[i, 0], points[i, 1], gx, gy, c, s, max_depth, tan_half, occlusion, stop_short
+        ):
+            out[n] = i
+            n += 1
+    return n
+
+
+@njit(cache=True, nogil=True)
+def bucketed_points_in_view(
+    solid: np.ndarray,
+    points: np.ndarray,
+    start: np.ndarray,
+    items: np.ndarray,
+    bucket: float,
+    ox: float,
+    oy: float,
+    nbx: int,
+    nby: int,
+    gx: float,
+    gy: float,
+    c: float,
+    s: float,
+    max_depth: float,
+    tan_half: float,
+    occlusion: bool,
+    stop_short: float,
+    out: np.ndarray,
+) -> int:
+    """:func:`points_in_view` over the points of the buckets near the camera only, the same indices in
+    the same (ascending) order. ``points`` are bucketed by ``floor((p - (ox, oy)) / bucket)`` (cell units,
+    ``nbx`` x ``nby`` buckets), bucket ``b`` holding ``items[start[b]:start[b + 1]]`` in ascending
+    order; a point in view is at most ``max_depth * sqrt(1 + tan_half^2)`` from the camera."""
+    reach = max_depth * math.sqrt(1.0 + tan_half * tan_half) + 1.0
+    bx0 = max(int((gx - ox - reach) // bucket), 0)
+    bx1 = min(int((gx - ox + reach) // bucket), nbx - 1)
+    by0 = max(int((gy - oy - reach) // bucket), 0)
+    by1 = min(int((gy - oy + reach) // bucket), nby - 1)
+    n = 0
+    for by in range(by0, by1 + 1):
+        for bx in range(bx0, bx1 + 1):
+            b = by * nbx + bx
+            for k in range(start[b], start[b + 1]):
+                i = items[k]
+                if _in_view(
+                    solid,
+                    points[i, 0],
+                    points[i, 1],
+                    gx,
+                    gy,
+                    c,
+                    s,
+                    max_depth,
+                    tan_half,
+                    occlusion,
+                    stop_short,
+                ):
+                    out[n] = i
+                    n += 1
+    out[:n].sort()
     return n
 
 

@@ -22,7 +22,7 @@ from scipy import ndimage
 
 from explorl.core.types import CellState, compose_poses
 from explorl.slam.metrics import truth_on_grid
-from explorl.world.gridmap import GridMap
+from explorl.world.gridmap import GridMap, distance_below
 from explorl.world.world import World
 
 
@@ -32,40 +32,76 @@ class CoverageMeter:
         last resort); with it, :attr:`beyond_radius_m2` is the part of the reference the planner cannot
         bring the robot to."""
         reach = world.reachable_free(0.0)
-        ry, rx = np.nonzero(reach)
-        wx, wy = world.truth.cell_to_world(rx, ry)
+        n_reach = int(np.count_nonzero(reach))
+        self.n_reachable = max(n_reach, 1)
+        self.reachable_area_m2 = n_reach * world.truth.resolution**2
+        # coverage_known's reference: each map cell weighted by the reachable truth cells whose centre it
+        # holds, accumulated over blocks of truth rows (per-cell coordinates of a big world are GBs)
         inv = world.spawn.inverse().as_array()
-        mxy = compose_poses(inv, np.column_stack([wx, wy, np.zeros_like(wx)]))
-        cix, ciy = grid.world_to_cell(mxy[:, 0], mxy[:, 1])
-        cin = grid.in_bounds(cix, ciy)
-        self._ix = np.ascontiguousarray(cix[cin], dtype=np.int64)
-        self._iy = np.ascontiguousarray(ciy[cin], dtype=np.int64)
-        self.n_reachable = max(len(rx), 1)
-        self.reachable_area_m2 = len(rx) * world.truth.resolution**2
+        weights = np.zeros(grid.height * grid.width, dtype=np.int32)
+        for r0, r1 in world.truth.row_blocks(1 << 18):
+            ry, rx = np.nonzero(reach[r0:r1])
+            wx, wy = world.truth.cell_to_world(rx, ry + r0)
+            mxy = compose_poses(inv, np.column_stack([wx, wy, np.zeros_like(wx)]))
+            cix, ciy = grid.world_to_cell(mxy[:, 0], mxy[:, 1])
+            cin = grid.in_bounds(cix, ciy)
+            weights += np.bincount(ciy[cin] * grid.width + cix[cin], minlength=weights.size)
+        flat = np.flatnonzero(weights)
+        self._known_ref = _Cells(flat // grid.width, flat % grid.width, weights[flat], grid.height)
+        del weights
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
         wholly_free = truth_on_grid(world.truth, grid, world.spawn) == CellState.FREE
         ref = ndimage.binary_erosion(wholly_free, np.ones((3, 3), bool))
-        gy, gx = np.nonzero(ref)
-        mx, my = grid.cell_to_world(gx, gy)
-        wxy = compose_poses(world.spawn.as_array(), np.column_stack([mx, my, np.zeros_like(mx)]))
-        tx, ty = world.truth.world_to_cell(wxy[:, 0], wxy[:, 1])
-        tin = world.truth.in_bounds(tx, ty)
-        keep = np.zeros(len(gx), bool)
-        keep[tin] = reach[ty[tin], tx[tin]]
-        self._fx = np.ascontiguousarray(gx[keep], dtype=np.int64)
-        self._fy = np.ascontiguousarray(gy[keep], dtype=np.int64)
-        self.n_reference = max(int(keep.sum()), 1)
+        spawn = world.spawn.as_array()
+        for r0, r1 in grid.row_blocks(1 << 18):
+            gy, gx = np.nonzero(ref[r0:r1])
+            gy += r0
+            mx, my = grid.cell_to_world(gx, gy)
+            wxy = compose_poses(spawn, np.column_stack([mx, my, np.zeros_like(mx)]))
+            tx, ty = world.truth.world_to_cell(wxy[:, 0], wxy[:, 1])
+            tin = world.truth.in_bounds(tx, ty)
+            keep = np.zeros(len(gx), bool)
+            keep[tin] = reach[ty[tin], tx[tin]]
+            ref[gy[~keep], gx[~keep]] = False
+        del reach
+        fy, fx = np.nonzero(ref)  # row-major
+        self._free_ref = _Cells(fy, fx, None, grid.height)
+        del fy, fx, ref
+        self.n_reference = max(len(self._free_ref.iy), 1)
         self.beyond_radius_m2 = 0.0
         if inscribed_m is not None:
             near = _within_reach(wholly_free, grid, inscribed_m)
-            self.beyond_radius_m2 = float(np.count_nonzero(~near[self._fy, self._fx])) * grid.resolution**2
+            out = np.count_nonzero(~near[self._free_ref.iy, self._free_ref.ix])
+            self.beyond_radius_m2 = float(out) * grid.resolution**2
 
     def measure(self, grid: GridMap) -> tuple[float, float]:
         """(coverage_free, coverage_known) of the estimated map ``grid`` (same frame and shape as at
         construction)."""
-        free, _ = _count(grid.data, self._fy, self._fx)
-        _, known = _count(grid.data, self._iy, self._ix)
+        box = grid.known_bounds()
+        if box is None:
+            return 0.0, 0.0
+        free, _ = self._free_ref.count(grid.data, box)
+        _, known = self._known_ref.count(grid.data, box)
         return free / self.n_reference, known / self.n_reachable
+
+
+class _Cells:
+    """Weighted map cells sorted row-major, with each row's start: a count reads only the cells inside
+    the map's known box (every cell outside it is unknown), so it costs what the known part holds."""
+
+    def __init__(self, iy: np.ndarray, ix: np.ndarray, weight: np.ndarray | None, height: int) -> None:
+        """``iy``, ``ix`` sorted row-major (as ``np.nonzero`` gives them); ``weight`` None: 1 each."""
+        self.iy = np.ascontiguousarray(iy, dtype=np.int32)
+        self.ix = np.ascontiguousarray(ix, dtype=np.int32)
+        self.weight = np.ones(1 if weight is None else len(weight), dtype=np.int32)
+        if weight is not None:
+            self.weight[:] = weight
+        self.row_start = np.searchsorted(self.iy, np.arange(height + 1)).astype(np.int64)
+
+    def count(self, data: np.ndarray, box: tuple[int, int, int, int]) -> tuple[int, int]:
+        """(free, known) weights of the cells in ``box`` (ix0, iy0, ix1, iy1)."""
+        x0, y0, x1, y1 = box
+        return _count(data, self.iy, self.ix, self.weight, self.row_start, x0, y0, x1, y1)
 
 
 def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.ndarray:
@@ -73,7 +109,7 @@ def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.nda
     farther than ``inscribed_m`` from any other cell, the planner's rule) connected to the start (the
     map frame's origin), widened by the inscribed radius and a cell (what the body covers)."""
     res = grid.resolution
-    cspace = ndimage.distance_transform_edt(free) * res > inscribed_m
+    cspace = distance_below(free, res, inscribed_m + res) > inscribed_m  # exact: the cap lies above
     labels, n = ndimage.label(cspace)
     if n == 0:
         return np.zeros_like(free)
@@ -83,17 +119,35 @@ def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.nda
         _, (iy, ix) = ndimage.distance_transform_edt(~cspace, return_indices=True)
         cx, cy = (0, 0) if cell is None else cell
         lab = int(labels[iy[cy, cx], ix[cy, cx]])
-    return ndimage.distance_transform_edt(labels != lab) * res <= inscribed_m + res
+    return distance_below(labels != lab, res, inscribed_m + 2 * res) <= inscribed_m + res
 
 
 @nb.njit(cache=True, nogil=True)
-def _count(data: np.ndarray, iy: np.ndarray, ix: np.ndarray) -> tuple[int, int]:
+def _count(
+    data: np.ndarray,
+    iy: np.ndarray,
+    ix: np.ndarray,
+    weight: np.ndarray,
+    row_start: np.ndarray,
+    x0: int,
+    y0: int,
+    x1: int,
+    y1: int,
+) -> tuple[int, int]:
     free = 0
     known = 0
-    for k in range(iy.shape[0]):
-        v = data[iy[k], ix[k]]
-        if v != -1:
-            known += 1
-            if v == 0:
-                free += 1
+    for r in range(max(y0, 0), min(y1, row_start.shape[0] - 1)):
+        a = row_start[r]
+        b = row_start[r + 1]
+        if a == b:
+            continue
+        lo = a + np.searchsorted(ix[a:b], x0)
+        hi = a + np.searchsorted(ix[a:b], x1)
+        for k in range(lo, hi):
+            v = data[iy[k], ix[k]]
+            if v != -1:
+                wk = weight[k] if weight.shape[0] > 1 else weight[0]
+                known += wk
+                if v == 0:
+                    free += wk
     return free, known

@@ -60,21 +60,24 @@ def truth_on_grid(truth: GridMap, grid: GridMap, start: Pose2) -> np.ndarray:
     """
     k = max(1, int(np.ceil(grid.resolution / truth.resolution - 1e-9)))
     offs = (np.arange(k) + 0.5) / k
-    h, w = grid.height, grid.width
-    iy, ix = np.mgrid[0:h, 0:w]
-    solid_any = np.zeros((h, w), dtype=bool)
+    w = grid.width
+    out = np.empty(grid.data.shape, dtype=np.int8)
     c, s = np.cos(start.yaw), np.sin(start.yaw)
-    for oy in offs:
-        for ox in offs:
-            mx, my = grid.grid_to_world(ix + ox, iy + oy)
-            wx = start.x + c * mx - s * my
-            wy = start.y + s * mx + c * my
-            cx, cy = truth.world_to_cell(wx, wy)
-            ok = truth.in_bounds(cx, cy)
-            vals = np.full((h, w), CellState.OCCUPIED, dtype=np.int8)
-            vals[ok] = truth.data[cy[ok], cx[ok]]
-            solid_any |= vals != CellState.FREE
-    return np.where(solid_any, CellState.OCCUPIED, CellState.FREE).astype(np.int8)
+    for r0, r1 in grid.row_blocks(1 << 18):  # blocks of rows: bounded memory on a big map
+        iy, ix = np.mgrid[r0:r1, 0:w]
+        solid_any = np.zeros(iy.shape, dtype=bool)
+        for oy in offs:
+            for ox in offs:
+                mx, my = grid.grid_to_world(ix + ox, iy + oy)
+                wx = start.x + c * mx - s * my
+                wy = start.y + s * mx + c * my
+                cx, cy = truth.world_to_cell(wx, wy)
+                ok = truth.in_bounds(cx, cy)
+                vals = np.full(iy.shape, CellState.OCCUPIED, dtype=np.int8)
+                vals[ok] = truth.data[cy[ok], cx[ok]]
+                solid_any |= vals != CellState.FREE
+        out[r0:r1] = np.where(solid_any, CellState.OCCUPIED, CellState.FREE)
+    return out
 
 
 @dataclass(frozen=True)

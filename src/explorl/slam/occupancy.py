@@ -40,7 +40,9 @@ def _integrate(
     l_max: float,
     hit_offset: float,
     hit_weight: float,
+    box: np.ndarray,
 ) -> int:
+    """Returns the next stamp; ``box`` (ix0, iy0, ix1, iy1, half-open) grows to every touched cell."""
     h, w = logodds.shape
     n_scans = poses.shape[0]
     n_beams = angles.shape[0]
@@ -88,6 +90,14 @@ def _integrate(
                     n_pass[iy, ix] = 0
                     touched[n_touched] = iy * w + ix
                     n_touched += 1
+                    if ix < box[0]:
+                        box[0] = ix
+                    if iy < box[1]:
+                        box[1] = iy
+                    if ix >= box[2]:
+                        box[2] = ix + 1
+                    if iy >= box[3]:
+                        box[3] = iy + 1
                 if last and is_hit:
                     n_hit[iy, ix] += 1
                 else:
@@ -113,10 +123,18 @@ def _integrate(
 
 
 @nb.njit(cache=True, nogil=True)
-def _classify(logodds: np.ndarray, occ_above: float, free_below: float, out: np.ndarray) -> None:
-    h, w = logodds.shape
-    for iy in range(h):
-        for ix in range(w):
+def _classify(
+    logodds: np.ndarray,
+    occ_above: float,
+    free_below: float,
+    out: np.ndarray,
+    x0: int,
+    y0: int,
+    x1: int,
+    y1: int,
+) -> None:
+    for iy in range(y0, y1):
+        for ix in range(x0, x1):
             v = logodds[iy, ix]
             if v > occ_above:
                 out[iy, ix] = 100
@@ -137,20 +155,35 @@ class OccupancyGrid:
         self.origin = (math.floor(x0 / res) * res, math.floor(y0 / res) * res)
         self.width = max(1, math.ceil((x1 - self.origin[0]) / res))
         self.height = max(1, math.ceil((y1 - self.origin[1]) / res))
+        # zero-filled (calloc'd) arrays stay unresident until a scan touches them: the memory follows the
+        # rows the robot has seen, not the map's bounding box
         self.logodds = np.zeros((self.height, self.width), dtype=np.float64)
-        self._stamp = np.full((self.height, self.width), -1, dtype=np.int64)
+        self._stamp = np.zeros((self.height, self.width), dtype=np.int64)
         self._n_hit = np.zeros((self.height, self.width), dtype=np.int32)
         self._n_pass = np.zeros((self.height, self.width), dtype=np.int32)
-        self._next_stamp = 0
+        self._next_stamp = 1
+        """scan stamps only grow (0 = never touched), so a reset needs no fill"""
+        self._box = _empty_box()
+        """cells touched since the last reset: every cell outside is unknown"""
+        self._dirty = _empty_box()
+        """cells whose class may have changed since the cached map was classified"""
         self.version = 0
         self._cache: GridMap | None = None
         self._cache_version = -1
 
     def reset(self) -> None:
-        self.logodds.fill(0.0)
-        self._stamp.fill(-1)
-        self._next_stamp = 0
+        x0, y0, x1, y1 = (int(v) for v in self._box)
+        if x1 > x0 and y1 > y0:
+            self.logodds[y0:y1, x0:x1] = 0.0
+        _grow(self._dirty, self._box)
+        self._box = _empty_box()
         self.version += 1
+
+    @property
+    def known_box(self) -> tuple[int, int, int, int]:
+        """(ix0, iy0, ix1, iy1), half-open: every cell outside is unknown (empty when x1 <= x0)."""
+        x0, y0, x1, y1 = (int(v) for v in self._box)
+        return x0, y0, x1, y1
 
     def integrate(self, poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray, hits: np.ndarray) -> None:
         """Integrate scans: ``poses`` [K, 3] (map frame), ``ranges``/``hits`` [K, B], ``angles`` [B]."""
@@ -177,18 +210,48 @@ class OccupancyGrid:
             c.log_odds_max,
             c.hit_offset_m,
             c.hit_weight,
+            self._box,
         )
+        _grow(self._dirty, self._box)
         self.version += 1
 
     def to_gridmap(self) -> GridMap:
         """The map as ROS cell values (-1 unknown, 0 free, 100 occupied); cached until the next update."""
         if self._cache is None or self._cache_version != self.version:
-            out = np.empty((self.height, self.width), dtype=np.int8)
-            _classify(self.logodds, self.config.occupied_above, self.config.free_below, out)
-            self._cache = GridMap(out, self.resolution, (self.origin[0], self.origin[1], 0.0))
+            # a new array (maps handed out earlier stay as they were), reclassified where scans or a
+            # reset touched it since
+            if self._cache is None:
+                out = np.full((self.height, self.width), CellState.UNKNOWN, dtype=np.int8)
+            else:
+                out = self._cache.data.copy()
+            x0, y0, x1, y1 = (int(v) for v in self._dirty)
+            if x1 > x0 and y1 > y0:
+                _classify(
+                    self.logodds, self.config.occupied_above, self.config.free_below, out, x0, y0, x1, y1
+                )
+            self._dirty = _empty_box()
+            origin = (self.origin[0], self.origin[1], 0.0)
+            self._cache = GridMap(out, self.resolution, origin, known_box=self.known_box)
             self._cache_version = self.version
         return self._cache
 
     def known_area_m2(self) -> float:
         g = self.to_gridmap()
-        return float(np.count_nonzero(g.data != CellState.UNKNOWN)) * self.resolution**2
+        x0, y0, x1, y1 = self.known_box
+        if x1 <= x0 or y1 <= y0:
+            return 0.0
+        return float(np.count_nonzero(g.data[y0:y1, x0:x1] != CellState.UNKNOWN)) * self.resolution**2
+
+
+def _empty_box() -> np.ndarray:
+    """An empty (ix0, iy0, ix1, iy1) box that any cell grows."""
+    big = np.iinfo(np.int64).max
+    return np.array([big, big, -1, -1], dtype=np.int64)
+
+
+def _grow(box: np.ndarray, other: np.ndarray) -> None:
+    """``box`` grows (in place) to hold ``other``."""
+    if other[2] <= other[0] or other[3] <= other[1]:
+        return
+    box[0], box[1] = min(box[0], other[0]), min(box[1], other[1])
+    box[2], box[3] = max(box[2], other[2]), max(box[3], other[3])

@@ -75,7 +75,7 @@ def _cspace_connected(layout: Layout, radius: float, resolution: float) -> bool:
     free = grid.data == CellState.FREE
     if ndimage.label(free)[1] != 1:
         return False
-    cspace = grid.clearance_m() >= radius
+    cspace = grid.clearance_m(cap_m=radius + resolution) >= radius  # exact: values below the cap are
     labels, n = ndimage.label(cspace)
     ix, iy = grid.world_to_cell(layout.spawn.x, layout.spawn.y)
     if n == 0 or labels[int(iy), int(ix)] == 0:

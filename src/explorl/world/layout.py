@@ -68,15 +68,20 @@ def rasterise(layout: Layout, resolution: float = 0.05) -> GridMap:
     """Ground-truth occupancy grid of a layout (0 free, 100 solid)."""
     width, height, origin = layout_grid_frame(layout, resolution)
     grid = GridMap.filled(width, height, resolution, origin, CellState.OCCUPIED)
-    x, y = grid.cell_centres()
-    free = union_mask(layout.floor, x, y)
-    free &= ~union_mask(layout.walls, x, y)
-    free &= ~union_mask(tuple(item.shape for item in layout.obstacles), x, y)
-    grid.data[free] = CellState.FREE
+    items = tuple(item.shape for item in layout.obstacles)
+    for r0, r1 in grid.row_blocks():  # in blocks of rows: the coordinates of a big map's cells are GBs
+        x, y = grid.cell_centres((r0, r1))
+        free = union_mask(layout.floor, x, y)
+        free &= ~union_mask(layout.walls, x, y)
+        free &= ~union_mask(items, x, y)
+        grid.data[r0:r1][free] = CellState.FREE
     return grid
 
 
 def low_texture_mask(layout: Layout, grid: GridMap) -> np.ndarray:
     """Cells of ``grid`` inside the layout's low-texture regions [H, W] bool."""
-    x, y = grid.cell_centres()
-    return union_mask(layout.low_texture, x, y)
+    out = np.zeros(grid.data.shape, dtype=bool)
+    for r0, r1 in grid.row_blocks():
+        x, y = grid.cell_centres((r0, r1))
+        out[r0:r1] = union_mask(layout.low_texture, x, y)
+    return out

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 from scipy import ndimage
 
@@ -30,6 +31,7 @@ class World:
     """where the world came from (builtin name, generator spec or file path)"""
     start_source: str = "world"
     """'world' (a layout's spawn), 'default' (:func:`default_start` of a map file) or 'given'"""
+    _clearance_tiles: dict[tuple[int, int], np.ndarray] = field(default_factory=dict, repr=False)
 
     @cached_property
     def solid(self) -> np.ndarray:
@@ -42,9 +44,24 @@ class World:
         return self.truth.clearance_m()
 
     def clearance_at(self, x: float, y: float) -> float:
-        """Clearance of the cell holding (x, y) [m]; 0 outside the map."""
+        """Clearance of the cell holding (x, y) [m], as :attr:`clearance` up to ``CLEARANCE_CAP_M``
+        (more reads as the cap); 0 outside the map. Computed per tile of the truth on first use (the
+        robot's collision test), so a big world does not hold a float per cell of the whole map."""
         cell = self.truth.cell_index(x, y)
-        return 0.0 if cell is None else float(self.clearance[cell[1], cell[0]])
+        if cell is None:
+            return 0.0
+        ix, iy = cell
+        key = (ix // CLEARANCE_TILE, iy // CLEARANCE_TILE)
+        tile = self._clearance_tiles.get(key)
+        if tile is None:
+            if not self._has_solid:  # no solid cell anywhere: scipy's EDT of it, as :attr:`clearance`
+                return float(min(self.clearance[iy, ix], CLEARANCE_CAP_M))
+            tile = self._clearance_tiles[key] = _clearance_tile(self.truth, *key)
+        return float(tile[iy - key[1] * CLEARANCE_TILE, ix - key[0] * CLEARANCE_TILE])
+
+    @cached_property
+    def _has_solid(self) -> bool:
+        return bool((self.truth.data != CellState.FREE).any())
 
     def reachable_free(self, robot_radius_m: float = 0.0) -> np.ndarray:
         """Free cells connected to the spawn (4-connectivity) through cells with clearance >= radius.
@@ -53,12 +70,10 @@ class World:
         gives the robot's configuration space.
         """
         ok = self.clearance >= robot_radius_m if robot_radius_m > 0 else self.truth.data == CellState.FREE
-        labels, _ = ndimage.label(ok)
-        ix, iy = self.truth.world_to_cell(self.spawn.x, self.spawn.y)
-        lab = labels[int(iy), int(ix)] if bool(self.truth.in_bounds(ix, iy)) else 0
-        if lab == 0:
+        cell = self.truth.cell_index(self.spawn.x, self.spawn.y)
+        if cell is None:
             return np.zeros_like(ok)
-        return labels == lab
+        return flood_fill(ok, cell[0], cell[1])
 
     def free_area_m2(self) -> float:
         return self.truth.free_area_m2()
@@ -74,6 +89,75 @@ class World:
         w = replace(self, spawn=pose, start_source="given")
         check_start(w, pose)
         return w
+
+
+@nb.njit(cache=True, nogil=True)
+def _fill(ok: np.ndarray, sx: int, sy: int, out: np.ndarray) -> None:
+    h, w = ok.shape
+    stack = np.empty(4096, dtype=np.int64)
+    stack[0] = sy * w + sx
+    n = 1
+    while n > 0:
+        n -= 1
+        y = stack[n] // w
+        x = stack[n] - y * w
+        if out[y, x] or not ok[y, x]:
+            continue
+        xl = x
+        while xl > 0 and ok[y, xl - 1] and not out[y, xl - 1]:
+            xl -= 1
+        xr = x
+        while xr < w - 1 and ok[y, xr + 1] and not out[y, xr + 1]:
+            xr += 1
+        for i in range(xl, xr + 1):
+            out[y, i] = True
+        for ny in (y - 1, y + 1):
+            if ny < 0 or ny >= h:
+                continue
+            inside = False
+            for i in range(xl, xr + 1):
+                open_ = ok[ny, i] and not out[ny, i]
+                if open_ and not inside:
+                    if n == stack.shape[0]:
+                        grown = np.empty(2 * n, dtype=np.int64)
+                        grown[:n] = stack
+                        stack = grown
+                    stack[n] = ny * w + i
+                    n += 1
+                inside = open_
+
+
+def flood_fill(ok: np.ndarray, x: int, y: int) -> np.ndarray:
+    """The 4-connected part of ``ok`` holding cell (x, y) (``ndimage.label``'s component of it, in a
+    bool array and a small stack of row spans instead of a label per cell)."""
+    out = np.zeros(ok.shape, dtype=np.bool_)
+    if ok[y, x]:
+        _fill(np.ascontiguousarray(ok, dtype=np.bool_), int(x), int(y), out)
+    return out
+
+
+CLEARANCE_TILE = 128
+"""cells per side of a tile of :meth:`World.clearance_at`"""
+CLEARANCE_CAP_M = 1.0
+""":meth:`World.clearance_at` is exact below this and reads this above it [m] (a tile is computed with
+this much of the truth around it)"""
+
+
+def _clearance_tile(truth: GridMap, tx: int, ty: int) -> np.ndarray:
+    """Clearance [m] of tile (tx, ty) (float64 [T, T], edge tiles smaller), capped at CLEARANCE_CAP_M:
+    the EDT of the tile plus a halo of the cap, so every value below the cap is the whole map's."""
+    t, res = CLEARANCE_TILE, truth.resolution
+    halo = int(np.ceil(CLEARANCE_CAP_M / res)) + 1
+    x0, y0 = tx * t, ty * t
+    x1, y1 = min(x0 + t, truth.width), min(y0 + t, truth.height)
+    wx0, wy0 = max(x0 - halo, 0), max(y0 - halo, 0)
+    wx1, wy1 = min(x1 + halo, truth.width), min(y1 + halo, truth.height)
+    free = truth.data[wy0:wy1, wx0:wx1] == CellState.FREE
+    if free.all():
+        return np.full((y1 - y0, x1 - x0), CLEARANCE_CAP_M)
+    edt = ndimage.distance_transform_edt(free) * res
+    clear = np.where(free, np.maximum(edt - 0.5 * res, 0.0), 0.0)
+    return np.minimum(clear[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0], CLEARANCE_CAP_M)
 
 
 START_MARGIN_M = 0.1

@@ -1,0 +1,219 @@
+"""The decision's work on a window of the map around its known part gives what the whole map gives.
+
+Issue 16's "make the cost local": the costmap, the Dijkstra from the robot, the frontiers, the gains and
+the replans run on :func:`known_window`; the occupancy grid reclassifies only what scans touched; the
+coverage meter reads only the known box; the truth's clearance and the meter's references are built in
+blocks. Each is checked here against the whole-map computation it replaces.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+import explorl.cycle.executor as executor_mod
+import explorl.cycle.policy as policy_mod
+from explorl.core.config import OccupancyConfig
+from explorl.core.types import CellState, Pose2
+from explorl.decision.candidates import FrontierConfig, find_candidates
+from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
+from explorl.navigation.planner import Planner
+from explorl.sim.coverage import CoverageMeter
+from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.slam.occupancy import OccupancyGrid
+from explorl.world.gridmap import GridMap, distance_below, known_window
+from explorl.world.world import CLEARANCE_CAP_M, flood_fill
+
+from ..worlds import two_rooms
+
+
+def _partly_known_map(seed: int = 0) -> GridMap:
+    """A 20 m x 16 m map, unknown but for a 6 m x 5 m explored patch with walls, boxes and an opening,
+    off centre (so the window is much smaller than the map)."""
+    rng = np.random.default_rng(seed)
+    data = np.full((160, 200), CellState.UNKNOWN, dtype=np.int8)
+    patch = np.zeros((50, 60), dtype=np.int8)
+    patch[0, :] = patch[-1, :] = CellState.OCCUPIED
+    patch[:, 0] = CellState.OCCUPIED
+    patch[20:30, 0] = CellState.FREE  # an opening onto the unknown
+    for _ in range(6):
+        y, x = rng.integers(5, 45), rng.integers(5, 55)
+        patch[y : y + 3, x : x + 4] = CellState.OCCUPIED
+    patch[:, 45:] = CellState.UNKNOWN  # the patch's right part is not seen yet
+    data[30:80, 20:80] = patch
+    return GridMap(data, 0.1, (-3.0, -4.0, 0.0))
+
+
+def test_a_window_converts_coordinates_bitwise_as_its_map() -> None:
+    g = _partly_known_map()
+    win = g.window(13, 21, 101, 97)
+    ix, iy = np.meshgrid(np.arange(win.width), np.arange(win.height))
+    wx, wy = win.cell_to_world(ix, iy)
+    fx, fy = g.cell_to_world(ix + 13, iy + 21)
+    assert np.array_equal(wx, fx) and np.array_equal(wy, fy)
+    cx, cy = win.world_to_cell(fx, fy)
+    assert np.array_equal(cx, ix) and np.array_equal(cy, iy)
+    assert np.array_equal(win.data, g.data[21:97, 13:101])
+    assert win.cell_index(float(fx[5, 7]), float(fy[5, 7])) == (7, 5)
+    x0, _, _, y1 = g.bounds()
+    assert win.bounds()[0] > x0 and win.bounds()[3] < y1
+
+
+def test_known_window_holds_the_known_cells_the_points_and_the_margin() -> None:
+    g = _partly_known_map()
+    assert g.known_bounds() == (20, 30, 65, 80)
+    robot = np.array([[5.0, 7.0]])  # off the known patch: the window must still hold it
+    win = known_window(g, 1.0, robot)
+    assert win.offset == (20 - 12, 30 - 12)  # a 1 m margin plus two cells of slack
+    assert win.cell_index(5.0, 7.0) is not None
+    known = np.count_nonzero(g.data != CellState.UNKNOWN)
+    assert np.count_nonzero(win.data != CellState.UNKNOWN) == known
+    assert win.height * win.width < 0.35 * g.height * g.width
+
+
+def _decide(grid: GridMap, pose: Pose2, obstacles: np.ndarray) -> tuple[np.ndarray, list, Planner]:
+    costmap = build_costmap(grid, obstacles, CostmapConfig())
+    planner = Planner(costmap)
+    assert planner.from_robot(pose.x, pose.y)
+    cset = find_candidates(grid, pose, costmap, planner, "components", FrontierConfig())
+    return costmap.cost, cset.candidates, planner
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_candidates_paths_and_costs_on_the_window_equal_the_whole_maps(seed: int) -> None:
+    g = _partly_known_map(seed)
+    pose = Pose2(-0.5, 1.0, 0.0)
+    lidar = np.array([[-0.2, 0.1], [0.3, 1.9]])
+    f = FrontierConfig()
+    win = known_window(g, window_margin_m(CostmapConfig(), max(f.gain_radius_m, f.novelty_radius_m)),
+                       np.vstack([[pose.x, pose.y], lidar]))  # fmt: skip
+    assert win is not g
+    full_cost, full, full_planner = _decide(g, pose, lidar)
+    win_cost, part, win_planner = _decide(win, pose, lidar)
+    ox, oy = win.offset
+    assert np.array_equal(win_cost, full_cost[oy : oy + win.height, ox : ox + win.width])
+    assert len(full) == len(part) > 0
+    for a, b in zip(full, part, strict=True):
+        assert np.array_equal(a.centroid, b.centroid) and np.array_equal(a.goal, b.goal)
+        assert a.gain == b.gain and a.novelty == b.novelty and a.size == b.size
+        assert np.array_equal(a.path, b.path) and a.path_length == b.path_length
+    # every cell's distance inside the window is the whole map's (no path gains by leaving it)
+    inside = full_planner.dist[oy : oy + win.height, ox : ox + win.width]
+    assert np.array_equal(win_planner.dist, inside)
+    # and A* replans agree too
+    goal = (float(full[-1].goal[0]), float(full[-1].goal[1]))
+    p_full = Planner(build_costmap(g, lidar)).plan((pose.x, pose.y), goal)
+    p_win = Planner(build_costmap(win, lidar)).plan((pose.x, pose.y), goal)
+    assert p_full is not None and p_win is not None and np.array_equal(p_full, p_win)
+
+
+def test_an_episode_on_windows_equals_the_episode_on_the_whole_map(monkeypatch: pytest.MonkeyPatch) -> None:
+    world = two_rooms()
+    cfg = EpisodeConfig(world="two_rooms", budget_s=120.0, candidates="components")
+    cut = []
+
+    def counted(grid: GridMap, margin_m: float, points: np.ndarray | None = None) -> GridMap:
+        win = known_window(grid, margin_m, points)
+        cut.append(win.data.size / grid.data.size)
+        return win
+
+    monkeypatch.setattr(policy_mod, "known_window", counted)
+    monkeypatch.setattr(executor_mod, "known_window", counted)
+    windowed = run_episode(cfg, world=world)
+    assert min(cut) < 0.6  # the decisions did run on windows
+    whole = lambda grid, margin_m, points=None: grid  # noqa: E731
+    monkeypatch.setattr(policy_mod, "known_window", whole)
+    monkeypatch.setattr(executor_mod, "known_window", whole)
+    full = run_episode(cfg, world=two_rooms())
+    a, b = windowed.metrics, full.metrics
+    assert a.decisions == b.decisions > 3
+    assert (a.exploration_time, a.coverage_free, a.path_length) == (
+        b.exploration_time,
+        b.coverage_free,
+        b.path_length,
+    )
+    assert np.array_equal(windowed.true_trajectory, full.true_trajectory)
+
+
+def _classify_all(occ: OccupancyGrid) -> np.ndarray:
+    c = occ.config
+    out = np.full(occ.logodds.shape, CellState.UNKNOWN, dtype=np.int8)
+    out[occ.logodds > c.occupied_above] = CellState.OCCUPIED
+    out[occ.logodds < c.free_below] = CellState.FREE
+    return out
+
+
+def test_the_occupancy_grid_reclassifies_only_what_changed_and_knows_its_box() -> None:
+    rng = np.random.default_rng(3)
+    occ = OccupancyGrid((-20.0, -20.0, 20.0, 20.0), OccupancyConfig())
+    angles = np.linspace(-0.8, 0.8, 64)
+    maps = []
+    for k in range(12):
+        if k == 7:
+            occ.reset()  # a rebuild: the map starts again from fewer scans
+        pose = np.array([[rng.uniform(-5, 5), rng.uniform(-5, 5), rng.uniform(-3, 3)]])
+        ranges = rng.uniform(0.5, 4.0, (1, 64))
+        occ.integrate(pose, angles, ranges, rng.random((1, 64)) < 0.7)
+        g = occ.to_gridmap()
+        maps.append(g)
+        assert np.array_equal(g.data, _classify_all(occ))
+        known = g.data != CellState.UNKNOWN
+        x0, y0, x1, y1 = occ.known_box
+        assert not known[:y0].any() and not known[y1:].any()
+        assert not known[:, :x0].any() and not known[:, x1:].any()
+        assert occ.known_area_m2() == pytest.approx(np.count_nonzero(known) * 0.01)
+        assert g.known_bounds() is not None
+    # a map handed out earlier keeps its cells
+    assert not np.array_equal(maps[3].data, maps[-1].data)
+
+
+def test_the_coverage_meter_counts_as_a_whole_map_count() -> None:
+    world = two_rooms()
+    res = run_episode(EpisodeConfig(world="two_rooms", budget_s=40.0), world=world)
+    grid = res.grid
+    meter = CoverageMeter(world, GridMap.filled(grid.width, grid.height, grid.resolution, grid.origin))
+    # brute force: every reference cell of the whole map
+    free_ref, known_ref = meter._free_ref, meter._known_ref
+    data = grid.data
+    free = np.count_nonzero(data[free_ref.iy, free_ref.ix] == CellState.FREE) / meter.n_reference
+    known = known_ref.weight[data[known_ref.iy, known_ref.ix] != CellState.UNKNOWN].sum() / meter.n_reachable
+    got = meter.measure(grid)
+    assert got == (free, known)
+    assert 0.2 < got[0] < 1.0
+    # the references are those of the per-truth-cell construction
+    reach = world.reachable_free(0.0)
+    assert known_ref.weight.sum() <= np.count_nonzero(reach) == meter.n_reachable
+
+
+def test_distances_below_a_cap_are_the_whole_arrays() -> None:
+    rng = np.random.default_rng(1)
+    mask = ndimage.binary_dilation(rng.random((300, 170)) < 0.002, iterations=2) == 0
+    full = ndimage.distance_transform_edt(mask) * 0.05
+    capped = distance_below(mask, 0.05, 0.6, cells=4000)  # blocks of ~23 rows
+    below = full < 0.6
+    assert np.array_equal(capped[below], full[below])
+    assert (capped[~below] == 0.6).all()
+
+
+def test_the_clearance_tiles_are_the_whole_maps_below_the_cap() -> None:
+    world = two_rooms()
+    full = np.minimum(world.truth.clearance_m(), CLEARANCE_CAP_M)
+    capped = world.truth.clearance_m(cap_m=0.3)
+    assert np.array_equal(capped, np.minimum(world.truth.clearance_m(), 0.3))
+    iy, ix = np.nonzero(np.ones_like(full, dtype=bool))
+    pick = np.random.default_rng(0).choice(len(iy), 400, replace=False)
+    x, y = world.truth.cell_to_world(ix[pick], iy[pick])
+    got = np.array([world.clearance_at(float(a), float(b)) for a, b in zip(x, y, strict=True)])
+    assert np.array_equal(got, full[iy[pick], ix[pick]])
+
+
+@pytest.mark.parametrize("density", [0.3, 0.45, 0.6])
+def test_the_flood_fill_is_ndimage_labels_component(density: float) -> None:
+    rng = np.random.default_rng(int(density * 100))
+    ok = rng.random((120, 230)) > density
+    ys, xs = np.nonzero(ok)
+    labels, _ = ndimage.label(ok)
+    for k in range(0, len(ys), len(ys) // 7):
+        assert np.array_equal(flood_fill(ok, int(xs[k]), int(ys[k])), labels == labels[ys[k], xs[k]])
+    assert not flood_fill(ok, *np.argwhere(~ok)[0][::-1]).any()
