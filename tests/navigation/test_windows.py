@@ -217,3 +217,34 @@ def test_the_flood_fill_is_ndimage_labels_component(density: float) -> None:
     for k in range(0, len(ys), len(ys) // 7):
         assert np.array_equal(flood_fill(ok, int(xs[k]), int(ys[k])), labels == labels[ys[k], xs[k]])
     assert not flood_fill(ok, *np.argwhere(~ok)[0][::-1]).any()
+
+
+def test_the_meters_row_updates_equal_a_full_count_through_scans_and_a_rebuild() -> None:
+    from explorl.sim.slam_drive import slam_map_bounds
+
+    world = two_rooms()
+    occ = OccupancyGrid(slam_map_bounds(world, 1.0), OccupancyConfig())
+    incremental = CoverageMeter(world, occ.to_gridmap())
+    rng = np.random.default_rng(5)
+    angles = np.linspace(-0.8, 0.8, 96)
+    last: int | None = None
+    partial = 0
+    for k in range(40):
+        if k == 25:
+            occ.reset()
+        pose = np.array([[rng.uniform(-0.5, 6.5), rng.uniform(-1.5, 1.5), rng.uniform(-3, 3)]])
+        occ.integrate(pose, angles, rng.uniform(0.3, 1.2, (1, 96)), rng.random((1, 96)) < 0.6)
+        if k % 3:
+            continue  # the meter skips versions, as at 1 Hz against 2 Hz scans
+        rows = None if last is None else occ.changed_rows(last)
+        partial += rows is not None and rows[1] - rows[0] < occ.height // 2
+        got = incremental.measure(occ.to_gridmap(), rows)
+        last = occ.version
+        fresh = CoverageMeter(world, occ.to_gridmap())
+        assert got == fresh.measure(occ.to_gridmap())
+    assert got[0] > 0.02 and partial >= 5  # most updates recounted a part of the rows
+    occ2 = OccupancyGrid(slam_map_bounds(world, 1.0), OccupancyConfig())
+    for _ in range(300):
+        occ2.integrate(pose, angles, rng.uniform(0.3, 1.2, (1, 96)), rng.random((1, 96)) < 0.6)
+    assert occ2.changed_rows(0) is None  # older than the log: every row
+    assert occ2.changed_rows(occ2.version) == (0, 0)

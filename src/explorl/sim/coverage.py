@@ -68,26 +68,31 @@ class CoverageMeter:
         self._free_ref = _Cells(fy, fx, None, grid.height)
         del fy, fx, ref
         self.n_reference = max(len(self._free_ref.iy), 1)
+        self._measured = False
         self.beyond_radius_m2 = 0.0
         if inscribed_m is not None:
             near = _within_reach(wholly_free, grid, inscribed_m)
             out = np.count_nonzero(~near[self._free_ref.iy, self._free_ref.ix])
             self.beyond_radius_m2 = float(out) * grid.resolution**2
 
-    def measure(self, grid: GridMap) -> tuple[float, float]:
+    def measure(self, grid: GridMap, rows: tuple[int, int] | None = None) -> tuple[float, float]:
         """(coverage_free, coverage_known) of the estimated map ``grid`` (same frame and shape as at
-        construction)."""
-        box = grid.known_bounds()
-        if box is None:
-            return 0.0, 0.0
-        free, _ = self._free_ref.count(grid.data, box)
-        _, known = self._known_ref.count(grid.data, box)
+        construction). ``rows`` [r0, r1): the only rows whose cells may have changed since the previous
+        call (the occupancy grid's :meth:`~explorl.slam.occupancy.OccupancyGrid.changed_rows`); the
+        others keep their counts. None (and the first call) counts every row."""
+        if rows is None or not self._measured:
+            rows = (0, grid.height)
+        self._measured = True
+        box = grid.known_bounds() or (0, 0, 0, 0)
+        free = self._free_ref.update(grid.data, box, rows)[0]
+        known = self._known_ref.update(grid.data, box, rows)[1]
         return free / self.n_reference, known / self.n_reachable
 
 
 class _Cells:
-    """Weighted map cells sorted row-major, with each row's start: a count reads only the cells inside
-    the map's known box (every cell outside it is unknown), so it costs what the known part holds."""
+    """Weighted map cells sorted row-major, with each row's start and each row's (free, known) count: an
+    update recounts only the rows it is told changed, and in them only the columns of the map's known
+    box (every cell outside it is unknown), so it costs what changed, not what the map holds."""
 
     def __init__(self, iy: np.ndarray, ix: np.ndarray, weight: np.ndarray | None, height: int) -> None:
         """``iy``, ``ix`` sorted row-major (as ``np.nonzero`` gives them); ``weight`` None: 1 each."""
@@ -97,11 +102,18 @@ class _Cells:
         if weight is not None:
             self.weight[:] = weight
         self.row_start = np.searchsorted(self.iy, np.arange(height + 1)).astype(np.int64)
+        self.row_counts = np.zeros((height, 2), dtype=np.int64)
+        """(free, known) weight of each row's cells at the last update"""
+        self.totals = np.zeros(2, dtype=np.int64)
 
-    def count(self, data: np.ndarray, box: tuple[int, int, int, int]) -> tuple[int, int]:
-        """(free, known) weights of the cells in ``box`` (ix0, iy0, ix1, iy1)."""
+    def update(self, data: np.ndarray, box: tuple[int, int, int, int], rows: tuple[int, int]) -> np.ndarray:
+        """Recount rows [r0, r1) of ``data`` within the known ``box`` (ix0, iy0, ix1, iy1); the (free,
+        known) totals of every row."""
         x0, y0, x1, y1 = box
-        return _count(data, self.iy, self.ix, self.weight, self.row_start, x0, y0, x1, y1)
+        r0, r1 = max(rows[0], 0), min(rows[1], len(self.row_counts))
+        _recount(data, self.iy, self.ix, self.weight, self.row_start, x0, y0, x1, y1, r0, r1,
+                 self.row_counts, self.totals)  # fmt: skip
+        return self.totals
 
 
 def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.ndarray:
@@ -123,7 +135,7 @@ def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.nda
 
 
 @nb.njit(cache=True, nogil=True)
-def _count(
+def _recount(
     data: np.ndarray,
     iy: np.ndarray,
     ix: np.ndarray,
@@ -133,21 +145,27 @@ def _count(
     y0: int,
     x1: int,
     y1: int,
-) -> tuple[int, int]:
-    free = 0
-    known = 0
-    for r in range(max(y0, 0), min(y1, row_start.shape[0] - 1)):
+    r0: int,
+    r1: int,
+    row_counts: np.ndarray,
+    totals: np.ndarray,
+) -> None:
+    for r in range(r0, r1):
+        free = 0
+        known = 0
         a = row_start[r]
         b = row_start[r + 1]
-        if a == b:
-            continue
-        lo = a + np.searchsorted(ix[a:b], x0)
-        hi = a + np.searchsorted(ix[a:b], x1)
-        for k in range(lo, hi):
-            v = data[iy[k], ix[k]]
-            if v != -1:
-                wk = weight[k] if weight.shape[0] > 1 else weight[0]
-                known += wk
-                if v == 0:
-                    free += wk
-    return free, known
+        if y0 <= r < y1 and a < b and x0 < x1:
+            lo = a + np.searchsorted(ix[a:b], x0)
+            hi = a + np.searchsorted(ix[a:b], x1)
+            for k in range(lo, hi):
+                v = data[iy[k], ix[k]]
+                if v != -1:
+                    wk = weight[k] if weight.shape[0] > 1 else weight[0]
+                    known += wk
+                    if v == 0:
+                        free += wk
+        totals[0] += free - row_counts[r, 0]
+        totals[1] += known - row_counts[r, 1]
+        row_counts[r, 0] = free
+        row_counts[r, 1] = known

@@ -85,10 +85,14 @@ class TraceLog:
         self.last_cset: CandidateSet | None = None
         self._next_k = 1
         self._next_frame_t = 0.0
+        self._measured_version: int | None = None
 
     def record(self, plant: Plant) -> None:
         t0 = time.perf_counter()
-        free, known = self.meter.measure(plant.slam.occupancy.to_gridmap())
+        occ = plant.slam.occupancy
+        rows = None if self._measured_version is None else occ.changed_rows(self._measured_version)
+        free, known = self.meter.measure(occ.to_gridmap(), rows)
+        self._measured_version = occ.version
         self.t.append(plant.t)
         self.free.append(free)
         self.known.append(known)

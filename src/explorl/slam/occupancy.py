@@ -168,6 +168,8 @@ class OccupancyGrid:
         self._dirty = _empty_box()
         """cells whose class may have changed since the cached map was classified"""
         self.version = 0
+        self._changes: list[tuple[int, int, int]] = []
+        """(version, iy0, iy1) of the last ``CHANGE_LOG`` changes: the rows each touched"""
         self._cache: GridMap | None = None
         self._cache_version = -1
 
@@ -176,8 +178,25 @@ class OccupancyGrid:
         if x1 > x0 and y1 > y0:
             self.logodds[y0:y1, x0:x1] = 0.0
         _grow(self._dirty, self._box)
-        self._box = _empty_box()
         self.version += 1
+        self._log_change(self._box)
+        self._box = _empty_box()
+
+    def _log_change(self, box: np.ndarray) -> None:
+        self._changes.append((self.version, int(box[1]), int(box[3])))
+        if len(self._changes) > CHANGE_LOG:
+            del self._changes[0]
+
+    def changed_rows(self, since_version: int) -> tuple[int, int] | None:
+        """[r0, r1): the rows whose cells may have changed since the map of ``since_version``; None
+        when that is further back than the log goes (every row may have)."""
+        if self._changes and self._changes[0][0] > since_version + 1:
+            return None
+        r0, r1 = self.height, 0
+        for version, y0, y1 in self._changes:
+            if version > since_version and y1 > y0:
+                r0, r1 = min(r0, y0), max(r1, y1)
+        return (r0, r1) if r1 > r0 else (0, 0)
 
     @property
     def known_box(self) -> tuple[int, int, int, int]:
@@ -191,6 +210,7 @@ class OccupancyGrid:
         poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=np.float64)
         if len(poses) == 0:
             return
+        touched = _empty_box()
         self._next_stamp = _integrate(
             self.logodds,
             self._stamp,
@@ -210,10 +230,12 @@ class OccupancyGrid:
             c.log_odds_max,
             c.hit_offset_m,
             c.hit_weight,
-            self._box,
+            touched,
         )
-        _grow(self._dirty, self._box)
+        _grow(self._box, touched)
+        _grow(self._dirty, touched)
         self.version += 1
+        self._log_change(touched)
 
     def to_gridmap(self) -> GridMap:
         """The map as ROS cell values (-1 unknown, 0 free, 100 occupied); cached until the next update."""
@@ -241,6 +263,10 @@ class OccupancyGrid:
         if x1 <= x0 or y1 <= y0:
             return 0.0
         return float(np.count_nonzero(g.data[y0:y1, x0:x1] != CellState.UNKNOWN)) * self.resolution**2
+
+
+CHANGE_LOG = 256
+"""changes :meth:`OccupancyGrid.changed_rows` can look back over"""
 
 
 def _empty_box() -> np.ndarray:
