@@ -194,6 +194,7 @@ def test_distances_below_a_cap_are_the_whole_arrays() -> None:
     below = full < 0.6
     assert np.array_equal(capped[below], full[below])
     assert (capped[~below] == 0.6).all()
+    assert np.array_equal(distance_below(mask, 0.05, 0.6, cells=4000, above=0.35), full > 0.35)
 
 
 def test_the_clearance_tiles_are_the_whole_maps_below_the_cap() -> None:

@@ -50,3 +50,50 @@ def test_house_has_rooms_and_furniture():
     layout = generate("house", 2)
     assert len(layout.walls) >= 4
     assert any("table" in it.name or "piece" in it.name for it in layout.obstacles)
+
+
+def _cspace_connected_by_labels(layout, radius: float, resolution: float) -> bool:
+    """The check as it was: a label per cell over the whole raster (the reference)."""
+    import numpy as np
+    from scipy import ndimage
+
+    from explorl.core.types import CellState
+    from explorl.world.layout import rasterise
+
+    grid = rasterise(layout, resolution)
+    if ndimage.label(grid.data == CellState.FREE)[1] != 1:
+        return False
+    labels, n = ndimage.label(grid.clearance_m() >= radius)
+    ix, iy = grid.world_to_cell(layout.spawn.x, layout.spawn.y)
+    if n == 0 or labels[int(iy), int(ix)] == 0:
+        return False
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] * resolution**2
+    sizes[int(labels[int(iy), int(ix)]) - 1] = 0.0
+    return not (n > 1 and sizes.max() > 0.05)
+
+
+def test_the_bounded_memory_connectivity_check_agrees_with_labels() -> None:
+    from explorl.core.types import Pose2
+    from explorl.world.generators import _cspace_connected
+    from explorl.world.layout import Item, Layout
+    from explorl.world.shapes import Rect
+
+    room = (Rect(-1.0, -1.0, 3.0, 2.0),)
+    cases = {
+        "one room": Layout("a", room, spawn=Pose2(0.0, 0.0, 0.0)),
+        "two free regions": Layout("b", (*room, Rect(5.0, 0.0, 6.0, 1.0)), spawn=Pose2(0.0, 0.0, 0.0)),
+        "a pocket behind a gap narrower than the robot": Layout(
+            "c",
+            room,
+            walls=(Rect(1.5, -1.0, 1.6, 0.9), Rect(1.5, 1.1, 1.6, 2.0)),
+            spawn=Pose2(0.0, 0.0, 0.0),
+        ),
+        "a crumb of cspace in a corner": Layout(
+            "d", room, obstacles=(Item("box", Rect(2.4, 1.4, 2.7, 1.8)),), spawn=Pose2(0.0, 0.0, 0.0)
+        ),
+        "spawn in the inflation": Layout("e", room, spawn=Pose2(-0.95, 0.0, 0.0)),
+    }
+    got = {k: _cspace_connected(v, 0.15, 0.05) for k, v in cases.items()}
+    assert got == {k: _cspace_connected_by_labels(v, 0.15, 0.05) for k, v in cases.items()}
+    assert got["one room"] and not got["two free regions"] and not got["spawn in the inflation"]
+    assert not got["a pocket behind a gap narrower than the robot"]

@@ -20,6 +20,7 @@ import numba as nb
 import numpy as np
 from scipy import ndimage
 
+from explorl.core.memory import trim
 from explorl.core.types import CellState, compose_poses
 from explorl.slam.metrics import truth_on_grid
 from explorl.world.gridmap import GridMap, distance_below
@@ -45,10 +46,12 @@ class CoverageMeter:
             mxy = compose_poses(inv, np.column_stack([wx, wy, np.zeros_like(wx)]))
             cix, ciy = grid.world_to_cell(mxy[:, 0], mxy[:, 1])
             cin = grid.in_bounds(cix, ciy)
-            weights += np.bincount(ciy[cin] * grid.width + cix[cin], minlength=weights.size)
+            cells, counts = np.unique(ciy[cin] * grid.width + cix[cin], return_counts=True)
+            weights[cells] += counts.astype(np.int32)
         flat = np.flatnonzero(weights)
         self._known_ref = _Cells(flat // grid.width, flat % grid.width, weights[flat], grid.height)
-        del weights
+        del weights, flat
+        trim()
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
         wholly_free = truth_on_grid(world.truth, grid, world.spawn) == CellState.FREE
         ref = ndimage.binary_erosion(wholly_free, np.ones((3, 3), bool))
@@ -67,7 +70,7 @@ class CoverageMeter:
         fy, fx = np.nonzero(ref)  # row-major
         self._free_ref = _Cells(fy, fx, None, grid.height)
         del fy, fx, ref
-        self.n_reference = max(len(self._free_ref.iy), 1)
+        self.n_reference = max(len(self._free_ref.ix), 1)
         self._measured = False
         self.beyond_radius_m2 = 0.0
         if inscribed_m is not None:
@@ -96,23 +99,28 @@ class _Cells:
 
     def __init__(self, iy: np.ndarray, ix: np.ndarray, weight: np.ndarray | None, height: int) -> None:
         """``iy``, ``ix`` sorted row-major (as ``np.nonzero`` gives them); ``weight`` None: 1 each."""
-        self.iy = np.ascontiguousarray(iy, dtype=np.int32)
         self.ix = np.ascontiguousarray(ix, dtype=np.int32)
         self.weight = np.ones(1 if weight is None else len(weight), dtype=np.int32)
         if weight is not None:
             self.weight[:] = weight
-        self.row_start = np.searchsorted(self.iy, np.arange(height + 1)).astype(np.int64)
+        self.row_start = np.searchsorted(iy, np.arange(height + 1)).astype(np.int64)
         self.row_counts = np.zeros((height, 2), dtype=np.int64)
         """(free, known) weight of each row's cells at the last update"""
         self.totals = np.zeros(2, dtype=np.int64)
+
+    @property
+    def iy(self) -> np.ndarray:
+        """Each cell's row (the rows are implied by ``row_start``; built on request)."""
+        return np.repeat(np.arange(len(self.row_start) - 1, dtype=np.int32), np.diff(self.row_start))
 
     def update(self, data: np.ndarray, box: tuple[int, int, int, int], rows: tuple[int, int]) -> np.ndarray:
         """Recount rows [r0, r1) of ``data`` within the known ``box`` (ix0, iy0, ix1, iy1); the (free,
         known) totals of every row."""
         x0, y0, x1, y1 = box
         r0, r1 = max(rows[0], 0), min(rows[1], len(self.row_counts))
-        _recount(data, self.iy, self.ix, self.weight, self.row_start, x0, y0, x1, y1, r0, r1,
-                 self.row_counts, self.totals)  # fmt: skip
+        _recount(
+            data, self.ix, self.weight, self.row_start, x0, y0, x1, y1, r0, r1, self.row_counts, self.totals
+        )
         return self.totals
 
 
@@ -121,7 +129,7 @@ def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.nda
     farther than ``inscribed_m`` from any other cell, the planner's rule) connected to the start (the
     map frame's origin), widened by the inscribed radius and a cell (what the body covers)."""
     res = grid.resolution
-    cspace = distance_below(free, res, inscribed_m + res) > inscribed_m  # exact: the cap lies above
+    cspace = distance_below(free, res, inscribed_m + res, above=inscribed_m)  # exact: the cap lies above
     labels, n = ndimage.label(cspace)
     if n == 0:
         return np.zeros_like(free)
@@ -131,13 +139,12 @@ def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.nda
         _, (iy, ix) = ndimage.distance_transform_edt(~cspace, return_indices=True)
         cx, cy = (0, 0) if cell is None else cell
         lab = int(labels[iy[cy, cx], ix[cy, cx]])
-    return distance_below(labels != lab, res, inscribed_m + 2 * res) <= inscribed_m + res
+    return ~distance_below(labels != lab, res, inscribed_m + 2 * res, above=inscribed_m + res)
 
 
 @nb.njit(cache=True, nogil=True)
 def _recount(
     data: np.ndarray,
-    iy: np.ndarray,
     ix: np.ndarray,
     weight: np.ndarray,
     row_start: np.ndarray,
@@ -159,7 +166,7 @@ def _recount(
             lo = a + np.searchsorted(ix[a:b], x0)
             hi = a + np.searchsorted(ix[a:b], x1)
             for k in range(lo, hi):
-                v = data[iy[k], ix[k]]
+                v = data[r, ix[k]]
                 if v != -1:
                     wk = weight[k] if weight.shape[0] > 1 else weight[0]
                     known += wk

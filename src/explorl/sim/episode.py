@@ -21,6 +21,7 @@ from collections.abc import Callable, Generator
 
 import numpy as np
 
+from explorl.core.memory import trim
 from explorl.core.rng import make_rng
 from explorl.core.timing import stage
 from explorl.core.types import Pose2
@@ -132,6 +133,7 @@ def episode_steps(
     executor = GoalExecutor(nav, cfg.robot, cfg.follower, cfg.costmap)
     recovery = LostRecovery(nav, cfg.lost_recovery)
     meter = CoverageMeter(world, slam.occupancy.to_gridmap(), cfg.costmap.robot_radius_m)
+    trim()  # building the world and the meter's references freed GBs on a big map
     budget = cfg.budget_for(world.name, meter.reachable_area_m2, builtin=world.layout is not None)
     rrt = RrtFeed(cfg) if "rrt" in cfg.detectors else None
     log = TraceLog(cfg, meter, on_progress, on_frame, frame_every_s)

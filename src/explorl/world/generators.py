@@ -19,6 +19,7 @@ from explorl.core.rng import make_rng
 from explorl.core.types import CellState, Pose2
 from explorl.world.layout import Item, Layout, rasterise
 from explorl.world.shapes import Circle, Rect, Shape, translate_shape
+from explorl.world.world import flood_fill
 
 WALL_M = 0.12
 DOOR_M = 0.9
@@ -73,21 +74,25 @@ def _wall_with_doors(x0: float, y0: float, x1: float, y1: float, doors: list[flo
 def _cspace_connected(layout: Layout, radius: float, resolution: float) -> bool:
     grid = rasterise(layout, resolution)
     free = grid.data == CellState.FREE
-    if ndimage.label(free)[1] != 1:
+    n_free = int(np.count_nonzero(free))
+    if n_free == 0:
         return False
+    first = int(np.argmax(free.ravel()))
+    if int(np.count_nonzero(flood_fill(free, first % grid.width, first // grid.width))) != n_free:
+        return False  # the free space is not one 4-connected region
+    del free
     cspace = grid.clearance_m(cap_m=radius + resolution) >= radius  # exact: values below the cap are
-    labels, n = ndimage.label(cspace)
-    ix, iy = grid.world_to_cell(layout.spawn.x, layout.spawn.y)
-    if n == 0 or labels[int(iy), int(ix)] == 0:
+    cell = grid.cell_index(layout.spawn.x, layout.spawn.y)
+    if cell is None or not cspace[cell[1], cell[0]]:
         return False
     # no second configuration-space region larger than a crumb: nothing the robot could enter is cut off
-    if n > 1:
-        sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] * resolution**2
-        main = int(labels[int(iy), int(ix)])
-        sizes[main - 1] = 0.0
-        if sizes.max() > 0.05:
-            return False
-    return True
+    rest = cspace & ~flood_fill(cspace, cell[0], cell[1])
+    if np.count_nonzero(rest) * resolution**2 <= 0.05:
+        return True
+    rows, cols = np.flatnonzero(rest.any(axis=1)), np.flatnonzero(rest.any(axis=0))
+    labels, n = ndimage.label(rest[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1])
+    sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] * resolution**2
+    return not bool(sizes.max() > 0.05)
 
 
 def _finish(

@@ -234,9 +234,12 @@ class GridMap:
         return int(cols[0]), int(rows[0]), int(cols[-1]) + 1, int(rows[-1]) + 1
 
 
-def distance_below(mask: np.ndarray, resolution: float, cap_m: float, cells: int = 1 << 20) -> np.ndarray:
+def distance_below(
+    mask: np.ndarray, resolution: float, cap_m: float, cells: int = 1 << 20, above: float | None = None
+) -> np.ndarray:
     """scipy's ``distance_transform_edt(mask) * resolution`` (from each True cell to the nearest False
-    cell's centre [m]), exact below ``cap_m`` and at least ``cap_m`` above it (read as ``cap_m``).
+    cell's centre [m]), exact below ``cap_m`` and at least ``cap_m`` above it (read as ``cap_m``); with
+    ``above`` (below the cap), the bool array ``distance > above`` instead (a byte a cell, not eight).
 
     Computed in blocks of rows, each with a halo of the cap: a block's EDT sees every False cell nearer
     than the cap, so its values below the cap are the whole array's. The whole array's EDT takes about
@@ -244,16 +247,16 @@ def distance_below(mask: np.ndarray, resolution: float, cap_m: float, cells: int
     h, w = mask.shape
     halo = math.ceil(cap_m / resolution) + 1
     step = max(1, cells // max(w, 1))
-    out = np.empty((h, w), dtype=np.float64)
+    out: np.ndarray = np.empty((h, w), dtype=np.float64 if above is None else np.bool_)
     for r0 in range(0, h, step):
         r1 = min(r0 + step, h)
         h0, h1 = max(r0 - halo, 0), min(r1 + halo, h)
         block = mask[h0:h1]
         if block.all():
-            out[r0:r1] = cap_m
+            out[r0:r1] = cap_m if above is None else cap_m > above
             continue
-        edt = ndimage.distance_transform_edt(block)[r0 - h0 : r1 - h0] * resolution
-        out[r0:r1] = np.minimum(edt, cap_m)
+        edt = np.minimum(ndimage.distance_transform_edt(block)[r0 - h0 : r1 - h0] * resolution, cap_m)
+        out[r0:r1] = edt if above is None else edt > above
     return out
 
 

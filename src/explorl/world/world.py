@@ -12,6 +12,7 @@ from scipy import ndimage
 
 from explorl.core.config import RobotConfig
 from explorl.core.errors import ExplorlError, MapFormatError
+from explorl.core.memory import trim
 from explorl.core.types import CellState, Pose2
 from explorl.world.gridmap import GridMap
 from explorl.world.landmarks import LandmarkConfig, Landmarks, place_landmarks
@@ -221,6 +222,7 @@ def world_from_layout(
         source=layout.name,
     )
     validate_world(world, layout.name)
+    trim()  # the raster's blocks, masks and checks freed what a big world's cells cost several times over
     return world
 
 
