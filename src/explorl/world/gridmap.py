@@ -14,6 +14,7 @@ Dijkstra, frontiers and replans run on the window around the known part of the m
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -187,18 +188,14 @@ class GridMap:
         with a halo of the cap (each block's EDT sees every non-free cell nearer than the cap), in
         bounded memory on a big map (the whole map's EDT takes ~24 bytes a cell)."""
         res = self.resolution
+        free = self.data == CellState.FREE
         if cap_m is None:
-            free = self.data == CellState.FREE
             edt = ndimage.distance_transform_edt(free) * res
             return np.where(free, np.maximum(edt - 0.5 * res, 0.0), 0.0)
         out = np.empty(self.data.shape, dtype=np.float64)
-        halo = math.ceil(cap_m / res) + 1
-        for r0, r1 in self.row_blocks():
-            h0, h1 = max(r0 - halo, 0), min(r1 + halo, self.height)
-            free = self.data[h0:h1] == CellState.FREE
-            edt = distance_below(free, res, cap_m + 0.5 * res, cells=free.size)[r0 - h0 : r1 - h0]
-            core = free[r0 - h0 : r1 - h0]
-            out[r0:r1] = np.minimum(np.where(core, np.maximum(edt - 0.5 * res, 0.0), 0.0), cap_m)
+        for r0, r1, edt in _capped_edt_blocks(free, res, cap_m + 0.5 * res):
+            clear = np.where(free[r0:r1], np.maximum(edt - 0.5 * res, 0.0), 0.0)
+            out[r0:r1] = np.where(edt >= cap_m + 0.5 * res, cap_m, np.minimum(clear, cap_m))
         return out
 
     def cell_centres(self, rows: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -244,20 +241,28 @@ def distance_below(
     Computed in blocks of rows, each with a halo of the cap: a block's EDT sees every False cell nearer
     than the cap, so its values below the cap are the whole array's. The whole array's EDT takes about
     24 bytes a cell at once; this takes that of one block."""
+    out: np.ndarray = np.empty(mask.shape, dtype=np.float64 if above is None else np.bool_)
+    for r0, r1, edt in _capped_edt_blocks(mask, resolution, cap_m, cells):
+        out[r0:r1] = edt if above is None else edt > above
+    return out
+
+
+def _capped_edt_blocks(
+    mask: np.ndarray, resolution: float, cap_m: float, cells: int = 1 << 20
+) -> Iterator[tuple[int, int, np.ndarray]]:
+    """(r0, r1, distances [m] of rows [r0, r1) capped at ``cap_m``), block by block of rows, each
+    block's EDT taken with a halo of the cap (see :func:`distance_below`)."""
     h, w = mask.shape
     halo = math.ceil(cap_m / resolution) + 1
     step = max(1, cells // max(w, 1))
-    out: np.ndarray = np.empty((h, w), dtype=np.float64 if above is None else np.bool_)
     for r0 in range(0, h, step):
         r1 = min(r0 + step, h)
         h0, h1 = max(r0 - halo, 0), min(r1 + halo, h)
         block = mask[h0:h1]
         if block.all():
-            out[r0:r1] = cap_m if above is None else cap_m > above
+            yield r0, r1, np.full((r1 - r0, w), cap_m)
             continue
-        edt = np.minimum(ndimage.distance_transform_edt(block)[r0 - h0 : r1 - h0] * resolution, cap_m)
-        out[r0:r1] = edt if above is None else edt > above
-    return out
+        yield r0, r1, np.minimum(ndimage.distance_transform_edt(block)[r0 - h0 : r1 - h0] * resolution, cap_m)
 
 
 def known_window(grid: GridMap, margin_m: float, points: np.ndarray | None = None) -> GridMap:

@@ -146,19 +146,14 @@ this much of the truth around it)"""
 
 def _clearance_tile(truth: GridMap, tx: int, ty: int) -> np.ndarray:
     """Clearance [m] of tile (tx, ty) (float64 [T, T], edge tiles smaller), capped at CLEARANCE_CAP_M:
-    the EDT of the tile plus a halo of the cap, so every value below the cap is the whole map's."""
-    t, res = CLEARANCE_TILE, truth.resolution
-    halo = int(np.ceil(CLEARANCE_CAP_M / res)) + 1
+    the capped clearance of the tile plus a halo of the cap, so every value below the cap is the whole
+    map's."""
+    t, halo = CLEARANCE_TILE, int(np.ceil(CLEARANCE_CAP_M / truth.resolution)) + 1
     x0, y0 = tx * t, ty * t
     x1, y1 = min(x0 + t, truth.width), min(y0 + t, truth.height)
     wx0, wy0 = max(x0 - halo, 0), max(y0 - halo, 0)
-    wx1, wy1 = min(x1 + halo, truth.width), min(y1 + halo, truth.height)
-    free = truth.data[wy0:wy1, wx0:wx1] == CellState.FREE
-    if free.all():
-        return np.full((y1 - y0, x1 - x0), CLEARANCE_CAP_M)
-    edt = ndimage.distance_transform_edt(free) * res
-    clear = np.where(free, np.maximum(edt - 0.5 * res, 0.0), 0.0)
-    return np.minimum(clear[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0], CLEARANCE_CAP_M)
+    win = truth.window(wx0, wy0, x1 + halo, y1 + halo)
+    return win.clearance_m(cap_m=CLEARANCE_CAP_M)[y0 - wy0 : y1 - wy0, x0 - wx0 : x1 - wx0]
 
 
 START_MARGIN_M = 0.1
