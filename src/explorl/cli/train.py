@@ -151,6 +151,12 @@ def train_online_command(
     perfect_slam: Annotated[
         bool, typer.Option("--perfect-slam/--slam", help="search: train with perfect localisation")
     ] = True,
+    decide_every: Annotated[
+        float,
+        typer.Option(
+            help="search: re-decide at this period while driving [s], stored in the model; 0 = blocking goals"
+        ),
+    ] = 3.0,
     jobs: Annotated[int, typer.Option(help="search: episodes in parallel (0 = one per core)", min=0)] = 2,
     worlds: Annotated[
         str, typer.Option(help="comma-separated generators or world specs")
@@ -200,6 +206,7 @@ def train_online_command(
                 candidates=candidates,
                 start=start,
                 perfect_slam=perfect_slam,
+                decide_every_s=decide_every if decide_every > 0 else None,
                 budget_s=budget,
                 seed=seed,
                 jobs=jobs,

@@ -36,6 +36,8 @@ class Outcome(StrEnum):
     """an external executor gave up without saying why"""
     CANCELLED = "cancelled"
     """taken away by the SLAM-lost recovery"""
+    SEEN = "seen"
+    """the goal's frontier was mapped before the robot got there (``PolicyConfig.end_when_seen``)"""
     REPLACED = "replaced"
     """a fixed-rate re-decision sent another goal"""
     UNFINISHED = "unfinished"

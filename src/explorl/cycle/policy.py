@@ -31,6 +31,7 @@ from explorl.cycle.executor import Outcome
 from explorl.cycle.records import DecisionRecord
 from explorl.decision.base import Candidate, Choice
 from explorl.decision.candidates import CandidateSet, FrontierConfig, find_candidates
+from explorl.frontiers.detect import information_gain
 from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.planner import Planner
 from explorl.world.gridmap import GridMap, known_window
@@ -49,6 +50,18 @@ class PolicyConfig:
     """how often a blacklisted region is offered again once nothing else is left"""
     stop_after_empty: int = 3
     """stop after this many consecutive decision cycles without a candidate"""
+    same_goal_m: float = 0.5
+    """a fixed-rate re-decision whose goal lies within this of the goal under way keeps that goal and
+    its path (explore_lite does not resend the same goal): restarting it replanned the route on every
+    decision, and a doorway the lidar layer opens and closes flipped the robot between two routes [m]"""
+    redecide_growth_m2: float = 0.1
+    """a fixed-rate re-decision is taken only when the known area grew by this much since the last
+    decision (ten 0.1 m cells: the map changed at all): on a map that did not change, re-deciding can
+    only flip between routes the lidar layer opens and closes (the robot dithered at a doorway until
+    the budget ran out) [m^2]"""
+    end_when_seen: bool = False
+    """end a goal as soon as its frontier has been seen (the information gain at the goal fell below
+    the candidate filter's ``min_gain_m2``): the robot does not drive onto what it already mapped"""
 
     def __post_init__(self) -> None:
         _check_positive(self, "retry_radius_m", "retry_exclusion_m", "blacklist_radius_m")
@@ -318,13 +331,28 @@ class ExplorationPolicy:
         self.stats.goals_sent += 1
         return cand
 
+    def goal_seen(self, grid: GridMap) -> bool:
+        """Whether the current goal would no longer pass the candidate filter's gain test."""
+        if self.goal is None:
+            return False
+        f = self.frontiers
+        gx, gy = float(self.goal.goal[0]), float(self.goal.goal[1])
+        ix, iy = grid.world_to_cell(np.array([gx]), np.array([gy]))
+        r = int(math.ceil(f.gain_radius_m / grid.resolution)) + 1
+        x0, y0 = int(ix[0]) - r, int(iy[0]) - r
+        if x0 + 2 * r < 0 or y0 + 2 * r < 0 or x0 >= grid.width or y0 >= grid.height:
+            return False
+        win = grid.window(x0, y0, x0 + 2 * r + 1, y0 + 2 * r + 1)
+        gain = information_gain(win, np.array([[gx, gy]]), f.gain_radius_m)[0]
+        return bool(gain < f.min_gain_m2)
+
     # -- what happened to the goal ------------------------------------------------------------------
     def outcome(self, what: Outcome, pose: Pose2, t: float = 0.0, known_area_m2: float = 0.0) -> None:
         """The goal ended: ``what`` with the robot at ``pose``. Updates retry, blacklist and records."""
         self.close(what, t, known_area_m2)
         cand = self.goal
         self.goal = None
-        if cand is None or what in (Outcome.CANCELLED, Outcome.REPLACED, Outcome.UNFINISHED):
+        if cand is None or what in (Outcome.CANCELLED, Outcome.REPLACED, Outcome.UNFINISHED, Outcome.SEEN):
             return
         gx, gy = float(cand.goal[0]), float(cand.goal[1])
         if what is Outcome.REACHED:

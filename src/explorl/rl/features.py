@@ -96,6 +96,27 @@ def candidate_features(
     return out
 
 
+SELECTOR_FEATURES = (*FEATURES, "continuation")
+"""what the learned selector scores: :data:`FEATURES` and ``continuation`` (the env's observation
+stays :data:`FEATURES`)"""
+
+
+def selector_features(
+    ctx: DecisionContext, goals: Sequence[np.ndarray] = (), visit_radius_m: float = 1.0
+) -> np.ndarray:
+    """``[n_candidates, len(SELECTOR_FEATURES)]``: :func:`candidate_features` (without ExplORB's
+    score) and ``continuation``: 1 for a candidate whose goal lies within ``visit_radius_m`` of the
+    goal the robot is driving to (``ctx.last_goal``, set when a decision replaces a goal under way:
+    a fixed-rate re-decision), else 0."""
+    base = candidate_features(ctx, goals, None, visit_radius_m)
+    cont = np.zeros((len(base), 1))
+    if ctx.last_goal is not None and len(base):
+        g = np.array([c.goal for c in ctx.candidates], float).reshape(-1, 2)
+        lg = np.asarray(ctx.last_goal, float)
+        cont[:, 0] = np.hypot(g[:, 0] - lg[0], g[:, 1] - lg[1]) <= visit_radius_m
+    return np.hstack([base, cont])
+
+
 ARRIVAL_TOLERANCE_RAD = 0.26
 """the executor's yaw tolerance of the arrival turn (``NavigationConfig.goal_yaw_tolerance_rad``)"""
 

@@ -27,9 +27,9 @@ import numpy as np
 from explorl.core.errors import ExplorlError
 from explorl.core.fileio import read_verified, write_with_checksum
 from explorl.decision.base import Candidate, Choice, DecisionContext
-from explorl.rl.features import FEATURES, candidate_features
+from explorl.rl.features import SELECTOR_FEATURES, selector_features
 
-WEIGHTS = tuple(f for f in FEATURES if f not in ("path_distance", "explore_lite_cost", "dopt"))
+WEIGHTS = tuple(f for f in SELECTOR_FEATURES if f not in ("path_distance", "explore_lite_cost", "dopt"))
 """the features a model weighs (path distance has the fixed weight -1, the unit of the score;
 explore_lite's cost is a sum of two of them; ExplORB's score needs the pose graph, left out so the rule
 runs on any robot without it)"""
@@ -43,6 +43,7 @@ WEIGHT_STEPS = {
     "isolation": 0.3,
     "detour": 0.3,
     "gain_rate": 2.0,
+    "continuation": 2.0,
 }
 """a step of one standard deviation per weight for the search [m of path per unit of the feature]"""
 START_WEIGHTS = {"nearest": {}, "explore_lite": {"size": 1.0 / 3.0}}
@@ -57,6 +58,9 @@ class LinearModel:
     candidates: str = "components"
     """the candidate set it chooses from (and was trained on)"""
     visit_radius_m: float = 1.0
+    decide_every_s: float | None = None
+    """the decision cycle it was trained in: re-decide at this period while driving (``None``:
+    blocking goals); an episode uses it unless its own ``decide_every_s`` is given"""
     meta: dict[str, Any] = field(default_factory=dict)
     """how it was made: data, command, budget, seed, figures (the model card's facts)"""
 
@@ -69,6 +73,9 @@ class LinearModel:
             raise ConfigError(f"weights: unknown feature {unknown[0]!r}; known: {', '.join(WEIGHTS)}")
         if self.candidates not in CANDIDATE_SETS:
             raise ConfigError(f"candidates: {self.candidates!r} is not one of {', '.join(CANDIDATE_SETS)}")
+        d = self.decide_every_s
+        if d is not None and not (np.isfinite(d) and d > 0):
+            raise ConfigError(f"decide_every_s: must be a positive number of seconds or null, got {d!r}")
 
     @property
     def vector(self) -> np.ndarray:
@@ -79,9 +86,9 @@ class LinearModel:
         return cls({w: float(x) for w, x in zip(WEIGHTS, v, strict=True)}, **kw)
 
     def scores(self, feats: np.ndarray) -> np.ndarray:
-        """Score of every row of a :func:`candidate_features` matrix."""
-        cols = [FEATURES.index(w) for w in WEIGHTS]
-        out: np.ndarray = -feats[:, FEATURES.index("path_distance")] + feats[:, cols] @ self.vector
+        """Score of every row of a :func:`selector_features` matrix."""
+        cols = [SELECTOR_FEATURES.index(w) for w in WEIGHTS]
+        out: np.ndarray = -feats[:, SELECTOR_FEATURES.index("path_distance")] + feats[:, cols] @ self.vector
         return out
 
     def to_json(self) -> str:
@@ -92,6 +99,7 @@ class LinearModel:
             "weights": {w: round(self.weights.get(w, 0.0), 6) for w in WEIGHTS},
             "candidates": self.candidates,
             "visit_radius_m": self.visit_radius_m,
+            "decide_every_s": self.decide_every_s,
             "meta": self.meta,
         }
         return json.dumps(body, indent=2, sort_keys=False) + "\n"
@@ -119,10 +127,19 @@ def load_model(path: str | Path) -> LinearModel:
             {str(k): float(v) for k, v in w.items()},
             candidates=str(d.get("candidates", "components")),
             visit_radius_m=float(d.get("visit_radius_m", 1.0)),
+            decide_every_s=_period(path, d.get("decide_every_s")),
             meta=dict(d.get("meta") or {}),
         )
     except ExplorlError as exc:
         raise ExplorlError(f"{path}: {exc}") from None
+
+
+def _period(path: str | Path, v: Any) -> float | None:
+    if v is None:
+        return None
+    if not isinstance(v, int | float) or isinstance(v, bool):
+        raise ExplorlError(f"{path}: decide_every_s: a number of seconds or null is needed, got {v!r}")
+    return float(v)
 
 
 def packaged_model_path() -> Path:
@@ -138,15 +155,18 @@ class LearnedSelector:
         self.model = model
         self.name = name
         self.clustering = model.candidates
+        self.decide_every_s = model.decide_every_s
+        """the re-decision period the model was trained with (the episode's default)"""
         self.goals: list[np.ndarray] = []
 
     def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
             return Choice(None)
-        feats = candidate_features(ctx, self.goals, None, self.model.visit_radius_m)
+        feats = selector_features(ctx, self.goals, self.model.visit_radius_m)
         s = self.model.scores(feats)
         best = int(np.argmax(s))
-        self._note(ctx.candidates[best])
+        if not feats[best, SELECTOR_FEATURES.index("continuation")]:
+            self._note(ctx.candidates[best])  # a goal kept by a re-decision is not a new visit
         return Choice(best, tuple(float(v) for v in s))
 
     def _note(self, c: Candidate) -> None:

@@ -55,6 +55,9 @@ class SearchConfig:
     """'nearest', 'explore_lite' or 'auto' (the better of the two on the first generation's worlds)"""
     sigma0: float = 0.25
     """initial step size, in units of :data:`explorl.rl.learned.WEIGHT_STEPS`"""
+    decide_every_s: float | None = 3.0
+    """the decision cycle trained in (and stored in the model): re-decide every 3 s while driving
+    (explore_lite's planner rate) when the map grew; None: blocking goals"""
     perfect_slam: bool = True
     """train with perfect localisation (~1.8x faster episodes; the evaluation runs SLAM on)"""
     budget_s: float | None = None
@@ -72,6 +75,9 @@ class SearchConfig:
         if self.candidates not in CANDIDATE_SETS:
             known = ", ".join(CANDIDATE_SETS)
             raise ConfigError(f"SearchConfig.candidates: {self.candidates!r} is not one of {known}")
+        d = self.decide_every_s
+        if d is not None and not (np.isfinite(d) and d > 0):
+            raise ConfigError(f"SearchConfig.decide_every_s: a positive period [s] or None, got {d!r}")
         if not self.worlds:
             raise ConfigError("SearchConfig.worlds: give at least one world")
         if self.world_seeds[0] > self.world_seeds[1]:
@@ -174,7 +180,12 @@ def search(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(cfg.seed)
-    base = EpisodeConfig(perfect_slam=cfg.perfect_slam, budget_s=cfg.budget_s, candidates=cfg.candidates)
+    base = EpisodeConfig(
+        perfect_slam=cfg.perfect_slam,
+        budget_s=cfg.budget_s,
+        candidates=cfg.candidates,
+        decide_every_s=cfg.decide_every_s,
+    )
     t0 = time.perf_counter()
     result = SearchResult(cfg, LinearModel({}, cfg.candidates), cfg.start)
 
@@ -242,7 +253,7 @@ def _model(cfg: SearchConfig, result: SearchResult, weights: dict[str, float]) -
         "decisions": result.decisions,
         "seconds": round(result.seconds, 1),
     }
-    return LinearModel(weights, cfg.candidates, meta=meta)
+    return LinearModel(weights, cfg.candidates, decide_every_s=cfg.decide_every_s, meta=meta)
 
 
 def _log(result: SearchResult) -> dict[str, Any]:

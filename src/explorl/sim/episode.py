@@ -119,6 +119,7 @@ def episode_steps(
     plant = Plant(cfg, world)
     slam, nav = plant.slam, cfg.navigation
     clustering = cfg.candidates or selector.clustering
+    decide_every = cfg.decide_every_s or getattr(selector, "decide_every_s", None)
     policy = ExplorationPolicy(
         cfg.policy,
         cfg.frontiers,
@@ -138,7 +139,7 @@ def episode_steps(
     rrt = RrtFeed(cfg) if "rrt" in cfg.detectors else None
     log = TraceLog(cfg, meter, on_progress, on_frame, frame_every_s)
     sel_rng = make_rng(cfg.seed, "selector")
-    turn_until, last_decision_t, stop_reason = -math.inf, -math.inf, "budget"
+    turn_until, last_decision_t, last_decision_area, stop_reason = -math.inf, -math.inf, 0.0, "budget"
 
     for _ in range(round(budget / cfg.sim.dt_s)):
         t, pose = plant.t, slam.pose
@@ -151,8 +152,9 @@ def episode_steps(
             due = not executor.active and t >= turn_until
             periodic = (
                 executor.active
-                and cfg.decide_every_s is not None
-                and t - last_decision_t >= cfg.decide_every_s
+                and decide_every is not None
+                and t - last_decision_t >= decide_every
+                and slam.occupancy.known_area_m2() - last_decision_area >= cfg.policy.redecide_growth_m2
             )
             if due and policy.finished:
                 stop_reason = policy.stop_reason
@@ -183,7 +185,7 @@ def episode_steps(
                         with stage("selection"):
                             choice = policy.adjust(selector.select(ctx))
                 t2 = time.perf_counter()
-                last_decision_t = t
+                last_decision_t, last_decision_area = t, slam.occupancy.known_area_m2()
                 cand = policy.commit(
                     t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3, slam.occupancy.known_area_m2()
                 )
@@ -195,7 +197,7 @@ def episode_steps(
                     if due and policy.finished:
                         stop_reason = policy.stop_reason
                         break
-                else:
+                elif not (periodic and _same_goal(executor.goal, cand.goal, cfg.policy.same_goal_m)):
                     executor.start(
                         cand.path, pose, t, cand.centroid, policy.goal_costmap, policy.goal_map_only
                     )
@@ -229,6 +231,9 @@ def episode_steps(
                 plant.obstacles(),
                 plant.state.collided,
             )
+            if out is None and cfg.policy.end_when_seen and policy.goal_seen(slam.occupancy.to_gridmap()):
+                executor.stop()
+                out = Outcome.SEEN
             if out is not None:
                 policy.outcome(out, slam.pose, plant.t, slam.occupancy.known_area_m2())
                 if out is Outcome.STUCK:
@@ -239,6 +244,10 @@ def episode_steps(
             log.measure(plant, executor)
     policy.close(Outcome.UNFINISHED, plant.t, slam.occupancy.known_area_m2())
     return summarise(cfg, world, selector, plant, policy, recovery, log, budget, stop_reason, wall0)
+
+
+def _same_goal(current: np.ndarray | None, new: np.ndarray, tolerance_m: float) -> bool:
+    return current is not None and math.hypot(*(np.asarray(new, float) - current)) <= tolerance_m
 
 
 def _context(

@@ -57,7 +57,10 @@ class EpisodeConfig:
     empty_turn_s: float = 4.0
     """an empty decision cycle turns in place this long before deciding again [s]"""
     decide_every_s: float | None = None
-    """re-decide at this period even while driving [s]; None = blocking goals, as the original"""
+    """re-decide at this period even while driving [s] (explore_lite's planner runs at 0.33 Hz: 3 s),
+    when the map grew since the last decision (``PolicyConfig.redecide_growth_m2``); a re-decision
+    that keeps the goal keeps its path. None = the selector's own (a learned model's training
+    cycle), else blocking goals, as the original"""
     coverage_every_s: float = 1.0
     candidates: str | None = None
     """the candidate set every decision chooses from: None = the selector's own (its ``clustering``),
