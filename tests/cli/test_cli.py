@@ -160,6 +160,39 @@ def test_bench_explore_runs_every_selector_on_each_candidate_set(tmp_path):
     assert r.exit_code == 2 and "--candidates" in r.output
 
 
+def test_bench_explore_runs_every_selector_in_each_decision_cycle(tmp_path):
+    args = ["bench", "explore", "--worlds", "maze:2", "--selectors", "nearest,learned", "--seeds", "0"]
+    r = runner.invoke(
+        app,
+        [*args, "--jobs", "1", "--candidates", "components", "--cycles", "own,3", "--budget", "60",
+         "--paired", "learned", "--out", str(tmp_path)],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    out = json.loads((tmp_path / "summary.json").read_text())
+    names = {s["selector"] for s in out["summary"]}
+    assert names == {
+        "nearest [components]",
+        "nearest [components, every 3 s]",
+        "learned [components]",
+        "learned [components, every 3 s]",
+    }, names
+    assert {d["selector"] for d in out["paired"]} == {"learned [components]"}  # its own cycle
+    runs = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    decisions = {m["selector"]: m["decisions"] for m in runs}
+    assert decisions["nearest [components, every 3 s]"] > decisions["nearest [components]"]
+    # a set and cycle named in --paired; a selector that was not run is refused before any episode
+    r = runner.invoke(
+        app,
+        [*args, "--jobs", "1", "--candidates", "components", "--cycles", "blocking,3", "--budget", "30",
+         "--paired", "learned [components, blocking]", "--out", str(tmp_path / "b")],
+    )  # fmt: skip
+    assert r.exit_code == 0, r.output
+    paired = json.loads((tmp_path / "b" / "summary.json").read_text())["paired"]
+    assert {d["selector"] for d in paired} == {"learned [components, blocking]"}
+    r = runner.invoke(app, [*args, "--paired", "oracle [components]", "--out", str(tmp_path / "c")])
+    assert r.exit_code == 2 and "'oracle' is not among --selectors" in r.output
+
+
 def test_bench_explore_decisions_reports_score_against_distance(tmp_path):
     """--decisions: the distance-score table for the selectors that score candidates (not nearest),
     beside the original's logs; a bad ExplORB option is a one-line error before any episode."""

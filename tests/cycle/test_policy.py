@@ -174,7 +174,16 @@ def test_the_escape_leads_away_from_an_obstacle_next_to_the_robot() -> None:
     assert all(b >= a for a, b in itertools.pairwise(clear[: first_out + 1]))
 
 
-@pytest.mark.parametrize("bad", [{"retry_radius_m": 0}, {"stop_after_empty": 0}, {"sweep_retries": -1}])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"retry_radius_m": 0},
+        {"stop_after_empty": 0},
+        {"sweep_retries": -1},
+        {"same_goal_m": -0.1},
+        {"redecide_growth_m2": float("nan")},
+    ],
+)
 def test_policy_config_refuses_bad_values(bad: dict) -> None:
     from explorl.core.errors import ConfigError
 
@@ -201,3 +210,39 @@ def test_candidate_sets_mean_shift_components_and_their_union() -> None:
         EpisodeConfig(candidates="voronoi")
     with pytest.raises(ConfigError, match="candidates"):
         ExploreParams(candidates="voronoi")
+
+
+def test_a_goal_under_way_is_redecided_only_after_the_period_and_when_the_map_grew() -> None:
+    grid = _room_with_unknown_strip()
+    policy = ExplorationPolicy(PolicyConfig(redecide_growth_m2=0.1))
+    pose = Pose2(0.0, 0.0, 0.0)
+    assert not policy.redecision_due(10.0, 5.0, 3.0)  # no goal under way
+    cset, _ = policy.candidates(grid, pose)
+    cand = policy.commit(0.0, pose, cset, Choice(0), 1.0, 0.1, known_area_m2=20.0)
+    assert cand is not None
+    assert not policy.redecision_due(2.9, 30.0, 3.0)  # too early
+    assert not policy.redecision_due(9.0, 20.05, 3.0)  # late, but the map did not grow
+    assert policy.redecision_due(3.0, 20.1, 3.0)
+    assert not policy.redecision_due(100.0, 99.0, None)  # blocking goals
+    # the same goal (within same_goal_m) is kept, another one is sent
+    assert policy.keeps_goal(cand.goal, cand.goal + 0.3)
+    assert not policy.keeps_goal(cand.goal, cand.goal + 1.0)
+    assert not policy.keeps_goal(None, cand.goal)
+    policy.outcome(Outcome.REACHED, pose, 5.0)
+    assert not policy.redecision_due(50.0, 90.0, 3.0)  # nothing under way any more
+
+
+def test_a_goal_ends_when_its_frontier_is_seen_only_with_end_when_seen() -> None:
+    grid = _room_with_unknown_strip()
+    pose = Pose2(0.0, 0.0, 0.0)
+    for flag in (False, True):
+        policy = ExplorationPolicy(PolicyConfig(end_when_seen=flag))
+        cset, _ = policy.candidates(grid, pose)
+        policy.commit(0.0, pose, cset, Choice(0), 1.0, 0.1)
+        assert not policy.goal_seen(grid)  # the strip is still unknown
+        seen = grid.copy()
+        seen.data[1:-1, 50:59] = CellState.FREE  # mapped
+        assert policy.goal_seen(seen) is flag
+        policy.outcome(Outcome.SEEN, pose, 3.0)
+        # a goal that went because it was seen is neither a failure nor a visit: nothing is blacklisted
+        assert policy.failures == [] and policy.stats.aborted == 0 and policy.stats.reached == 0

@@ -140,3 +140,36 @@ def test_search_runs_generations_on_shared_worlds_and_starts_at_the_better_rule(
     assert len(log["generations"]) == 2 and log["start"] == res.start
     assert res.decisions > 0 and res.decisions_per_second > 0
     assert res.model.meta["episodes"] == res.episodes
+
+
+def test_continuation_marks_the_goal_under_way_and_a_kept_goal_is_not_a_new_visit() -> None:
+    from explorl.rl.features import SELECTOR_FEATURES, selector_features
+
+    col = SELECTOR_FEATURES.index("continuation")
+    assert not selector_features(_ctx(CANDS))[:, col].any()  # no goal under way (a blocking decision)
+    ctx = _ctx(CANDS)
+    ctx.last_goal = np.array([0.2, 3.5])  # driving to the second candidate's frontier
+    np.testing.assert_array_equal(selector_features(ctx)[:, col], [0, 1, 0])
+    sticky = LearnedSelector(LinearModel({"continuation": 2.0}))
+    assert sticky.select(ctx).index == 1  # 3 m - 2 m beats the 2 m one
+    assert sticky.goals == []  # kept, not visited again
+    assert sticky.select(_ctx(CANDS)).index == 0 and len(sticky.goals) == 1
+    assert LearnedSelector(LinearModel({"continuation": 0.5})).select(ctx).index == 0
+
+
+def test_a_model_carries_its_decision_cycle(tmp_path) -> None:
+    path = tmp_path / "m.json"
+    LinearModel({"continuation": 1.0}, decide_every_s=3.0).save(path)
+    sel = make_selector(f"learned:{path}")
+    assert sel.decide_every_s == 3.0
+    LinearModel({}).save(path)
+    assert make_selector(f"learned:{path}").decide_every_s is None  # blocking goals
+    body = json.loads(path.read_text())
+    body["decide_every_s"] = "soon"
+    from explorl.core.fileio import write_with_checksum
+
+    write_with_checksum(path, json.dumps(body).encode())
+    with pytest.raises(ExplorlError, match=r"m\.json: decide_every_s: a number of seconds"):
+        load_model(path)
+    with pytest.raises(ExplorlError, match="decide_every_s"):
+        LinearModel({}, decide_every_s=0.0)

@@ -151,6 +151,22 @@ def test_a_small_world_is_explored_to_completion_over_ros(ros_master: Ros, small
     assert 'ns: "frontiers"' in markers and 'ns: "centroids"' in markers and 'ns: "goal"' in markers
 
 
+@pytest.mark.parametrize(
+    ("arg", "counter"), [("_decide_every_s:=2.0", "redecisions"), ("_end_when_seen:=true", "seen")]
+)
+def test_the_node_re_decides_while_move_base_drives_and_ends_goals_it_has_seen(
+    ros_master: Ros, small_map: Path, arg: str, counter: str
+) -> None:
+    """The opt-in cycle levers over ROS: goals under way re-decided (a new goal preempts the old one)
+    or cancelled once their frontier is mapped, and the run still ends by the stop rule. (Coverage is
+    not asserted: on this map the test's move_base refuses some goals sent while the robot is between
+    rooms, a doorway its own lidar layer closes, and the run stops with those frontiers exhausted.)"""
+    s, _, _ = _explore(ros_master, small_map, explore_args=(arg,))
+    assert s["finished"] and s["stop_reason"] in ("no_frontiers", "frontiers_exhausted"), s
+    assert s[counter] >= 1, s
+    assert s["map_free_m2"] > 0.5 * two_rooms().truth.free_area_m2()
+
+
 def test_explorb_runs_over_ros_on_the_published_pose_graph(ros_master: Ros, small_map: Path) -> None:
     """The simulator publishes its pose graph (std_msgs/Float64MultiArray, /explorl/pose_graph); the
     explore node's explorb decides on it instead of falling back to the nearest candidate."""

@@ -99,6 +99,49 @@ def test_fixed_rate_redecision_decides_more_often() -> None:
     assert rate.decisions > blocking.decisions
 
 
+def test_redecisions_replace_goals_and_a_goal_can_end_when_its_frontier_is_seen(monkeypatch) -> None:
+    from explorl.cycle.executor import GoalExecutor
+    from explorl.cycle.policy import PolicyConfig
+
+    sent: list[np.ndarray] = []
+    start = GoalExecutor.start
+
+    def counting_start(self, path, *a, **k):  # type: ignore[no-untyped-def]
+        sent.append(np.asarray(path)[-1].copy())
+        return start(self, path, *a, **k)
+
+    monkeypatch.setattr(GoalExecutor, "start", counting_start)
+    world = two_rooms()
+    cfg = EpisodeConfig(world="two_rooms", budget_s=120.0, candidates="components", perfect_slam=True)
+    rate = run_episode(EpisodeConfig(**{**vars(cfg), "decide_every_s": 2.0}), world=world)
+    kinds = [o[0] for o in rate.outcomes.values()]
+    assert "replaced" in kinds and "seen" not in kinds
+    # a re-decision that picks the goal under way is recorded but not sent again (its path is kept)
+    goals = [d.goal for d in rate.decisions if d.goal is not None]
+    assert 0 < len(sent) < len(goals)
+    blocking = run_episode(cfg, world=world)
+    seen = run_episode(
+        EpisodeConfig(**{**vars(cfg), "policy": PolicyConfig(end_when_seen=True)}), world=world
+    )
+    kinds = [o[0] for o in seen.outcomes.values()]
+    assert "seen" in kinds
+    assert seen.metrics.coverage_free >= 0.9 * blocking.metrics.coverage_free
+
+
+def test_blocking_goals_whatever_the_selector_s_own_cycle() -> None:
+    from explorl.rl.learned import LearnedSelector, LinearModel
+
+    cfg = EpisodeConfig(world="two_rooms", budget_s=60.0, candidates="components", perfect_slam=True)
+    world = two_rooms()
+    own = run_episode(cfg, world=world, selector=LearnedSelector(LinearModel({}, decide_every_s=2.0)))
+    forced = EpisodeConfig(**{**vars(cfg), "decide_every_s": math.inf})
+    blocking = run_episode(forced, world=world, selector=LearnedSelector(LinearModel({}, decide_every_s=2.0)))
+    nearest = run_episode(cfg, world=world).metrics
+    assert own.metrics.decisions > blocking.metrics.decisions
+    assert blocking.metrics.decisions == nearest.decisions
+    assert blocking.metrics.exploration_time == nearest.exploration_time
+
+
 @pytest.mark.slow
 def test_nearest_completes_aws_house_in_19_of_20_seeds() -> None:
     """The issue's quality bar, with SLAM on (runs in parallel on the available cores)."""

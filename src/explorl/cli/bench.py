@@ -252,6 +252,21 @@ def explore(
             "every selector runs on each (named 'selector [set]')"
         ),
     ] = "own",
+    cycles: Annotated[
+        str,
+        typer.Option(
+            help="decision cycles, comma-separated: own (each selector's: blocking goals, a learned "
+            "model's training cycle), blocking, or a period in seconds (re-decide while driving when "
+            "the map grew; explore_lite's planner: 3); every selector runs in each (named "
+            "'selector [set, cycle]')"
+        ),
+    ] = "own",
+    end_when_seen: Annotated[
+        bool,
+        typer.Option(
+            "--end-when-seen", help="end a goal as soon as its frontier has been mapped (every run)"
+        ),
+    ] = False,
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
@@ -294,15 +309,17 @@ def explore(
             short_rows,
             summarise,
         )
-        from explorl.cli.common import console, parse_candidates, parse_start
+        from explorl.cli.common import console, cycle_label, parse_candidates, parse_cycles, parse_start
         from explorl.core.errors import ConfigError
         from explorl.core.fileio import atomic_write_text
+        from explorl.cycle.policy import PolicyConfig
         from explorl.cycle.registry import builtin_names, make_selector
         from explorl.sim.episode import EpisodeConfig
         from explorl.world.registry import load_world
 
         start_pose = parse_start(start)
         cand_sets = parse_candidates(candidates)
+        cycle_list = parse_cycles(cycles)
 
         def spec_for(w: str, k: int) -> str:
             if w == HELDOUT:
@@ -319,11 +336,19 @@ def explore(
             if w != HELDOUT:
                 load_world(spec_for(w, 0), workspace=workspace)
         result_names = {s: make_selector(s).name for s in sel_names}  # dqn:PATH is stored as dqn:FILE
-        if paired and paired not in sel_names and paired not in result_names.values():
-            raise ConfigError(f"--paired: {paired!r} is not among --selectors")
-        paired = result_names.get(paired, paired)
+        base = paired.split(" [")[0]  # 'learned [components, every 3 s]' names one set and cycle
+        if paired and base not in sel_names and base not in result_names.values():
+            raise ConfigError(f"--paired: {base!r} is not among --selectors")
+        paired = result_names.get(base, base) + paired[len(base) :]
         ks = _seeds(seeds)
-        runs = [(w, s, cs, k) for w in world_names for s in sel_names for cs in cand_sets for k in ks]
+        runs = [
+            (w, s, cs, cy, k)
+            for w in world_names
+            for s in sel_names
+            for cs in cand_sets
+            for cy in cycle_list
+            for k in ks
+        ]
         configs = [
             EpisodeConfig(
                 world=spec_for(w, k),
@@ -332,18 +357,18 @@ def explore(
                 budget_s=budget,
                 start=start_pose,
                 perfect_slam=perfect_slam,
+                decide_every_s=cy,
                 detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
                 candidates=cs,
+                policy=PolicyConfig(end_when_seen=end_when_seen),
             )
-            for w, s, cs, k in runs
+            for w, s, cs, cy, k in runs
         ]
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
-        lines: list[str] = []
         with sim_progress("[bold]episodes", counts=True) as progress:
             task = progress.add_task("", total=len(configs), status="")
 
             def done(m: dict) -> None:
-                lines.append(json.dumps({k: v for k, v in m.items() if k != "coverage_curve"}))
                 progress.advance(task)
 
             if decisions:
@@ -353,16 +378,25 @@ def explore(
                 results = [r[0] for r in with_rows]
             else:
                 results = run_many(configs, jobs=jobs or None, on_done=done)
-        for m, (w, _, cs, _) in zip(results, runs, strict=True):
+        for m, (w, _, cs, cy, _) in zip(results, runs, strict=True):
             m["world_spec"], m["world"] = m["world"], w
-            if cs is not None:  # an explicit candidate set, not the selector's own
-                m["selector"] = f"{m['selector']} [{cs}]"
+            # an explicit candidate set or cycle, not the selector's own
+            tags = [t for t in (cs or "", cycle_label(cy)) if t]
+            if tags:
+                m["selector"] = f"{m['selector']} [{', '.join(tags)}]"
+        # written once named: runs of one selector on two candidate sets or cycles stay apart
+        lines = [json.dumps({k: v for k, v in m.items() if k != "coverage_curve"}) for m in results]
         names = {m["selector"] for m in results}
-        if paired and paired not in names and len(cand_sets) == 1 and f"{paired} [{cand_sets[0]}]" in names:
-            paired = f"{paired} [{cand_sets[0]}]"  # the one explicit candidate set renamed every selector
+        if paired and paired not in names:
+            # the one explicit candidate set renamed every selector; the selector's own cycle first
+            own = [n for n in names if n == f"{paired} [{cand_sets[0]}]"]
+            tagged = sorted(n for n in names if n.startswith(f"{paired} ["))
+            if own or len(tagged) == 1:
+                paired = (own or tagged)[0]
         summary = summarise(results)
+        seen = ", goals end when their frontier is seen" if end_when_seen else ""
         print_table(
-            f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'})",
+            f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'}{seen})",
             HEADER,
             [s.row() for s in summary],
         )

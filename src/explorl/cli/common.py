@@ -70,6 +70,37 @@ def parse_candidates(text: str) -> list[str | None]:
     return out or [None]
 
 
+def parse_cycles(text: str) -> list[float | None]:
+    """``--cycles own,blocking,3`` -> [None (the selector's own), inf (blocking goals), 3.0 (re-decide
+    every 3 s)]."""
+    import math
+
+    from explorl.core.errors import ConfigError
+
+    out: list[float | None] = []
+    for part in (p.strip() for p in text.split(",")):
+        if part in ("", "own"):
+            out.append(None)
+        elif part == "blocking":
+            out.append(math.inf)
+        else:
+            try:
+                period = float(part)
+            except ValueError:
+                period = math.nan
+            if not (math.isfinite(period) and period > 0):
+                raise ConfigError(f"--cycles: {part!r} is not own, blocking or a period in seconds > 0")
+            out.append(period)
+    return out or [None]
+
+
+def cycle_label(period: float | None) -> str:
+    """The name of a decision cycle in tables: '' (the selector's own), 'blocking', 'every 3 s'."""
+    if period is None:
+        return ""
+    return "blocking" if period == float("inf") else f"every {period:g} s"
+
+
 def parse_start(text: str) -> tuple[float, float, float] | None:
     """``--start X,Y[,YAW]`` -> (x, y, yaw), None for ''; ConfigError naming the option otherwise."""
     import math

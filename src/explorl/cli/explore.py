@@ -50,8 +50,15 @@ def explore_command(
     start: StartOpt = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     decide_every: Annotated[
-        float | None, typer.Option(help="re-decide at this period [s] instead of blocking goals")
+        float | None,
+        typer.Option(
+            help="re-decide at this period [s] while driving, when the map grew (default: the "
+            "selector's own: blocking goals, a learned model's training cycle; inf: blocking)"
+        ),
     ] = None,
+    end_when_seen: Annotated[
+        bool, typer.Option("--end-when-seen", help="end a goal as soon as its frontier has been mapped")
+    ] = False,
     gif: Annotated[bool, typer.Option("--gif", help="write an animation (one frame per 5 s)")] = False,
     bag: Annotated[
         Path | None,
@@ -77,6 +84,7 @@ def explore_command(
     """Explore WORLD with SELECTOR until no frontier is left or the budget runs out."""
     with user_errors():
         from explorl.core.fileio import atomic_write_text, slug
+        from explorl.cycle.policy import PolicyConfig
         from explorl.cycle.registry import make_selector
         from explorl.sim.episode import EpisodeConfig, Frame, prepare_world, run_episode
         from explorl.viz.render import render_exploration_frame, save_gif, save_png
@@ -96,6 +104,7 @@ def explore_command(
             start=parse_start(start),
             perfect_slam=perfect_slam,
             decide_every_s=decide_every,
+            policy=PolicyConfig(end_when_seen=end_when_seen),
             detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
             candidates=parse_candidates(candidates)[0],
             parity=parity,

@@ -206,7 +206,7 @@ def train_online_command(
                 candidates=candidates,
                 start=start,
                 perfect_slam=perfect_slam,
-                decide_every_s=decide_every if decide_every > 0 else None,
+                decide_every_s=None if decide_every == 0 else decide_every,
                 budget_s=budget,
                 seed=seed,
                 jobs=jobs,

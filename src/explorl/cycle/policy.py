@@ -67,6 +67,8 @@ class PolicyConfig:
         _check_positive(self, "retry_radius_m", "retry_exclusion_m", "blacklist_radius_m")
         if self.stop_after_empty < 1 or self.blacklist_after < 1 or self.sweep_retries < 0:
             raise ConfigError("PolicyConfig: stop_after_empty and blacklist_after >= 1, sweep_retries >= 0")
+        if not (self.same_goal_m >= 0 and self.redecide_growth_m2 >= 0):
+            raise ConfigError("PolicyConfig: same_goal_m and redecide_growth_m2 must be >= 0")
 
 
 @dataclass
@@ -96,6 +98,10 @@ class PolicyStats:
     """decisions whose candidates were found with the bare robot radius (boxed in by the map)"""
     empty: int = 0
     blacklisted: int = 0
+    redecisions: int = 0
+    """decisions taken while a goal was under way (a fixed-rate re-decision)"""
+    seen: int = 0
+    """goals ended before arrival because their frontier was mapped (``end_when_seen``)"""
     costmap_clearings: int = 0
     bad_messages: int = 0
     finished: bool = False
@@ -153,6 +159,8 @@ class ExplorationPolicy:
         self.goal: Candidate | None = None
         self.sent_from: Pose2 | None = None
         self._open: tuple[int, float, float] | None = None
+        self._last: tuple[float, float] | None = None
+        """(time, known area) of the last decision (the re-decision gate)"""
         self._sweeping = False
         self.goal_costmap = self.costmap
         """the costmap config the last candidates were found on (the bare radius when boxed in); the
@@ -285,6 +293,8 @@ class ExplorationPolicy:
         kind = "sweep" if self._sweeping else self.next_kind
         self.next_kind = "decide"
         self.stats.decisions += 1
+        self.stats.redecisions += self._open is not None
+        self._last = (t, known_area_m2)
         if choice.index is None and cset.candidates:
             # the selector declined every candidate (explore_lite ignores frontiers under 0.75 m): the
             # run does not stop while a reachable frontier is left, the nearest one is taken
@@ -331,14 +341,31 @@ class ExplorationPolicy:
         self.stats.goals_sent += 1
         return cand
 
+    def redecision_due(self, t: float, known_area_m2: float, period_s: float | None) -> bool:
+        """Whether a goal under way is re-decided now: ``period_s`` passed since the last decision and
+        the known area grew by ``redecide_growth_m2`` since (None: blocking goals, never)."""
+        if period_s is None or self.goal is None or self._last is None:
+            return False
+        t_last, area_last = self._last
+        return t - t_last >= period_s and known_area_m2 - area_last >= self.config.redecide_growth_m2
+
+    def keeps_goal(self, current: np.ndarray | None, new: np.ndarray) -> bool:
+        """Whether a re-decision's goal ``new`` is the goal under way (``current``, within
+        ``same_goal_m``): the front end then keeps following it instead of sending it again."""
+        if current is None:
+            return False
+        d = np.asarray(new, float) - np.asarray(current, float)
+        return math.hypot(float(d[0]), float(d[1])) <= self.config.same_goal_m
+
     def goal_seen(self, grid: GridMap) -> bool:
-        """Whether the current goal would no longer pass the candidate filter's gain test."""
-        if self.goal is None:
+        """Whether the goal under way would no longer pass the candidate filter's gain test (its
+        frontier was mapped), when ``end_when_seen`` is set."""
+        if self.goal is None or not self.config.end_when_seen:
             return False
         f = self.frontiers
         gx, gy = float(self.goal.goal[0]), float(self.goal.goal[1])
         ix, iy = grid.world_to_cell(np.array([gx]), np.array([gy]))
-        r = int(math.ceil(f.gain_radius_m / grid.resolution)) + 1
+        r = math.ceil(f.gain_radius_m / grid.resolution) + 1
         x0, y0 = int(ix[0]) - r, int(iy[0]) - r
         if x0 + 2 * r < 0 or y0 + 2 * r < 0 or x0 >= grid.width or y0 >= grid.height:
             return False
@@ -352,6 +379,7 @@ class ExplorationPolicy:
         self.close(what, t, known_area_m2)
         cand = self.goal
         self.goal = None
+        self.stats.seen += what is Outcome.SEEN and cand is not None
         if cand is None or what in (Outcome.CANCELLED, Outcome.REPLACED, Outcome.UNFINISHED, Outcome.SEEN):
             return
         gx, gy = float(cand.goal[0]), float(cand.goal[1])

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from explorl.core.errors import ConfigError
-from explorl.core.types import Pose2
+from explorl.core.types import CellState, Pose2
 from explorl.cycle.executor import Outcome
 from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats
 from explorl.cycle.registry import make_selector
@@ -48,6 +48,12 @@ class ExploreParams:
     move_base: str = "move_base"
     """the action namespace of move_base"""
     decide_period_s: float = 0.5
+    decide_every_s: float = 0.0
+    """re-decide at this period while move_base drives, when the map grew [s] (a new goal preempts
+    the old one; the same goal is not resent); 0: the selector's own (blocking goals, a learned
+    model's training cycle); inf: blocking goals"""
+    end_when_seen: bool = False
+    """cancel a goal as soon as its frontier has been mapped, and decide again"""
     goal_timeout_s: float = 180.0
     """a goal with no result after this long is cancelled and counts as aborted"""
     server_timeout_s: float = 10.0
@@ -77,6 +83,9 @@ class ExploreParams:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise ConfigError(f"{name}: must be a positive number, got {v!r}")
+        if not (isinstance(self.decide_every_s, int | float) and self.decide_every_s >= 0):
+            v = self.decide_every_s
+            raise ConfigError(f"decide_every_s: must be >= 0 (0: the selector's own), got {v!r}")
         if not (math.isfinite(self.map_wait_s) and self.map_wait_s >= 0):
             raise ConfigError(f"map_wait_s: must be a number >= 0, got {self.map_wait_s!r}")
         if self.stop_after_empty < 1 or self.blacklist_after < 1:
@@ -143,11 +152,15 @@ class Explorer:
                 blacklist_after=params.blacklist_after,
                 blacklist_radius_m=params.blacklist_radius_m,
                 stop_after_empty=params.stop_after_empty,
+                end_when_seen=params.end_when_seen,
             ),
             frontiers,
             costmap,
             params.candidates or self.selector.clustering,
         )
+        period = params.decide_every_s or getattr(self.selector, "decide_every_s", None)
+        self.decide_every_s: float | None = period if period is not None and math.isfinite(period) else None
+        """the re-decision period while a goal is under way (None: blocking goals)"""
         self.last: Decision | None = None
         self.graph: PoseGraphData | None = None
         """the latest pose graph received (selectors with ``needs_graph``)"""
@@ -167,14 +180,33 @@ class Explorer:
     def finished(self) -> bool:
         return self.policy.finished
 
+    def redecision_due(self, grid: GridMap, t: float) -> bool:
+        """Whether the goal under way is re-decided now (:attr:`decide_every_s` passed and the map
+        grew since the last decision)."""
+        return self.policy.redecision_due(t, known_area_m2(grid), self.decide_every_s)
+
+    def goal_seen(self, grid: GridMap) -> bool:
+        """Whether the goal under way is to be cancelled: its frontier was mapped (``end_when_seen``)."""
+        return self.policy.goal_seen(grid)
+
+    def keeps_goal(self, under_way: np.ndarray, new: Decision) -> bool:
+        """Whether a re-decision chose the goal under way (then it is not sent again)."""
+        return self.policy.keeps_goal(under_way, new.goal)
+
     def decide(
-        self, grid: GridMap, pose: Pose2, t: float, obstacles: np.ndarray | None = None
+        self,
+        grid: GridMap,
+        pose: Pose2,
+        t: float,
+        obstacles: np.ndarray | None = None,
+        under_way: np.ndarray | None = None,
     ) -> Decision | None:
         """The next goal, or None (no candidate: counts towards the stop rule). ``obstacles``: the
-        latest lidar returns in the map frame (the costmap's obstacle layer), if any."""
+        latest lidar returns in the map frame (the costmap's obstacle layer), if any; ``under_way``:
+        the goal move_base is driving to, when this is a re-decision."""
         t0 = time.perf_counter()
         cset, _ = self.policy.candidates(grid, pose, obstacles)
-        ctx = DecisionContext(t, pose, cset.candidates, grid, None, None, self.rng)
+        ctx = DecisionContext(t, pose, cset.candidates, grid, None, under_way, self.rng)
         if self.selector.needs_graph and self.graph is not None and cset.candidates:
             g = self.graph
             ctx.graph = g.at_threshold(getattr(self.selector, "graph_min_shared", None))
@@ -187,7 +219,8 @@ class Explorer:
         t1 = time.perf_counter()
         choice = self.policy.adjust(self.selector.select(ctx)) if cset.candidates else Choice(None)
         t2 = time.perf_counter()
-        cand = self.policy.commit(t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3)
+        ms, sel_ms = (t2 - t0) * 1e3, (t2 - t1) * 1e3
+        cand = self.policy.commit(t, pose, cset, choice, ms, sel_ms, known_area_m2(grid))
         if cand is None or choice.index is None:
             self.last = None
             return None
@@ -195,8 +228,14 @@ class Explorer:
         return self.last
 
     def outcome(self, result: str, pose: Pose2, t: float = 0.0) -> None:
-        """'reached', 'aborted' or 'timeout' for the last goal, with the robot's pose now."""
+        """'reached', 'aborted', 'timeout', 'seen' or 'cancelled' for the last goal, with the robot's
+        pose now."""
         if self.last is None:
             return
         self.policy.outcome(Outcome(result), pose, t)
         self.last = None
+
+
+def known_area_m2(grid: GridMap) -> float:
+    """Known (free or occupied) area of a received map [m^2]: the re-decision gate's measure of growth."""
+    return float(np.count_nonzero(grid.data != CellState.UNKNOWN)) * grid.resolution**2

@@ -437,10 +437,6 @@ def _explore_loop(
     summary: Any,
 ) -> int:
     import rospy
-    from actionlib_msgs.msg import GoalStatus
-    from move_base_msgs.msg import MoveBaseGoal
-
-    from explorl.ros.convert import exploration_markers, scan_points
 
     t_wait = time.monotonic()
     while not rospy.is_shutdown() and not _server_ready(client):
@@ -462,21 +458,8 @@ def _explore_loop(
             time.sleep(0.02)  # the map that saw the goal's end is on its way
             continue
         state["goal_end_t"] = None
-        obstacles = None
-        if state["scan"] is not None and rospy.get_time() - state["scan_t"] <= SCAN_MAX_AGE_S:
-            a0, inc, r_min, r_max, ranges = state["scan"]  # checked on receipt
-            obstacles = scan_points(a0, inc, r_min, r_max, ranges, pose)
-        d = explorer.decide(grid, pose, rospy.get_time(), obstacles)
-        specs = exploration_markers(
-            np.zeros((0, 2)) if d is None else d.candidates.frontier_xy,
-            np.zeros((0, 2))
-            if d is None
-            else np.array([c.centroid for c in d.candidates.candidates]).reshape(-1, 2),
-            None if d is None else d.goal,
-            None if d is None else d.hallucinated,
-        )
-        markers.publish(_marker_array(specs, params.global_frame, rospy.Time.now()))
-        state["markers"] += 1
+        d = explorer.decide(grid, pose, rospy.get_time(), _obstacles(state, pose))
+        _publish_markers(params, state, markers, d)
         if d is None:
             if explorer.finished:
                 rospy.loginfo(
@@ -488,35 +471,110 @@ def _explore_loop(
                 return 0
             rospy.sleep(rospy.Duration(params.empty_wait_s))
             continue
-        goal = MoveBaseGoal()
-        goal.target_pose.header.frame_id = params.global_frame
-        goal.target_pose.header.stamp = rospy.Time.now()
-        goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = (
-            float(d.goal[0]),
-            float(d.goal[1]),
-        )
-        yaw = d.look_yaw(pose)
-        goal.target_pose.pose.orientation.z, goal.target_pose.pose.orientation.w = (
-            math.sin(yaw / 2),
-            math.cos(yaw / 2),
-        )
-        client.send_goal(goal)
-        done = client.wait_for_result(rospy.Duration(params.goal_timeout_s))
+        client.send_goal(_goal_message(params, d, pose))
+        result = _follow(params, explorer, state, client, robot_pose, markers, d)
         if rospy.is_shutdown():
             break
-        if not done:
+        if result:
+            explorer.outcome(result, robot_pose() or pose)
+        state["goal_end_t"] = rospy.get_time()
+    return 0
+
+
+GOAL_CHECK_S = 0.5
+"""while move_base drives, the node checks the goal this often when it re-decides or ends goals that
+were seen (the simulator's lidar rate)"""
+
+
+def _follow(
+    params: Any, explorer: Any, state: dict[str, Any], client: Any, robot_pose: Any, markers: Any, d: Any
+) -> str:
+    """Wait for the goal's result: 'reached', 'aborted', 'timeout' (no result in ``goal_timeout_s``),
+    'seen' (cancelled, its frontier was mapped), or '' (cancelled: a re-decision found no candidate).
+    A re-decision that picks another goal sends it (move_base preempts the old one)."""
+    import rospy
+    from actionlib_msgs.msg import GoalStatus
+
+    checks = explorer.decide_every_s is not None or params.end_when_seen
+    t_sent = rospy.get_time()
+    while True:
+        left = params.goal_timeout_s - (rospy.get_time() - t_sent)
+        if left <= 0:
             client.cancel_goal()
             rospy.logwarn(
                 f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}): no result after {params.goal_timeout_s:g} s; "
                 "cancelled"
             )
-            result = "timeout"
-        else:
-            result = "reached" if client.get_state() == GoalStatus.SUCCEEDED else "aborted"
-            if result == "aborted":
-                rospy.logwarn(
-                    f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}) aborted: {client.get_goal_status_text()}"
-                )
-        explorer.outcome(result, robot_pose() or pose)
-        state["goal_end_t"] = rospy.get_time()
-    return 0
+            return "timeout"
+        done = client.wait_for_result(rospy.Duration(min(GOAL_CHECK_S, left) if checks else left))
+        if rospy.is_shutdown():
+            return ""
+        if done:
+            if client.get_state() == GoalStatus.SUCCEEDED:
+                return "reached"
+            rospy.logwarn(f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}) aborted: {client.get_goal_status_text()}")
+            return "aborted"
+        grid, pose = state["grid"], robot_pose()
+        if not checks or grid is None or pose is None:
+            continue
+        if explorer.goal_seen(grid):
+            client.cancel_goal()
+            return "seen"
+        now = rospy.get_time()
+        if explorer.redecision_due(grid, now):
+            new = explorer.decide(grid, pose, now, _obstacles(state, pose), under_way=d.goal)
+            _publish_markers(params, state, markers, new)
+            if new is None:
+                client.cancel_goal()
+                return ""
+            if not explorer.keeps_goal(d.goal, new):
+                client.send_goal(_goal_message(params, new, pose))
+                t_sent = now
+            d = new
+
+
+def _obstacles(state: dict[str, Any], pose: Any) -> np.ndarray | None:
+    """The latest lidar returns in the map frame, when recent enough to be the obstacle layer."""
+    import rospy
+
+    from explorl.ros.convert import scan_points
+
+    if state["scan"] is None or rospy.get_time() - state["scan_t"] > SCAN_MAX_AGE_S:
+        return None
+    a0, inc, r_min, r_max, ranges = state["scan"]  # checked on receipt
+    out: np.ndarray = scan_points(a0, inc, r_min, r_max, ranges, pose)
+    return out
+
+
+def _publish_markers(params: Any, state: dict[str, Any], markers: Any, d: Any) -> None:
+    import rospy
+
+    from explorl.ros.convert import exploration_markers
+
+    specs = exploration_markers(
+        np.zeros((0, 2)) if d is None else d.candidates.frontier_xy,
+        np.zeros((0, 2))
+        if d is None
+        else np.array([c.centroid for c in d.candidates.candidates]).reshape(-1, 2),
+        None if d is None else d.goal,
+        None if d is None else d.hallucinated,
+    )
+    markers.publish(_marker_array(specs, params.global_frame, rospy.Time.now()))
+    state["markers"] += 1
+
+
+def _goal_message(params: Any, d: Any, pose: Any) -> Any:
+    """move_base's goal: the candidate's reachable goal, facing its frontier."""
+    import rospy
+    from move_base_msgs.msg import MoveBaseGoal
+
+    goal = MoveBaseGoal()
+    goal.target_pose.header.frame_id = params.global_frame
+    goal.target_pose.header.stamp = rospy.Time.now()
+    goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = float(d.goal[0]), float(d.goal[1])
+    yaw = d.look_yaw(pose)
+    goal.target_pose.pose.orientation.z, goal.target_pose.pose.orientation.w = (
+        math.sin(yaw / 2),
+        math.cos(yaw / 2),
+    )
+    return goal

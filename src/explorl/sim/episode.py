@@ -120,6 +120,8 @@ def episode_steps(
     slam, nav = plant.slam, cfg.navigation
     clustering = cfg.candidates or selector.clustering
     decide_every = cfg.decide_every_s or getattr(selector, "decide_every_s", None)
+    if decide_every is not None and not math.isfinite(decide_every):
+        decide_every = None  # blocking goals, whatever the selector's own cycle
     policy = ExplorationPolicy(
         cfg.policy,
         cfg.frontiers,
@@ -139,7 +141,7 @@ def episode_steps(
     rrt = RrtFeed(cfg) if "rrt" in cfg.detectors else None
     log = TraceLog(cfg, meter, on_progress, on_frame, frame_every_s)
     sel_rng = make_rng(cfg.seed, "selector")
-    turn_until, last_decision_t, last_decision_area, stop_reason = -math.inf, -math.inf, 0.0, "budget"
+    turn_until, stop_reason = -math.inf, "budget"
 
     for _ in range(round(budget / cfg.sim.dt_s)):
         t, pose = plant.t, slam.pose
@@ -150,11 +152,8 @@ def episode_steps(
         # -- decide ----------------------------------------------------------------------------------
         if slam.state is not TrackingState.NOT_INITIALISED and not recovery.active:
             due = not executor.active and t >= turn_until
-            periodic = (
-                executor.active
-                and decide_every is not None
-                and t - last_decision_t >= decide_every
-                and slam.occupancy.known_area_m2() - last_decision_area >= cfg.policy.redecide_growth_m2
+            periodic = executor.active and policy.redecision_due(
+                t, slam.occupancy.known_area_m2(), decide_every
             )
             if due and policy.finished:
                 stop_reason = policy.stop_reason
@@ -185,7 +184,6 @@ def episode_steps(
                         with stage("selection"):
                             choice = policy.adjust(selector.select(ctx))
                 t2 = time.perf_counter()
-                last_decision_t, last_decision_area = t, slam.occupancy.known_area_m2()
                 cand = policy.commit(
                     t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3, slam.occupancy.known_area_m2()
                 )
@@ -197,7 +195,7 @@ def episode_steps(
                     if due and policy.finished:
                         stop_reason = policy.stop_reason
                         break
-                elif not (periodic and _same_goal(executor.goal, cand.goal, cfg.policy.same_goal_m)):
+                elif not (periodic and policy.keeps_goal(executor.goal, cand.goal)):
                     executor.start(
                         cand.path, pose, t, cand.centroid, policy.goal_costmap, policy.goal_map_only
                     )
@@ -231,7 +229,7 @@ def episode_steps(
                 plant.obstacles(),
                 plant.state.collided,
             )
-            if out is None and cfg.policy.end_when_seen and policy.goal_seen(slam.occupancy.to_gridmap()):
+            if out is None and policy.goal_seen(slam.occupancy.to_gridmap()):
                 executor.stop()
                 out = Outcome.SEEN
             if out is not None:
@@ -244,10 +242,6 @@ def episode_steps(
             log.measure(plant, executor)
     policy.close(Outcome.UNFINISHED, plant.t, slam.occupancy.known_area_m2())
     return summarise(cfg, world, selector, plant, policy, recovery, log, budget, stop_reason, wall0)
-
-
-def _same_goal(current: np.ndarray | None, new: np.ndarray, tolerance_m: float) -> bool:
-    return current is not None and math.hypot(*(np.asarray(new, float) - current)) <= tolerance_m
 
 
 def _context(

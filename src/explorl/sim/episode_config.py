@@ -60,7 +60,7 @@ class EpisodeConfig:
     """re-decide at this period even while driving [s] (explore_lite's planner runs at 0.33 Hz: 3 s),
     when the map grew since the last decision (``PolicyConfig.redecide_growth_m2``); a re-decision
     that keeps the goal keeps its path. None = the selector's own (a learned model's training
-    cycle), else blocking goals, as the original"""
+    cycle), else blocking goals, as the original; ``math.inf`` = blocking goals for every selector"""
     coverage_every_s: float = 1.0
     candidates: str | None = None
     """the candidate set every decision chooses from: None = the selector's own (its ``clustering``),
@@ -97,11 +97,10 @@ class EpisodeConfig:
             object.__setattr__(self, "costmap", replace(self.costmap, robot_radius_m=self.robot.radius_m))
         if self.budget_s is not None and not (math.isfinite(self.budget_s) and self.budget_s > 0):
             raise ConfigError(f"budget: must be a positive number of seconds, got {self.budget_s!r}")
-        if self.decide_every_s is not None and not (
-            math.isfinite(self.decide_every_s) and self.decide_every_s > 0
-        ):
+        if self.decide_every_s is not None and not self.decide_every_s > 0:
             raise ConfigError(
-                f"decide_every: must be a positive number of seconds, got {self.decide_every_s!r}"
+                f"decide_every: must be a positive number of seconds (inf: blocking goals), "
+                f"got {self.decide_every_s!r}"
             )
         if self.start is not None and (len(self.start) != 3 or not all(math.isfinite(v) for v in self.start)):
             raise ConfigError(f"start: must be three finite numbers x, y, yaw, got {self.start!r}")
