@@ -139,7 +139,7 @@ def train_online_command(
     algo: Annotated[str, typer.Option(help="dqn: dqn | ddqn | dueling_dqn | dueling_ddqn")] = "dueling_ddqn",
     steps: Annotated[int, typer.Option(help="dqn: decisions to train on (all envs together)", min=1)] = 3000,
     envs: Annotated[int, typer.Option(help="dqn: simulators in parallel processes", min=1)] = 2,
-    generations: Annotated[int, typer.Option(help="search: CMA-ES generations", min=1)] = 24,
+    generations: Annotated[int, typer.Option(help="search: CMA-ES generations", min=1)] = 14,
     popsize: Annotated[int, typer.Option(help="search: weight vectors per generation", min=2)] = 10,
     worlds_per_generation: Annotated[
         int, typer.Option(help="search: training worlds per generation (every member runs them all)", min=1)

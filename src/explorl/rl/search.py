@@ -37,7 +37,7 @@ TRAIN_WORLDS = ("bookstore", "house", "maze", "office")
 
 @dataclass(frozen=True)
 class SearchConfig:
-    generations: int = 24
+    generations: int = 14
     popsize: int = 10
     worlds_per_generation: int = 20
     """every member runs all of them; on 40 worlds two rules' paired difference still has a 95 %
