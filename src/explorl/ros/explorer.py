@@ -189,6 +189,10 @@ class Explorer:
         """Whether the goal under way is to be cancelled: its frontier was mapped (``end_when_seen``)."""
         return self.policy.goal_seen(grid)
 
+    def drop_goal(self, pose: Pose2, t: float = 0.0) -> None:
+        """The goal under way was cancelled because a re-decision found no candidate."""
+        self.policy.outcome(Outcome.REPLACED, pose, t)
+
     def keeps_goal(self, under_way: np.ndarray, new: Decision) -> bool:
         """Whether a re-decision chose the goal under way (then it is not sent again)."""
         return self.policy.keeps_goal(under_way, new.goal)

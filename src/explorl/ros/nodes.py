@@ -526,6 +526,7 @@ def _follow(
             _publish_markers(params, state, markers, new)
             if new is None:
                 client.cancel_goal()
+                explorer.drop_goal(pose, now)
                 return ""
             if not explorer.keeps_goal(d.goal, new):
                 client.send_goal(_goal_message(params, new, pose))

@@ -190,6 +190,8 @@ def episode_steps(
                 plant.add_time("decisions", t2 - t0)
                 log.last_cset = cset
                 if cand is None:
+                    if periodic:  # the goal under way is given up for nothing: its record closes
+                        policy.outcome(Outcome.REPLACED, pose, t, slam.occupancy.known_area_m2())
                     executor.stop()
                     turn_until = t + cfg.empty_turn_s
                     if due and policy.finished:
