@@ -496,7 +496,7 @@ def _follow(
     from actionlib_msgs.msg import GoalStatus
 
     checks = explorer.decide_every_s is not None or params.end_when_seen
-    t_sent = rospy.get_time()
+    t_sent, sent = rospy.get_time(), d.goal  # the goal move_base is driving to
     while True:
         left = params.goal_timeout_s - (rospy.get_time() - t_sent)
         if left <= 0:
@@ -522,15 +522,15 @@ def _follow(
             return "seen"
         now = rospy.get_time()
         if explorer.redecision_due(grid, now):
-            new = explorer.decide(grid, pose, now, _obstacles(state, pose), under_way=d.goal)
+            new = explorer.decide(grid, pose, now, _obstacles(state, pose), under_way=sent)
             _publish_markers(params, state, markers, new)
             if new is None:
                 client.cancel_goal()
                 explorer.drop_goal(pose, now)
                 return ""
-            if not explorer.keeps_goal(d.goal, new):
+            if not explorer.keeps_goal(sent, new):
                 client.send_goal(_goal_message(params, new, pose))
-                t_sent = now
+                t_sent, sent = now, new.goal
             d = new
 
 
