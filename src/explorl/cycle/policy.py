@@ -18,6 +18,7 @@ One object for every front end: the simulator episode, the Gymnasium env (both t
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -69,6 +70,14 @@ class PolicyConfig:
             raise ConfigError("PolicyConfig: stop_after_empty and blacklist_after >= 1, sweep_retries >= 0")
         if not (self.same_goal_m >= 0 and self.redecide_growth_m2 >= 0):
             raise ConfigError("PolicyConfig: same_goal_m and redecide_growth_m2 must be >= 0")
+
+
+def redecision_period(configured: float | None, selector: object) -> float | None:
+    """The period of re-decisions while driving: ``configured`` when given (0 / None: not given),
+    else the selector's own ``decide_every_s`` (a learned model's training cycle); None, blocking
+    goals, when neither gives one or the period is infinite."""
+    period = configured or getattr(selector, "decide_every_s", None)
+    return period if period is not None and math.isfinite(period) else None
 
 
 @dataclass
@@ -341,13 +350,20 @@ class ExplorationPolicy:
         self.stats.goals_sent += 1
         return cand
 
-    def redecision_due(self, t: float, known_area_m2: float, period_s: float | None) -> bool:
+    def redecision_due(
+        self, t: float, known_area_m2: float | Callable[[], float], period_s: float | None
+    ) -> bool:
         """Whether a goal under way is re-decided now: ``period_s`` passed since the last decision and
-        the known area grew by ``redecide_growth_m2`` since (None: blocking goals, never)."""
+        the known area grew by ``redecide_growth_m2`` since (None: blocking goals, never). The area may
+        be given as a function: it is counted only once the period has passed (the episode asks every
+        0.1 s step)."""
         if period_s is None or self.goal is None or self._last is None:
             return False
         t_last, area_last = self._last
-        return t - t_last >= period_s and known_area_m2 - area_last >= self.config.redecide_growth_m2
+        if t - t_last < period_s:
+            return False
+        area = known_area_m2() if callable(known_area_m2) else known_area_m2
+        return area - area_last >= self.config.redecide_growth_m2
 
     def keeps_goal(self, current: np.ndarray | None, new: np.ndarray) -> bool:
         """Whether a re-decision's goal ``new`` is the goal under way (``current``, within

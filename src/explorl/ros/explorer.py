@@ -18,7 +18,7 @@ import numpy as np
 from explorl.core.errors import ConfigError
 from explorl.core.types import CellState, Pose2
 from explorl.cycle.executor import Outcome
-from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats
+from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats, redecision_period
 from explorl.cycle.registry import make_selector
 from explorl.decision.base import Choice, DecisionContext, FrontierSelector
 from explorl.decision.candidates import CANDIDATE_SETS, CandidateSet, FrontierConfig
@@ -158,8 +158,7 @@ class Explorer:
             costmap,
             params.candidates or self.selector.clustering,
         )
-        period = params.decide_every_s or getattr(self.selector, "decide_every_s", None)
-        self.decide_every_s: float | None = period if period is not None and math.isfinite(period) else None
+        self.decide_every_s = redecision_period(params.decide_every_s, self.selector)
         """the re-decision period while a goal is under way (None: blocking goals)"""
         self.last: Decision | None = None
         self.graph: PoseGraphData | None = None
@@ -183,7 +182,7 @@ class Explorer:
     def redecision_due(self, grid: GridMap, t: float) -> bool:
         """Whether the goal under way is re-decided now (:attr:`decide_every_s` passed and the map
         grew since the last decision)."""
-        return self.policy.redecision_due(t, known_area_m2(grid), self.decide_every_s)
+        return self.policy.redecision_due(t, lambda: known_area_m2(grid), self.decide_every_s)
 
     def goal_seen(self, grid: GridMap) -> bool:
         """Whether the goal under way is to be cancelled: its frontier was mapped (``end_when_seen``)."""

@@ -26,7 +26,7 @@ from explorl.core.rng import make_rng
 from explorl.core.timing import stage
 from explorl.core.types import Pose2
 from explorl.cycle.executor import GoalExecutor, Outcome
-from explorl.cycle.policy import ExplorationPolicy
+from explorl.cycle.policy import ExplorationPolicy, redecision_period
 from explorl.cycle.recovery import LostRecovery, strongest_keyframe
 from explorl.cycle.registry import make_selector
 from explorl.decision.base import Candidate, Choice, DecisionContext, FrontierSelector
@@ -119,9 +119,7 @@ def episode_steps(
     plant = Plant(cfg, world)
     slam, nav = plant.slam, cfg.navigation
     clustering = cfg.candidates or selector.clustering
-    decide_every = cfg.decide_every_s or getattr(selector, "decide_every_s", None)
-    if decide_every is not None and not math.isfinite(decide_every):
-        decide_every = None  # blocking goals, whatever the selector's own cycle
+    decide_every = redecision_period(cfg.decide_every_s, selector)  # inf: blocking, whatever its own
     policy = ExplorationPolicy(
         cfg.policy,
         cfg.frontiers,
@@ -153,7 +151,7 @@ def episode_steps(
         if slam.state is not TrackingState.NOT_INITIALISED and not recovery.active:
             due = not executor.active and t >= turn_until
             periodic = executor.active and policy.redecision_due(
-                t, slam.occupancy.known_area_m2(), decide_every
+                t, slam.occupancy.known_area_m2, decide_every
             )
             if due and policy.finished:
                 stop_reason = policy.stop_reason
