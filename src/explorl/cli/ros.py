@@ -24,7 +24,7 @@ def explore_command(ctx: typer.Context) -> None:
     goal_timeout_s, server_timeout_s, retry_radius_m, blacklist_after, blacklist_radius_m,
     stop_after_empty, empty_wait_s, seed, summary); see docs/ros.md."""
     with user_errors():
-        from explorl.ros.nodes import run_explore_node
+        from explorl.ros.explore_node import run_explore_node
 
         code = run_explore_node([sys.argv[0], *ctx.args])
     raise typer.Exit(code)

@@ -1,7 +1,7 @@
 """The exploration policy: which candidates a decision sees, what a goal's outcome changes, when to stop.
 
 One object for every front end: the simulator episode, the Gymnasium env (both through
-``sim.episode``) and the ROS node (``ros.nodes``), so the rules cannot drift apart:
+``sim.episode``) and the ROS node (``ros.explore_node``), so the rules cannot drift apart:
 
 - **Retry**: a goal given up within ``retry_radius_m`` of where it was sent is excluded (a
   ``retry_exclusion_m`` disc) from the next decision, which is marked ``retry`` (the next best).
