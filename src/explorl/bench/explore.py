@@ -32,11 +32,15 @@ __all__ = [
     "heldout_world",
     "mean_ci",
     "paired_differences",
+    "paired_name",
+    "run_grid",
+    "run_label",
     "run_many",
     "run_one",
     "run_one_with_records",
     "short_rows",
     "summarise",
+    "world_spec",
 ]
 
 ORIGINAL_TIMES_S = {"explorb (one run, paper)": 560.0, "greedy (RL study runs)": 720.0}
@@ -60,6 +64,57 @@ def heldout_world(seed: int) -> str:
 
     kinds = sorted(GENERATORS)
     return f"{kinds[seed % len(kinds)]}:{HELDOUT_FIRST_SEED + seed}"
+
+
+def world_spec(name: str, seed: int) -> str:
+    """The world a seed explores: 'heldout' and 'GENERATOR:SEED' are sets of worlds, one per seed."""
+    if name == HELDOUT:
+        return heldout_world(seed)
+    return name.replace(":SEED", f":{seed}") if name.endswith(":SEED") else name
+
+
+def run_grid(
+    worlds: list[str],
+    selectors: list[str],
+    candidate_sets: list[str | None],
+    cycles: list[float | None],
+    seeds: list[int],
+    base: EpisodeConfig,
+) -> tuple[list[tuple[str, str, str | None, float | None, int]], list[EpisodeConfig]]:
+    """Every (world, selector, candidate set, cycle, seed) and its episode config, ``base`` otherwise."""
+    from dataclasses import replace
+
+    runs = [
+        (w, s, cs, cy, k)
+        for w in worlds
+        for s in selectors
+        for cs in candidate_sets
+        for cy in cycles
+        for k in seeds
+    ]
+    configs = [
+        replace(base, world=world_spec(w, k), selector=s, seed=k, decide_every_s=cy, candidates=cs)
+        for w, s, cs, cy, k in runs
+    ]
+    return runs, configs
+
+
+def run_label(selector: str, candidates: str | None, period: float | None) -> str:
+    """A run's name in the tables: the selector, tagged with an explicit candidate set and decision
+    cycle (None: the selector's own), e.g. ``nearest [components, every 3 s]``."""
+    cycle = "" if period is None else "blocking" if period == float("inf") else f"every {period:g} s"
+    tags = [t for t in (candidates or "", cycle) if t]
+    return f"{selector} [{', '.join(tags)}]" if tags else selector
+
+
+def paired_name(paired: str, names: set[str], candidates: str | None) -> str:
+    """The run name ``--paired`` means: itself when a run has it; else, when one explicit candidate
+    set tagged every selector, the selector on that set in its own cycle, or its one tagged run."""
+    if paired in names:
+        return paired
+    own = [n for n in names if n == f"{paired} [{candidates}]"]
+    tagged = sorted(n for n in names if n.startswith(f"{paired} ["))
+    return (own or tagged)[0] if own or len(tagged) == 1 else paired
 
 
 SHORT_HEADER = [

@@ -302,14 +302,17 @@ def explore(
             ORIGINAL_TIMES_S,
             PAIRED_HEADER,
             SHORT_HEADER,
-            heldout_world,
             paired_differences,
+            paired_name,
+            run_grid,
+            run_label,
             run_many,
             run_one_with_records,
             short_rows,
             summarise,
+            world_spec,
         )
-        from explorl.cli.common import console, cycle_label, parse_candidates, parse_cycles, parse_start
+        from explorl.cli.common import console, parse_candidates, parse_cycles, parse_start
         from explorl.core.errors import ConfigError
         from explorl.core.fileio import atomic_write_text
         from explorl.cycle.policy import PolicyConfig
@@ -321,11 +324,6 @@ def explore(
         cand_sets = parse_candidates(candidates)
         cycle_list = parse_cycles(cycles)
 
-        def spec_for(w: str, k: int) -> str:
-            if w == HELDOUT:
-                return heldout_world(k)
-            return w.replace(":SEED", f":{k}") if w.endswith(":SEED") else w
-
         sel_names = (
             [*builtin_names(), "learned"] if selectors == "all" else [s.strip() for s in selectors.split(",")]
         )
@@ -334,36 +332,21 @@ def explore(
         world_names = [w.strip() for w in worlds.split(",") if w.strip()]
         for w in world_names:
             if w != HELDOUT:
-                load_world(spec_for(w, 0), workspace=workspace)
+                load_world(world_spec(w, 0), workspace=workspace)
         result_names = {s: make_selector(s).name for s in sel_names}  # dqn:PATH is stored as dqn:FILE
         base = paired.split(" [")[0]  # 'learned [components, every 3 s]' names one set and cycle
         if paired and base not in sel_names and base not in result_names.values():
             raise ConfigError(f"--paired: {base!r} is not among --selectors")
         paired = result_names.get(base, base) + paired[len(base) :]
         ks = _seeds(seeds)
-        runs = [
-            (w, s, cs, cy, k)
-            for w in world_names
-            for s in sel_names
-            for cs in cand_sets
-            for cy in cycle_list
-            for k in ks
-        ]
-        configs = [
-            EpisodeConfig(
-                world=spec_for(w, k),
-                selector=s,
-                seed=k,
-                budget_s=budget,
-                start=start_pose,
-                perfect_slam=perfect_slam,
-                decide_every_s=cy,
-                detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
-                candidates=cs,
-                policy=PolicyConfig(end_when_seen=end_when_seen),
-            )
-            for w, s, cs, cy, k in runs
-        ]
+        base_cfg = EpisodeConfig(
+            budget_s=budget,
+            start=start_pose,
+            perfect_slam=perfect_slam,
+            detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
+            policy=PolicyConfig(end_when_seen=end_when_seen),
+        )
+        runs, configs = run_grid(world_names, sel_names, cand_sets, cycle_list, ks, base_cfg)
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
         with sim_progress("[bold]episodes", counts=True) as progress:
             task = progress.add_task("", total=len(configs), status="")
@@ -380,19 +363,11 @@ def explore(
                 results = run_many(configs, jobs=jobs or None, on_done=done)
         for m, (w, _, cs, cy, _) in zip(results, runs, strict=True):
             m["world_spec"], m["world"] = m["world"], w
-            # an explicit candidate set or cycle, not the selector's own
-            tags = [t for t in (cs or "", cycle_label(cy)) if t]
-            if tags:
-                m["selector"] = f"{m['selector']} [{', '.join(tags)}]"
+            m["selector"] = run_label(m["selector"], cs, cy)
         # written once named: runs of one selector on two candidate sets or cycles stay apart
         lines = [json.dumps({k: v for k, v in m.items() if k != "coverage_curve"}) for m in results]
-        names = {m["selector"] for m in results}
-        if paired and paired not in names:
-            # the one explicit candidate set renamed every selector; the selector's own cycle first
-            own = [n for n in names if n == f"{paired} [{cand_sets[0]}]"]
-            tagged = sorted(n for n in names if n.startswith(f"{paired} ["))
-            if own or len(tagged) == 1:
-                paired = (own or tagged)[0]
+        if paired:
+            paired = paired_name(paired, {m["selector"] for m in results}, cand_sets[0])
         summary = summarise(results)
         seen = ", goals end when their frontier is seen" if end_when_seen else ""
         print_table(

@@ -94,13 +94,6 @@ def parse_cycles(text: str) -> list[float | None]:
     return out or [None]
 
 
-def cycle_label(period: float | None) -> str:
-    """The name of a decision cycle in tables: '' (the selector's own), 'blocking', 'every 3 s'."""
-    if period is None:
-        return ""
-    return "blocking" if period == float("inf") else f"every {period:g} s"
-
-
 def parse_start(text: str) -> tuple[float, float, float] | None:
     """``--start X,Y[,YAW]`` -> (x, y, yaw), None for ''; ConfigError naming the option otherwise."""
     import math
