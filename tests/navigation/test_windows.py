@@ -14,13 +14,15 @@ from scipy import ndimage
 
 import explorl.cycle.executor as executor_mod
 import explorl.cycle.policy as policy_mod
+import explorl.sim.coverage as coverage_mod
 from explorl.core.config import OccupancyConfig
 from explorl.core.types import CellState, Pose2
 from explorl.decision.candidates import FrontierConfig, find_candidates
 from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.planner import Planner
-from explorl.sim.coverage import CoverageMeter
+from explorl.sim.coverage import CoverageMeter, _Cells
 from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.slam.metrics import map_accuracy, truth_on_grid
 from explorl.slam.occupancy import OccupancyGrid
 from explorl.world.gridmap import GridMap, distance_below, known_window
 from explorl.world.world import CLEARANCE_CAP_M, flood_fill
@@ -249,3 +251,72 @@ def test_the_meters_row_updates_equal_a_full_count_through_scans_and_a_rebuild()
         occ2.integrate(pose, angles, rng.uniform(0.3, 1.2, (1, 96)), rng.random((1, 96)) < 0.6)
     assert occ2.changed_rows(0) is None  # older than the log: every row
     assert occ2.changed_rows(occ2.version) == (0, 0)
+
+
+def test_the_meters_compact_cells_are_the_nonzero_cells_row_major() -> None:
+    rng = np.random.default_rng(4)
+    weights = (rng.random((90, 130)) < 0.3) * rng.integers(1, 7, (90, 130)).astype(np.int32)
+    weights[40] = 0  # an empty row
+    cells = _Cells.from_dense(weights)
+    iy, ix = np.nonzero(weights)
+    assert np.array_equal(cells.iy, iy) and np.array_equal(cells.ix, ix)
+    assert np.array_equal(cells.weight, weights[iy, ix])
+    assert cells.ix.dtype == np.uint16 and cells.weight.dtype == np.uint8
+    mask = rng.random((90, 130)) < 0.5
+    assert cells.count_in(mask) == np.count_nonzero(mask[iy, ix])
+    flags = _Cells.from_dense(weights > 3)
+    assert flags.n == np.count_nonzero(weights > 3) and flags.weight.tolist() == [1]
+    big = _Cells.from_dense(np.full((2, 3), 300, dtype=np.int32))
+    assert big.weight.dtype == np.uint16 and big.weight.tolist() == [300] * 6
+
+
+def test_map_accuracy_on_the_known_box_is_the_whole_maps() -> None:
+    world = two_rooms()
+    grid = run_episode(EpisodeConfig(world="two_rooms", budget_s=25.0), world=world).grid
+    whole = GridMap(grid.data.copy(), grid.resolution, grid.origin)  # no known box: scanned
+    ref = truth_on_grid(world.truth, whole, world.spawn)
+    observed = whole.data != CellState.UNKNOWN
+    est_free, est_occ = whole.data == CellState.FREE, whole.data == CellState.OCCUPIED
+    ref_free, ref_occ = (ref == CellState.FREE) & observed, (ref == CellState.OCCUPIED) & observed
+    acc = map_accuracy(whole, world.truth, world.spawn)
+    assert acc.free_iou == np.count_nonzero(est_free & ref_free) / np.count_nonzero(est_free | ref_free)
+    assert acc.occupied_iou == np.count_nonzero(est_occ & ref_occ) / np.count_nonzero(est_occ | ref_occ)
+    agree = np.count_nonzero(est_free & ref_free) + np.count_nonzero(est_occ & ref_occ)
+    assert acc.agreement == agree / np.count_nonzero(observed)
+    assert whole.known_bounds() != (0, 0, whole.width, whole.height)  # the box is a real cut
+    empty = map_accuracy(GridMap.filled(20, 10, 0.1, (0.0, 0.0, 0.0)), world.truth, world.spawn)
+    assert empty.observed_m2 == 0.0 and np.isnan(empty.free_iou)
+
+
+def _within_reach_by_labels(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.ndarray:
+    """The meter's reach as it was built before: ndimage.label and a whole-map feature transform."""
+    res = grid.resolution
+    cspace = ndimage.distance_transform_edt(free) * res > inscribed_m
+    labels, n = ndimage.label(cspace)
+    if n == 0:
+        return np.zeros_like(free)
+    cx, cy = grid.cell_index(0.0, 0.0)
+    lab = int(labels[cy, cx])
+    if lab == 0:
+        _, (iy, ix) = ndimage.distance_transform_edt(~cspace, return_indices=True)
+        lab = int(labels[iy[cy, cx], ix[cy, cx]])
+    return ~(ndimage.distance_transform_edt(labels != lab) * res > inscribed_m + res)
+
+
+@pytest.mark.parametrize("start", [(2.0, 2.0), (0.25, 2.0)])
+def test_the_meters_reach_is_the_labelled_components(start: tuple[float, float]) -> None:
+    """Two rooms, one cut off by furniture: the part of the configuration space the start is in, from
+    inside it and from the inscribed band along a wall (the nearest configuration-space cell's part)."""
+    free = np.ones((60, 90), bool)
+    free[0, :] = free[-1, :] = free[:, 0] = free[:, -1] = False
+    free[:, 45] = False
+    free[28:31, 45] = True  # a 0.3 m gap: too narrow for a 0.2 m radius
+    free[10:14, 60:70] = False
+    x0, y0 = -start[0], -start[1]
+    grid = GridMap(np.where(free, CellState.FREE, CellState.OCCUPIED).astype(np.int8), 0.1, (x0, y0, 0.0))
+    cx, cy = grid.cell_index(0.0, 0.0)
+    in_band = ndimage.distance_transform_edt(free)[cy, cx] * 0.1 <= 0.2
+    assert in_band == (start[0] < 1.0)
+    got = coverage_mod._within_reach(free, grid, 0.2)
+    assert np.array_equal(got, _within_reach_by_labels(free, grid, 0.2))
+    assert got[:, :40].any() and not got[:, 50:].any()

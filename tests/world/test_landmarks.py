@@ -36,3 +36,26 @@ def test_texture_density_varies_and_low_texture_regions_are_bare():
     cfg = LandmarkConfig(density_per_m=20.0)
     denser = place_landmarks(world.truth, 0, cfg)
     assert len(denser) > 1.5 * len(world.landmarks)
+
+
+def test_the_solid_mask_is_the_truths_bytes_not_a_copy() -> None:
+    from explorl.world.registry import load_world
+
+    world = load_world("house:2")
+    solid = world.solid
+    assert solid.dtype == np.uint8 and np.shares_memory(solid, world.truth.data)
+    assert np.array_equal(solid != 0, world.truth.solid_mask() != 0)
+
+
+def test_the_face_scan_is_the_masks_nonzero() -> None:
+    from explorl.world.landmarks import _DIRS, _faces
+
+    rng = np.random.default_rng(3)
+    truth = rng.choice(np.array([0, 0, 0, 100, -1], dtype=np.int8), size=(37, 53))
+    solid = truth != 0
+    padded = np.ones((39, 55), dtype=bool)  # outside the map is solid
+    padded[1:-1, 1:-1] = solid
+    for d, iy, ix in _faces(truth):
+        dx, dy = _DIRS[d]
+        ref_y, ref_x = np.nonzero(~solid & padded[1 + dy : 38 + dy, 1 + dx : 54 + dx])
+        assert np.array_equal(iy, ref_y) and np.array_equal(ix, ref_x)

@@ -24,7 +24,7 @@ from explorl.core.memory import trim
 from explorl.core.types import CellState, compose_poses
 from explorl.slam.metrics import truth_on_grid
 from explorl.world.gridmap import GridMap, distance_below
-from explorl.world.world import World
+from explorl.world.world import World, flood_fill
 
 
 class CoverageMeter:
@@ -39,7 +39,9 @@ class CoverageMeter:
         # coverage_known's reference: each map cell weighted by the reachable truth cells whose centre it
         # holds, accumulated over blocks of truth rows (per-cell coordinates of a big world are GBs)
         inv = world.spawn.inverse().as_array()
-        weights = np.zeros(grid.height * grid.width, dtype=np.int32)
+        per_cell = (grid.resolution / world.truth.resolution + 2) ** 2  # more than a map cell can hold
+        weights = np.zeros((grid.height, grid.width), dtype=np.uint16 if per_cell < 1 << 16 else np.int32)
+        flat_w = weights.reshape(-1)
         for r0, r1 in world.truth.row_blocks(1 << 18):
             ry, rx = np.nonzero(reach[r0:r1])
             wx, wy = world.truth.cell_to_world(rx, ry + r0)
@@ -47,11 +49,10 @@ class CoverageMeter:
             cix, ciy = grid.world_to_cell(mxy[:, 0], mxy[:, 1])
             cin = grid.in_bounds(cix, ciy)
             cells, counts = np.unique(ciy[cin] * grid.width + cix[cin], return_counts=True)
-            weights[cells] += counts.astype(np.int32)
-        flat = np.flatnonzero(weights)
-        self._known_ref = _Cells(flat // grid.width, flat % grid.width, weights[flat], grid.height)
-        del weights, flat
-        trim()
+            flat_w[cells] += counts.astype(flat_w.dtype)
+        self._known_ref = _Cells.from_dense(weights)
+        del weights, flat_w
+        trim()  # the reachable truth's blocks and the dense weights
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
         wholly_free = truth_on_grid(world.truth, grid, world.spawn) == CellState.FREE
         ref = ndimage.binary_erosion(wholly_free, np.ones((3, 3), bool))
@@ -67,15 +68,15 @@ class CoverageMeter:
             keep[tin] = reach[ty[tin], tx[tin]]
             ref[gy[~keep], gx[~keep]] = False
         del reach
-        fy, fx = np.nonzero(ref)  # row-major
-        self._free_ref = _Cells(fy, fx, None, grid.height)
-        del fy, fx, ref
-        self.n_reference = max(len(self._free_ref.ix), 1)
+        trim()  # the truth-sized reachability, before the references' last pass
+        self._free_ref = _Cells.from_dense(ref)
+        del ref
+        self.n_reference = max(self._free_ref.n, 1)
         self._measured = False
         self.beyond_radius_m2 = 0.0
         if inscribed_m is not None:
             near = _within_reach(wholly_free, grid, inscribed_m)
-            out = np.count_nonzero(~near[self._free_ref.iy, self._free_ref.ix])
+            out = self._free_ref.n - self._free_ref.count_in(near)
             self.beyond_radius_m2 = float(out) * grid.resolution**2
 
     def measure(self, grid: GridMap, rows: tuple[int, int] | None = None) -> tuple[float, float]:
@@ -97,16 +98,42 @@ class _Cells:
     update recounts only the rows it is told changed, and in them only the columns of the map's known
     box (every cell outside it is unknown), so it costs what changed, not what the map holds."""
 
-    def __init__(self, iy: np.ndarray, ix: np.ndarray, weight: np.ndarray | None, height: int) -> None:
-        """``iy``, ``ix`` sorted row-major (as ``np.nonzero`` gives them); ``weight`` None: 1 each."""
-        self.ix = np.ascontiguousarray(ix, dtype=np.int32)
-        self.weight = np.ones(1 if weight is None else len(weight), dtype=np.int32)
-        if weight is not None:
-            self.weight[:] = weight
-        self.row_start = np.searchsorted(iy, np.arange(height + 1)).astype(np.int64)
-        self.row_counts = np.zeros((height, 2), dtype=np.int64)
+    def __init__(self, row_start: np.ndarray, ix: np.ndarray, weight: np.ndarray) -> None:
+        """``row_start`` [H + 1]: where each row's cells begin in ``ix`` (their columns, ascending);
+        ``weight`` per cell, or one weight for all."""
+        self.row_start = row_start
+        self.ix = ix
+        self.weight = weight
+        self.row_counts = np.zeros((len(row_start) - 1, 2), dtype=np.int64)
         """(free, known) weight of each row's cells at the last update"""
         self.totals = np.zeros(2, dtype=np.int64)
+
+    @classmethod
+    def from_dense(cls, values: np.ndarray) -> _Cells:
+        """The nonzero cells of a 2-D array, row-major, each weighted by its value (a bool array: 1
+        each), in the smallest dtypes that hold them: a column in 2 bytes below 65,536 columns, a
+        weight in a byte below 256 (a big map holds tens of millions of reference cells)."""
+        h, w = values.shape
+        row_start = np.zeros(h + 1, dtype=np.int64)
+        _row_nonzero(values, row_start)
+        ix = np.empty(int(row_start[-1]), dtype=np.uint16 if w <= 1 << 16 else np.int32)
+        if values.dtype == np.bool_:
+            weight = np.ones(1, dtype=np.uint8)
+            _fill_cells(values, row_start, ix, weight, False)
+        else:
+            top = int(values.max(initial=0))
+            wtype = np.uint8 if top < 1 << 8 else np.uint16 if top < 1 << 16 else np.int32
+            weight = np.empty(len(ix), dtype=wtype)
+            _fill_cells(values, row_start, ix, weight, True)
+        return cls(row_start, ix, weight)
+
+    @property
+    def n(self) -> int:
+        return len(self.ix)
+
+    def count_in(self, mask: np.ndarray) -> int:
+        """How many of the cells ``mask`` holds True."""
+        return int(_count_in(mask, self.row_start, self.ix))
 
     @property
     def iy(self) -> np.ndarray:
@@ -129,17 +156,40 @@ def _within_reach(free: np.ndarray, grid: GridMap, inscribed_m: float) -> np.nda
     farther than ``inscribed_m`` from any other cell, the planner's rule) connected to the start (the
     map frame's origin), widened by the inscribed radius and a cell (what the body covers)."""
     res = grid.resolution
-    cspace = distance_below(free, res, inscribed_m + res, above=inscribed_m)  # exact: the cap lies above
-    labels, n = ndimage.label(cspace)
-    if n == 0:
-        return np.zeros_like(free)
+    blocks = 1 << 18  # cells per EDT block: a big map's temporaries stay a few MB
+    cspace = distance_below(free, res, inscribed_m + res, blocks, above=inscribed_m)  # exact: cap above
     cell = grid.cell_index(0.0, 0.0)
-    lab = 0 if cell is None else int(labels[cell[1], cell[0]])
-    if lab == 0:  # the start sits in the inscribed band: the nearest configuration-space cell's part
-        _, (iy, ix) = ndimage.distance_transform_edt(~cspace, return_indices=True)
-        cx, cy = (0, 0) if cell is None else cell
-        lab = int(labels[iy[cy, cx], ix[cy, cx]])
-    return ~distance_below(labels != lab, res, inscribed_m + 2 * res, above=inscribed_m + res)
+    cx, cy = (0, 0) if cell is None else cell
+    if not cspace[cy, cx]:  # the start is in the inscribed band: the nearest configuration-space cell's part
+        near = _nearest_true(cspace, cx, cy)
+        if near is None:
+            return np.zeros_like(free)
+        cx, cy = near
+    outside = ~flood_fill(cspace, cx, cy)  # 4-connected, as ndimage.label's default
+    del cspace
+    far = distance_below(outside, res, inscribed_m + 2 * res, blocks, above=inscribed_m + res)
+    del outside
+    return np.logical_not(far, out=far)
+
+
+def _nearest_true(mask: np.ndarray, x: int, y: int) -> tuple[int, int] | None:
+    """(ix, iy) of the True cell of ``mask`` nearest to cell (x, y) (ties: the first in row-major
+    order), searched in growing windows: one whose nearest hit lies within its half-width holds the
+    nearest of the whole mask. None if the mask has no True cell."""
+    h, w = mask.shape
+    half = 16
+    while True:
+        x0, y0, x1, y1 = max(x - half, 0), max(y - half, 0), min(x + half + 1, w), min(y + half + 1, h)
+        iy, ix = np.nonzero(mask[y0:y1, x0:x1])
+        whole = x0 == 0 and y0 == 0 and x1 == w and y1 == h
+        if len(ix):
+            d2 = (ix + x0 - x) ** 2 + (iy + y0 - y) ** 2
+            k = int(np.argmin(d2))
+            if d2[k] <= half * half or whole:
+                return int(ix[k] + x0), int(iy[k] + y0)
+        elif whole:
+            return None
+        half *= 2
 
 
 @nb.njit(cache=True, nogil=True)
@@ -176,3 +226,40 @@ def _recount(
         totals[1] += known - row_counts[r, 1]
         row_counts[r, 0] = free
         row_counts[r, 1] = known
+
+
+@nb.njit(cache=True, nogil=True)
+def _row_nonzero(values: np.ndarray, row_start: np.ndarray) -> None:
+    """``row_start[r + 1]`` = nonzero cells in rows [0, r] of ``values``."""
+    h, w = values.shape
+    n = 0
+    for r in range(h):
+        for c in range(w):
+            if values[r, c]:
+                n += 1
+        row_start[r + 1] = n
+
+
+@nb.njit(cache=True, nogil=True)
+def _fill_cells(
+    values: np.ndarray, row_start: np.ndarray, ix: np.ndarray, weight: np.ndarray, weighted: bool
+) -> None:
+    h, w = values.shape
+    for r in range(h):
+        k = row_start[r]
+        for c in range(w):
+            if values[r, c]:
+                ix[k] = c
+                if weighted:
+                    weight[k] = values[r, c]
+                k += 1
+
+
+@nb.njit(cache=True, nogil=True)
+def _count_in(mask: np.ndarray, row_start: np.ndarray, ix: np.ndarray) -> int:
+    n = 0
+    for r in range(len(row_start) - 1):
+        for k in range(row_start[r], row_start[r + 1]):
+            if mask[r, ix[k]]:
+                n += 1
+    return n

@@ -91,7 +91,13 @@ class MapAccuracy:
 
 
 def map_accuracy(estimate: GridMap, truth: GridMap, start: Pose2) -> MapAccuracy:
-    """IoU of free and of occupied cells between the estimate and the truth, over the observed cells."""
+    """IoU of free and of occupied cells between the estimate and the truth, over the observed cells.
+
+    Counted in the estimate's known box: every cell outside it is unobserved and in none of the sets."""
+    box = estimate.known_bounds()
+    if box is None:
+        return MapAccuracy(float("nan"), float("nan"), 0.0, float("nan"))
+    estimate = estimate.window(*box)
     ref = truth_on_grid(truth, estimate, start)
     observed = estimate.data != CellState.UNKNOWN
     est_free = estimate.data == CellState.FREE

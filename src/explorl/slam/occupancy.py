@@ -16,6 +16,7 @@ import numba as nb
 import numpy as np
 
 from explorl.core.config import OccupancyConfig
+from explorl.core.memory import lazy_zeros
 from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
 
@@ -155,12 +156,13 @@ class OccupancyGrid:
         self.origin = (math.floor(x0 / res) * res, math.floor(y0 / res) * res)
         self.width = max(1, math.ceil((x1 - self.origin[0]) / res))
         self.height = max(1, math.ceil((y1 - self.origin[1]) / res))
-        # zero-filled (calloc'd) arrays stay unresident until a scan touches them: the memory follows the
-        # rows the robot has seen, not the map's bounding box
-        self.logodds = np.zeros((self.height, self.width), dtype=np.float64)
-        self._stamp = np.zeros((self.height, self.width), dtype=np.int64)
-        self._n_hit = np.zeros((self.height, self.width), dtype=np.int32)
-        self._n_pass = np.zeros((self.height, self.width), dtype=np.int32)
+        # zero pages stay unresident until a scan touches them: the memory follows the rows the robot has
+        # seen, not the map's bounding box
+        shape = (self.height, self.width)
+        self.logodds = lazy_zeros(shape, np.float64)
+        self._stamp = lazy_zeros(shape, np.int64)
+        self._n_hit = lazy_zeros(shape, np.int32)
+        self._n_pass = lazy_zeros(shape, np.int32)
         self._next_stamp = 1
         """scan stamps only grow (0 = never touched), so a reset needs no fill"""
         self._box = _empty_box()

@@ -81,7 +81,7 @@ def _cspace_connected(layout: Layout, radius: float, resolution: float) -> bool:
     if int(np.count_nonzero(flood_fill(free, first % grid.width, first // grid.width))) != n_free:
         return False  # the free space is not one 4-connected region
     del free
-    cspace = grid.clearance_m(cap_m=radius + resolution) >= radius  # exact: values below the cap are
+    cspace = grid.clearance_m(cap_m=radius + resolution, at_least=radius)  # exact: the cap is above it
     cell = grid.cell_index(layout.spawn.x, layout.spawn.y)
     if cell is None or not cspace[cell[1], cell[0]]:
         return False

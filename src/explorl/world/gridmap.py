@@ -181,21 +181,26 @@ class GridMap:
         cell = self.cell_index(x, y)
         return int(CellState.UNKNOWN) if cell is None else int(self.data[cell[1], cell[0]])
 
-    def clearance_m(self, cap_m: float | None = None) -> np.ndarray:
+    def clearance_m(self, cap_m: float | None = None, at_least: float | None = None) -> np.ndarray:
         """Distance from each free cell's centre to the nearest non-free cell's boundary [m], 0 elsewhere.
 
         With ``cap_m``, values are exact below it and read ``cap_m`` above: computed in blocks of rows
         with a halo of the cap (each block's EDT sees every non-free cell nearer than the cap), in
-        bounded memory on a big map (the whole map's EDT takes ~24 bytes a cell)."""
+        bounded memory on a big map (the whole map's EDT takes ~24 bytes a cell). With ``at_least``
+        (and ``cap_m``), the bool array ``clearance >= at_least`` of those values, block by block: a
+        byte a cell instead of eight."""
         res = self.resolution
         free = self.data == CellState.FREE
         if cap_m is None:
+            if at_least is not None:
+                raise ValueError("clearance_m: at_least needs cap_m")
             edt = ndimage.distance_transform_edt(free) * res
             return np.where(free, np.maximum(edt - 0.5 * res, 0.0), 0.0)
-        out = np.empty(self.data.shape, dtype=np.float64)
+        out: np.ndarray = np.empty(self.data.shape, dtype=np.float64 if at_least is None else np.bool_)
         for r0, r1, edt in _capped_edt_blocks(free, res, cap_m + 0.5 * res):
             clear = np.where(free[r0:r1], np.maximum(edt - 0.5 * res, 0.0), 0.0)
-            out[r0:r1] = np.where(edt >= cap_m + 0.5 * res, cap_m, np.minimum(clear, cap_m))
+            capped = np.where(edt >= cap_m + 0.5 * res, cap_m, np.minimum(clear, cap_m))
+            out[r0:r1] = capped if at_least is None else capped >= at_least
         return out
 
     def cell_centres(self, rows: tuple[int, int] | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from explorl.core.errors import ConfigError
@@ -56,20 +57,42 @@ class Landmarks:
 
 # face directions: (dx, dy) from the free cell to its solid neighbour
 _DIRS = ((1, 0), (-1, 0), (0, 1), (0, -1))
+_DIR_X = np.array([dx for dx, _ in _DIRS], dtype=np.float64)
+_DIR_Y = np.array([dy for _, dy in _DIRS], dtype=np.float64)
 
 
-def _faces(solid: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
-    """For each direction, the (iy, ix) of free cells whose neighbour in that direction is solid."""
-    h, w = solid.shape
-    padded = np.ones((h + 2, w + 2), dtype=bool)  # outside the map is solid
-    padded[1:-1, 1:-1] = solid
-    free = ~solid
+def _faces(truth: np.ndarray) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """For each direction, the (iy, ix) of free cells (``truth == 0``) whose neighbour in that direction
+    is solid (anything else, or outside the map), row-major as ``np.nonzero`` gives them. A scan of the
+    truth in two passes (count, fill): no mask of the whole map (four were 256 MB on a 8,000-cell-square
+    world)."""
     out = []
     for d, (dx, dy) in enumerate(_DIRS):
-        neighbour = padded[1 + dy : 1 + dy + h, 1 + dx : 1 + dx + w]
-        iy, ix = np.nonzero(free & neighbour)
+        n = _face_cells(truth, dx, dy, np.empty(0, np.int64), np.empty(0, np.int64))
+        iy, ix = np.empty(n, np.int64), np.empty(n, np.int64)
+        _face_cells(truth, dx, dy, iy, ix)
         out.append((d, iy, ix))
     return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _face_cells(truth: np.ndarray, dx: int, dy: int, iy: np.ndarray, ix: np.ndarray) -> int:
+    """Count the face cells of direction (dx, dy); fill ``iy``, ``ix`` too when they have room."""
+    h, w = truth.shape
+    fill = iy.shape[0] > 0
+    n = 0
+    for y in range(h):
+        ny = y + dy
+        for x in range(w):
+            if truth[y, x] != 0:
+                continue
+            nx = x + dx
+            if nx < 0 or ny < 0 or nx >= w or ny >= h or truth[ny, nx] != 0:
+                if fill:
+                    iy[n] = y
+                    ix[n] = x
+                n += 1
+    return n
 
 
 def place_landmarks(
@@ -82,46 +105,48 @@ def place_landmarks(
     cfg = config or LandmarkConfig()
     rng = make_rng(seed, "landmarks")
     res = truth.resolution
-    solid = truth.data != 0
     tile = max(1, round(cfg.surface_length_m / res))
-    xy_parts, n_parts, key_parts, low_parts = [], [], [], []
-    for d, iy, ix in _faces(solid):
-        dx, dy = _DIRS[d]
-        # face midpoint in grid units, tangent offset drawn within the face
-        gx = ix + 0.5 + 0.5 * dx
-        gy = iy + 0.5 + 0.5 * dy
-        # a surface = direction, wall line, tile along the wall
-        line = ix if dx != 0 else iy
-        along = iy if dx != 0 else ix
-        key = (d * 100003 + line) * 100003 + along // tile
-        xy_parts.append(np.column_stack([gx, gy]))
-        n_parts.append(np.tile(np.array([-dx, -dy], dtype=np.float64), (len(ix), 1)))
-        key_parts.append(key)
-        low_parts.append(low_texture[iy, ix] if low_texture is not None else np.zeros(len(ix), dtype=bool))
-    gxy = np.concatenate(xy_parts)
-    normals = np.concatenate(n_parts)
-    keys = np.concatenate(key_parts)
-    low = np.concatenate(low_parts)
+    faces = _faces(truth.data)
+    d = np.concatenate([np.full(len(ix), k, dtype=np.int8) for k, _, ix in faces])
+    fy = np.concatenate([iy for _, iy, _ in faces])
+    fx = np.concatenate([ix for _, _, ix in faces])
+    del faces
+    # a surface = direction, wall line, tile along the wall (x-facing faces: line x, along y)
+    x_facing = _DIR_X[d] != 0
+    line, along = np.where(x_facing, fx, fy), np.where(x_facing, fy, fx)
+    keys = (d.astype(np.int64) * 100003 + line) * 100003 + along // tile
+    del line, along
+    del x_facing
     surf_keys, surface = np.unique(keys, return_inverse=True)
+    del keys
     n_surf = len(surf_keys)
     density = cfg.density_per_m * np.exp(cfg.density_sigma * rng.standard_normal(n_surf))
     density[rng.random(n_surf) < cfg.featureless_fraction] *= cfg.featureless_factor
     # low-texture regions: a surface is blank when most of its faces lie inside one
-    if low.any():
+    if low_texture is not None and low_texture[fy, fx].any():
+        low = low_texture[fy, fx]
         low_share = np.bincount(surface, weights=low.astype(np.float64), minlength=n_surf) / np.bincount(
             surface, minlength=n_surf
         )
         density[low_share > 0.5] *= cfg.featureless_factor
     counts = rng.poisson(density[surface] * res)
     idx = np.repeat(np.arange(len(surface)), counts)
-    tangent = np.abs(normals[idx][:, ::-1])  # perpendicular to the normal, unit
+    del counts
+    # the landmarks' faces only: midpoint in grid units, outward normal, tangent offset within the face
+    di, ly, lx = d[idx], fy[idx], fx[idx]
+    del d, fy, fx
+    dx, dy = _DIR_X[di], _DIR_Y[di]
+    normals = np.column_stack([-dx, -dy])
+    gxy = np.column_stack([lx + 0.5 + 0.5 * dx, ly + 0.5 + 0.5 * dy])
+    del di, ly, lx, dx, dy
+    tangent = np.abs(normals[:, ::-1])  # perpendicular to the normal, unit
     jitter = rng.uniform(-0.5, 0.5, size=len(idx))
-    gpts = gxy[idx] + tangent * jitter[:, None] + normals[idx] * (cfg.offset_m / res)
+    gpts = gxy + tangent * jitter[:, None] + normals * (cfg.offset_m / res)
+    del gxy, tangent, jitter
     wx, wy = truth.grid_to_world(gpts[:, 0], gpts[:, 1])
+    del gpts
     c, s = np.cos(truth.origin[2]), np.sin(truth.origin[2])
-    n_world = np.column_stack(
-        [c * normals[idx, 0] - s * normals[idx, 1], s * normals[idx, 0] + c * normals[idx, 1]]
-    )
+    n_world = np.column_stack([c * normals[:, 0] - s * normals[:, 1], s * normals[:, 0] + c * normals[:, 1]])
     return Landmarks(
         xy=np.column_stack([wx, wy]),
         normal=n_world,

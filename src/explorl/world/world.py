@@ -36,8 +36,9 @@ class World:
 
     @cached_property
     def solid(self) -> np.ndarray:
-        """uint8 [H, W] mask of solid cells, for ray casting."""
-        return self.truth.solid_mask()
+        """uint8 [H, W], nonzero at solid cells (anything not free), for ray casting: the truth's own bytes
+        viewed as uint8 (free is 0 in both), not a copy of them (64 MB on a 8,000-cell-square world)."""
+        return np.ascontiguousarray(self.truth.data).view(np.uint8)
 
     @cached_property
     def clearance(self) -> np.ndarray:
@@ -70,11 +71,12 @@ class World:
         With ``robot_radius_m = 0`` this is the free space reachable from the start; a positive radius
         gives the robot's configuration space.
         """
-        ok = self.clearance >= robot_radius_m if robot_radius_m > 0 else self.truth.data == CellState.FREE
         cell = self.truth.cell_index(self.spawn.x, self.spawn.y)
         if cell is None:
-            return np.zeros_like(ok)
-        return flood_fill(ok, cell[0], cell[1])
+            return np.zeros(self.truth.data.shape, dtype=np.bool_)
+        if robot_radius_m > 0:
+            return flood_fill(self.clearance >= robot_radius_m, cell[0], cell[1])
+        return flood_fill(self.truth.data, cell[0], cell[1], value=CellState.FREE)
 
     def free_area_m2(self) -> float:
         return self.truth.free_area_m2()
@@ -93,8 +95,8 @@ class World:
 
 
 @nb.njit(cache=True, nogil=True)
-def _fill(ok: np.ndarray, sx: int, sy: int, out: np.ndarray) -> None:
-    h, w = ok.shape
+def _fill(cells: np.ndarray, value: int, sx: int, sy: int, out: np.ndarray) -> None:
+    h, w = cells.shape
     stack = np.empty(4096, dtype=np.int64)
     stack[0] = sy * w + sx
     n = 1
@@ -102,13 +104,13 @@ def _fill(ok: np.ndarray, sx: int, sy: int, out: np.ndarray) -> None:
         n -= 1
         y = stack[n] // w
         x = stack[n] - y * w
-        if out[y, x] or not ok[y, x]:
+        if out[y, x] or cells[y, x] != value:
             continue
         xl = x
-        while xl > 0 and ok[y, xl - 1] and not out[y, xl - 1]:
+        while xl > 0 and cells[y, xl - 1] == value and not out[y, xl - 1]:
             xl -= 1
         xr = x
-        while xr < w - 1 and ok[y, xr + 1] and not out[y, xr + 1]:
+        while xr < w - 1 and cells[y, xr + 1] == value and not out[y, xr + 1]:
             xr += 1
         for i in range(xl, xr + 1):
             out[y, i] = True
@@ -117,7 +119,7 @@ def _fill(ok: np.ndarray, sx: int, sy: int, out: np.ndarray) -> None:
                 continue
             inside = False
             for i in range(xl, xr + 1):
-                open_ = ok[ny, i] and not out[ny, i]
+                open_ = cells[ny, i] == value and not out[ny, i]
                 if open_ and not inside:
                     if n == stack.shape[0]:
                         grown = np.empty(2 * n, dtype=np.int64)
@@ -128,12 +130,18 @@ def _fill(ok: np.ndarray, sx: int, sy: int, out: np.ndarray) -> None:
                 inside = open_
 
 
-def flood_fill(ok: np.ndarray, x: int, y: int) -> np.ndarray:
+def flood_fill(ok: np.ndarray, x: int, y: int, value: int | None = None) -> np.ndarray:
     """The 4-connected part of ``ok`` holding cell (x, y) (``ndimage.label``'s component of it, in a
-    bool array and a small stack of row spans instead of a label per cell)."""
+    bool array and a small stack of row spans instead of a label per cell). With ``value``, the part of
+    the cells equal to it (``ok`` an integer grid, e.g. the truth's free cells: no mask of the whole
+    map)."""
     out = np.zeros(ok.shape, dtype=np.bool_)
-    if ok[y, x]:
-        _fill(np.ascontiguousarray(ok, dtype=np.bool_), int(x), int(y), out)
+    if value is None:
+        ok = np.ascontiguousarray(ok, dtype=np.bool_)
+        if ok[y, x]:
+            _fill(ok.view(np.uint8), 1, int(x), int(y), out)
+    elif ok[y, x] == value:
+        _fill(np.ascontiguousarray(ok), int(value), int(x), int(y), out)
     return out
 
 
