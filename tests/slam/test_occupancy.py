@@ -106,3 +106,23 @@ def test_map_from_perfect_poses_matches_ground_truth() -> None:
     assert report.map.observed_m2 > 100.0
     assert report.map.free_iou >= 0.95
     assert report.map.occupied_iou >= 0.95
+
+
+def test_stamps_that_would_overflow_clear_the_scan_state_without_changing_the_map() -> None:
+    import explorl.slam.occupancy as occ_mod
+
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(-0.5, 0.5, (30, 2)), rng.uniform(-3, 3, 30)])
+    angles = np.linspace(-0.8, 0.8, 40)
+    ranges = rng.uniform(0.3, 1.8, (30, 40))
+    hits = rng.random((30, 40)) < 0.7
+    a, b = _grid(), _grid()
+    a.integrate(poses[:10], angles, ranges[:10], hits[:10])
+    b.integrate(poses[:10], angles, ranges[:10], hits[:10])
+    b._next_stamp = occ_mod._STAMP_LIMIT - 5  # the next batch would pass the limit
+    for k in range(10, 30, 4):
+        a.integrate(poses[k : k + 4], angles, ranges[k : k + 4], hits[k : k + 4])
+        b.integrate(poses[k : k + 4], angles, ranges[k : k + 4], hits[k : k + 4])
+    assert np.array_equal(a.logodds, b.logodds) and b._next_stamp < 100
+    with pytest.raises(ValueError, match="beams a scan"):
+        a.integrate(poses[:1], np.zeros(1 << 16), np.ones((1, 1 << 16)), np.ones((1, 1 << 16), bool))

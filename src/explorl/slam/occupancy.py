@@ -20,13 +20,16 @@ from explorl.core.memory import lazy_zeros
 from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
 
+_COUNT_BITS = 16
+"""a cell's per-scan state: the scan's stamp in the high 32 bits, hits and passes 16 bits each"""
+_STAMP_LIMIT = 1 << 31
+"""stamps stay below this; the state array is cleared when they would pass it"""
+
 
 @nb.njit(cache=True, nogil=True)
 def _integrate(
     logodds: np.ndarray,
-    stamp: np.ndarray,
-    n_hit: np.ndarray,
-    n_pass: np.ndarray,
+    state: np.ndarray,
     stamp0: int,
     inv_res: float,
     ox: float,
@@ -43,10 +46,16 @@ def _integrate(
     hit_weight: float,
     box: np.ndarray,
 ) -> int:
-    """Returns the next stamp; ``box`` (ix0, iy0, ix1, iy1, half-open) grows to every touched cell."""
+    """Returns the next stamp; ``box`` (ix0, iy0, ix1, iy1, half-open) grows to every touched cell.
+
+    ``state`` packs what a scan counts in a cell into one int64 (one memory access per visited cell):
+    the stamp of the last scan that touched it (high 32 bits), that scan's hits (next 16) and passes
+    (low 16); a stamp other than the current scan's reads as zero counts."""
     h, w = logodds.shape
     n_scans = poses.shape[0]
     n_beams = angles.shape[0]
+    pass_mask = (1 << _COUNT_BITS) - 1
+    one_hit = 1 << _COUNT_BITS
     max_t = 0.0
     for k in range(n_scans):
         for b in range(n_beams):
@@ -54,7 +63,7 @@ def _integrate(
                 max_t = ranges[k, b]
     touched = np.empty(n_beams * (int(2.0 * (max_t + hit_offset) * inv_res) + 4), dtype=np.int64)
     for k in range(n_scans):
-        st = stamp0 + k
+        st = np.int64(stamp0 + k) << 32
         n_touched = 0
         px = (poses[k, 0] - ox) * inv_res
         py = (poses[k, 1] - oy) * inv_res
@@ -85,10 +94,9 @@ def _integrate(
                 if not (0 <= ix < w and 0 <= iy < h):
                     break
                 last = min(t_max_x, t_max_y) > t_end
-                if stamp[iy, ix] != st:
-                    stamp[iy, ix] = st
-                    n_hit[iy, ix] = 0
-                    n_pass[iy, ix] = 0
+                s = state[iy, ix]
+                if (s >> 32) << 32 != st:
+                    s = st
                     touched[n_touched] = iy * w + ix
                     n_touched += 1
                     if ix < box[0]:
@@ -99,10 +107,7 @@ def _integrate(
                         box[2] = ix + 1
                     if iy >= box[3]:
                         box[3] = iy + 1
-                if last and is_hit:
-                    n_hit[iy, ix] += 1
-                else:
-                    n_pass[iy, ix] += 1
+                state[iy, ix] = s + (one_hit if last and is_hit else 1)
                 if last:
                     break
                 if t_max_x < t_max_y:
@@ -114,7 +119,10 @@ def _integrate(
         for i in range(n_touched):
             iy = touched[i] // w
             ix = touched[i] - iy * w
-            if n_hit[iy, ix] > 0 and hit_weight * n_hit[iy, ix] >= n_pass[iy, ix]:
+            s = state[iy, ix]
+            n_hit = (s >> _COUNT_BITS) & pass_mask
+            n_pass = s & pass_mask
+            if n_hit > 0 and hit_weight * n_hit >= n_pass:
                 v = logodds[iy, ix] + l_hit
                 logodds[iy, ix] = l_max if v > l_max else v
             else:
@@ -160,9 +168,8 @@ class OccupancyGrid:
         # seen, not the map's bounding box
         shape = (self.height, self.width)
         self.logodds = lazy_zeros(shape, np.float64)
-        self._stamp = lazy_zeros(shape, np.int64)
-        self._n_hit = lazy_zeros(shape, np.int32)
-        self._n_pass = lazy_zeros(shape, np.int32)
+        self._state = lazy_zeros(shape, np.int64)
+        """each cell's (stamp, hits, passes) of the last scan that touched it (see ``_integrate``)"""
         self._next_stamp = 1
         """scan stamps only grow (0 = never touched), so a reset needs no fill"""
         self._box = _empty_box()
@@ -213,11 +220,16 @@ class OccupancyGrid:
         if len(poses) == 0:
             return
         touched = _empty_box()
+        if angles.shape[-1] >= 1 << _COUNT_BITS:
+            raise ValueError(
+                f"OccupancyGrid.integrate: {angles.shape[-1]} beams a scan; at most {(1 << _COUNT_BITS) - 1}"
+            )
+        if self._next_stamp + len(poses) >= _STAMP_LIMIT:  # stamps only need to differ from the scan's
+            self._state = lazy_zeros(self._state.shape, np.int64)
+            self._next_stamp = 1
         self._next_stamp = _integrate(
             self.logodds,
-            self._stamp,
-            self._n_hit,
-            self._n_pass,
+            self._state,
             self._next_stamp,
             1.0 / self.resolution,
             self.origin[0],
