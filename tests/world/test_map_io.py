@@ -171,3 +171,28 @@ def test_empty_image_is_an_error(tmp_path):
     with pytest.raises(MapFormatError) as exc:
         load_map(tmp_path / "map.yaml")
     assert exc.value.field == "image"
+
+
+def test_the_default_start_is_the_whole_map_formulas_in_blocks() -> None:
+    """The capped clearance and the block-by-block search give the start the whole-map computation gave:
+    the least hypot(x, y) + 1e-9 x rank over the largest region with the robot's clearance."""
+    from scipy import ndimage
+
+    from explorl.world.gridmap import GridMap
+    from explorl.world.world import default_start
+
+    rng = np.random.default_rng(2)
+    data = np.where(rng.random((120, 90)) < 0.04, 100, 0).astype(np.int8)
+    data = np.where(ndimage.binary_dilation(data == 100, iterations=2), 100, 0).astype(np.int8)
+    for origin in [(-2.0, -3.0, 0.0), (1.0, 2.0, 0.0)]:
+        truth = GridMap(data, 0.05, origin)
+        r = 0.15 + 0.1
+        labels, _ = ndimage.label(truth.clearance_m() >= r)
+        sizes = np.bincount(labels.ravel())
+        sizes[0] = 0
+        iy, ix = np.nonzero(labels == int(np.argmax(sizes)))
+        x, y = truth.cell_to_world(ix, iy)
+        k = int(np.argmin(np.hypot(x, y) + 1e-9 * np.arange(len(x))))
+        for cells in (1 << 20, 700):  # one block, and blocks of 7 rows
+            got = default_start(truth, cells=cells)
+            assert (got.x, got.y) == (float(x[k]), float(y[k]))

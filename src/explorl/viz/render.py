@@ -22,27 +22,74 @@ OCCUPIED_RGB = (20, 20, 20)
 UNKNOWN_RGB = (150, 150, 160)
 
 
-class Canvas:
-    """An image of a grid with a world -> pixel transform."""
+MAX_PIXELS = 1 << 23
+"""a picture of a grid holds at most this many pixels (8.4 M: ~25 MB of RGB)"""
+CROP_PAD_CELLS = 10
+"""cells of unknown kept around the known part when a big grid's picture is cropped to it"""
 
-    def __init__(self, grid: GridMap, scale: int = 4):
+
+class Canvas:
+    """An image of a grid with a world -> pixel transform.
+
+    A picture of more than ``max_pixels`` at ``scale`` shows only the known part of the grid (plus
+    ``CROP_PAD_CELLS``), then a smaller scale, and past scale 1 blocks of k x k cells per pixel
+    (occupied if any is, else free if any is, else unknown): a 4,000 x 4,000-cell map at scale 3 was a
+    12,000-pixel-square image of 1.3 GB transient."""
+
+    def __init__(self, grid: GridMap, scale: int = 4, max_pixels: int = MAX_PIXELS):
+        if grid.width * grid.height * scale * scale > max_pixels:
+            box = grid.known_bounds()
+            if box is not None:
+                x0, y0, x1, y1 = box
+                p = CROP_PAD_CELLS
+                grid = grid.window(x0 - p, y0 - p, x1 + p, y1 + p)
+        cells = grid.width * grid.height
+        while scale > 1 and cells * scale * scale > max_pixels:
+            scale -= 1
+        step = 1
+        while cells > max_pixels * step * step:
+            step += 1
+        data = grid.data if step == 1 else _block_reduce(grid.data, step)
         self.grid = grid
-        self.scale = scale
-        rgb = np.empty((*grid.data.shape, 3), dtype=np.uint8)
+        self.scale: float = scale if step == 1 else 1.0 / step
+        self._height_cells = data.shape[0] * step
+        """grid rows the image spans (a reduced grid is padded up to a multiple of the block)"""
+        rgb = np.empty((*data.shape, 3), dtype=np.uint8)
         rgb[:] = UNKNOWN_RGB
-        rgb[grid.data == 0] = FREE_RGB
-        rgb[grid.data == 100] = OCCUPIED_RGB
-        band = (grid.data > 0) & (grid.data < 100)
+        rgb[data == 0] = FREE_RGB
+        rgb[data == 100] = OCCUPIED_RGB
+        band = (data > 0) & (data < 100)
         if band.any():
-            shade = (254 - grid.data[band].astype(np.int32) * 2.3).clip(0, 254).astype(np.uint8)
+            shade = (254 - data[band].astype(np.int32) * 2.3).clip(0, 254).astype(np.uint8)
             rgb[band] = shade[:, None]
-        img = np.flipud(rgb).repeat(scale, axis=0).repeat(scale, axis=1)
+        img = np.flipud(rgb)
+        if step == 1 and scale > 1:
+            img = img.repeat(scale, axis=0).repeat(scale, axis=1)
         self.image = Image.fromarray(np.ascontiguousarray(img), mode="RGB")
         self.draw = ImageDraw.Draw(self.image)
 
     def to_px(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         gx, gy = self.grid.world_to_grid(x, y)
-        return gx * self.scale, (self.grid.height - gy) * self.scale
+        return gx * self.scale, (self._height_cells - gy) * self.scale
+
+
+def _block_reduce(data: np.ndarray, k: int) -> np.ndarray:
+    """One cell per k x k block (the grid padded with unknown up to a multiple of k): occupied if any
+    cell is, else free if any is, else unknown; in bands of block rows (bounded memory)."""
+    h, w = data.shape
+    hb, wb = -(-h // k), -(-w // k)
+    out = np.empty((hb, wb), dtype=np.int8)
+    band_rows = max(1, (1 << 20) // (w * k))
+    for r0 in range(0, hb, band_rows):
+        r1 = min(r0 + band_rows, hb)
+        block = np.full(((r1 - r0) * k, wb * k), -1, dtype=np.int8)
+        src = data[r0 * k : min(r1 * k, h)]
+        block[: len(src), :w] = src
+        cells = block.reshape(r1 - r0, k, wb, k)
+        occ = (cells == 100).any(axis=(1, 3))
+        free = (cells == 0).any(axis=(1, 3))
+        out[r0:r1] = np.where(occ, 100, np.where(free, 0, -1))
+    return out
 
 
 def render_grid(grid: GridMap, scale: int = 4) -> Canvas:

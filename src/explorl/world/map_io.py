@@ -235,7 +235,8 @@ def save_map(
     yaml_path = Path(yaml_path)
     if image_format not in ("pgm", "png"):
         raise MapFormatError(yaml_path, "image", f"format must be pgm or png, got {image_format!r}")
-    trinary_only = np.isin(grid.data, [CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]).all()
+    values = [CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]  # in blocks: a big map's isin is GBs
+    trinary_only = all(np.isin(grid.data[r0:r1], values).all() for r0, r1 in grid.row_blocks())
     mode = mode or ("trinary" if trinary_only else "scale")
     transparent = np.flipud(grid.data == CellState.UNKNOWN) if mode == "scale" else None
     if transparent is not None and transparent.any():

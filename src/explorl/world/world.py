@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -169,24 +170,43 @@ START_MARGIN_M = 0.1
 
 
 def default_start(
-    truth: GridMap, robot_radius_m: float | None = None, margin_m: float = START_MARGIN_M
+    truth: GridMap,
+    robot_radius_m: float | None = None,
+    margin_m: float = START_MARGIN_M,
+    cells: int = 1 << 20,
 ) -> Pose2:
     """The start a map file gets when none is given: among the cells with clearance >= robot radius +
     ``margin_m``, those of the largest connected region (the robot's main free space, not a closet or a
     speck outside the walls), the one nearest the map frame's origin (where map_server maps usually put
-    the robot); yaw 0. Deterministic; raises MapFormatError when no cell has that clearance."""
+    the robot); yaw 0. Deterministic; raises MapFormatError when no cell has that clearance. The region
+    is searched ``cells`` at a time (a whole-map clearance and coordinate arrays were GBs on a 4,000 x
+    4,000-cell map)."""
     r = (robot_radius_m if robot_radius_m is not None else RobotConfig().radius_m) + margin_m
-    clear = truth.clearance_m()
-    ok = clear >= r
+    if (truth.data != CellState.FREE).any():
+        ok = truth.clearance_m(cap_m=r + truth.resolution, at_least=r)  # exact: the cap lies above r
+    else:  # no solid cell: scipy's EDT of it, as World.clearance reads it
+        ok = truth.clearance_m() >= r
     labels, n = ndimage.label(ok)
+    del ok
     if n == 0:
         raise MapFormatError("map", "start", f"no free cell has {r:.2f} m of clearance for the robot")
     sizes = np.bincount(labels.ravel())
     sizes[0] = 0
-    iy, ix = np.nonzero(labels == int(np.argmax(sizes)))
-    x, y = truth.cell_to_world(ix, iy)
-    k = int(np.argmin(np.hypot(x, y) + 1e-9 * np.arange(len(x))))
-    return Pose2(float(x[k]), float(y[k]), 0.0)
+    main = int(np.argmax(sizes))
+    # the region's cells in row-major order, block by block: the first with the least
+    # hypot(x, y) + 1e-9 x (its rank in that order), as np.argmin over all of them at once
+    best, offset = (math.inf, 0.0, 0.0), 0
+    for r0, r1 in truth.row_blocks(cells):  # ``cells`` per block
+        iy, ix = np.nonzero(labels[r0:r1] == main)
+        if not len(ix):
+            continue
+        x, y = truth.cell_to_world(ix, iy + r0)
+        v = np.hypot(x, y) + 1e-9 * (offset + np.arange(len(x)))
+        k = int(np.argmin(v))
+        if v[k] < best[0]:
+            best = (float(v[k]), float(x[k]), float(y[k]))
+        offset += len(x)
+    return Pose2(best[1], best[2], 0.0)
 
 
 def check_start(
