@@ -136,7 +136,7 @@ def place_landmarks(
     di, ly, lx = d[idx], fy[idx], fx[idx]
     del d, fy, fx
     dx, dy = _DIR_X[di], _DIR_Y[di]
-    normals = np.column_stack([-dx, -dy])
+    normals = np.column_stack([0.0 - dx, 0.0 - dy])  # +0.0 where dx or dy is 0, as -int(0) gave
     gxy = np.column_stack([lx + 0.5 + 0.5 * dx, ly + 0.5 + 0.5 * dy])
     del di, ly, lx, dx, dy
     tangent = np.abs(normals[:, ::-1])  # perpendicular to the normal, unit
