@@ -6,6 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from explorl.core.errors import ExplorlError
+from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
 
 
@@ -50,3 +51,16 @@ def test_masks_and_area():
 def test_bad_grid_rejected(data, res):
     with pytest.raises(ExplorlError):
         GridMap(data, res)
+
+
+def test_known_area_counts_the_known_box_as_the_whole_map():
+    data = np.full((40, 50), CellState.UNKNOWN, dtype=np.int8)
+    data[10:20, 5:30] = CellState.FREE
+    data[12, 7] = CellState.OCCUPIED
+    whole = GridMap(data, 0.1, (0.0, 0.0, 0.0))
+    boxed = GridMap(data, 0.1, (0.0, 0.0, 0.0), known_box=(5, 10, 30, 20))
+    assert whole.known_area_m2() == boxed.known_area_m2() == 250 * 0.1**2
+    empty = GridMap(
+        np.full((4, 4), CellState.UNKNOWN, dtype=np.int8), 0.1, (0.0, 0.0, 0.0), known_box=(4, 4, 0, 0)
+    )
+    assert empty.known_area_m2() == 0.0

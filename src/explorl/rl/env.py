@@ -237,7 +237,7 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
                 if "world" in options:
                     raise RuntimeError(f"world {spec!r}: the episode ended before any decision") from None
                 continue
-            self._area = _known_area(ctx)
+            self._area = ctx.grid.known_area_m2()
             self._t = ctx.t
             return self._observe(ctx), self._info()
         raise RuntimeError("20 worlds in a row ended before their first decision")
@@ -256,7 +256,7 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
         except StopIteration as stop:
             res: EpisodeResult = stop.value
             self.result = res
-            area = float(np.count_nonzero(res.grid.data != CellState.UNKNOWN)) * res.grid.resolution**2
+            area = res.grid.known_area_m2()
             t_end = float(res.coverage_t[-1])
             reward = self._reward(area, t_end, final=True)
             terminated = res.metrics.stop_reason in STOPPED_BY_ITSELF
@@ -265,7 +265,7 @@ class FrontierExplorationEnv(gym.Env[np.ndarray, np.int64]):
             obs = np.zeros(self._obs_dim, np.float32)
             info = self._info() | {"invalid_action": invalid, "metrics": _short_metrics(res)}
             return obs, reward, bool(terminated), not terminated, info
-        reward = self._reward(_known_area(ctx), ctx.t)
+        reward = self._reward(ctx.grid.known_area_m2(), ctx.t)
         obs = self._observe(ctx)
         return obs, reward, False, False, self._info() | {"invalid_action": invalid}
 
@@ -368,7 +368,7 @@ class Observer:
         glob = np.array(
             [
                 ctx.t / cfg.time_scale_s,
-                _known_area(ctx) / cfg.area_scale_m2,
+                ctx.grid.known_area_m2() / cfg.area_scale_m2,
                 len(cands) / cfg.k_max,
                 self.decisions / 100.0,
             ],
@@ -376,10 +376,6 @@ class Observer:
         )
         obs = np.clip(np.concatenate([feats.ravel(), glob]), 0.0, 1.0).astype(np.float32)
         return obs, mask, order
-
-
-def _known_area(ctx: DecisionContext) -> float:
-    return float(np.count_nonzero(ctx.grid.data != CellState.UNKNOWN)) * ctx.grid.resolution**2
 
 
 def _short_metrics(res: EpisodeResult) -> dict[str, Any]:

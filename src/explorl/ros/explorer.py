@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from explorl.core.errors import ConfigError
-from explorl.core.types import CellState, Pose2
+from explorl.core.types import Pose2
 from explorl.cycle.executor import Outcome
 from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats, redecision_period
 from explorl.cycle.registry import make_selector
@@ -182,7 +182,7 @@ class Explorer:
     def redecision_due(self, grid: GridMap, t: float) -> bool:
         """Whether the goal under way is re-decided now (:attr:`decide_every_s` passed and the map
         grew since the last decision)."""
-        return self.policy.redecision_due(t, lambda: known_area_m2(grid), self.decide_every_s)
+        return self.policy.redecision_due(t, grid.known_area_m2, self.decide_every_s)
 
     def goal_seen(self, grid: GridMap) -> bool:
         """Whether the goal under way is to be cancelled: its frontier was mapped (``end_when_seen``)."""
@@ -223,7 +223,7 @@ class Explorer:
         choice = self.policy.adjust(self.selector.select(ctx)) if cset.candidates else Choice(None)
         t2 = time.perf_counter()
         ms, sel_ms = (t2 - t0) * 1e3, (t2 - t1) * 1e3
-        cand = self.policy.commit(t, pose, cset, choice, ms, sel_ms, known_area_m2(grid))
+        cand = self.policy.commit(t, pose, cset, choice, ms, sel_ms, grid.known_area_m2())
         if cand is None or choice.index is None:
             self.last = None
             return None
@@ -237,8 +237,3 @@ class Explorer:
             return
         self.policy.outcome(Outcome(result), pose, t)
         self.last = None
-
-
-def known_area_m2(grid: GridMap) -> float:
-    """Known (free or occupied) area of a received map [m^2]: the re-decision gate's measure of growth."""
-    return float(np.count_nonzero(grid.data != CellState.UNKNOWN)) * grid.resolution**2

@@ -272,11 +272,7 @@ class OccupancyGrid:
         return self._cache
 
     def known_area_m2(self) -> float:
-        g = self.to_gridmap()
-        x0, y0, x1, y1 = self.known_box
-        if x1 <= x0 or y1 <= y0:
-            return 0.0
-        return float(np.count_nonzero(g.data[y0:y1, x0:x1] != CellState.UNKNOWN)) * self.resolution**2
+        return self.to_gridmap().known_area_m2()
 
 
 CHANGE_LOG = 256

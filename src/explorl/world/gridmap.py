@@ -127,6 +127,17 @@ class GridMap:
     def free_area_m2(self) -> float:
         return float(self.free.sum()) * self.cell_area_m2
 
+    def known_area_m2(self) -> float:
+        """Known (free or occupied) area [m^2]; counted in :attr:`known_box` when the map carries one
+        (every cell outside it is unknown)."""
+        data = self.data
+        if self.known_box is not None:
+            x0, y0, x1, y1 = self.known_box
+            if x1 <= x0 or y1 <= y0:
+                return 0.0
+            data = data[y0:y1, x0:x1]
+        return float(np.count_nonzero(data != CellState.UNKNOWN)) * self.resolution**2
+
     # -- conversions -------------------------------------------------------------------------------
     def world_to_grid(self, x: np.ndarray | float, y: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """Continuous grid coordinates (cell units, cell (i, j) spans [i, i+1) x [j, j+1))."""
