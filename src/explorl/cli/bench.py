@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
@@ -21,6 +21,9 @@ from explorl.cli.common import (
     user_errors,
     write_json,
 )
+
+if TYPE_CHECKING:
+    from explorl.experiments.stats import PairedDifference, SelectorSummary
 
 app = typer.Typer(help="Benchmarks: print a table of figures; --json FILE writes them.", no_args_is_help=True)
 
@@ -235,6 +238,61 @@ def _seeds(spec: str) -> list[int]:
     return out
 
 
+def _explore_names(
+    selectors: str, worlds: str, paired: str, workspace: Path
+) -> tuple[list[str], list[str], str]:
+    """``bench explore``'s selector and world names, each checked before any work, and ``--paired``
+    with its selector as the results name it (``dqn:PATH`` is stored as ``dqn:FILE``)."""
+    from explorl.bench.explore import HELDOUT, world_spec
+    from explorl.core.errors import ConfigError
+    from explorl.cycle.registry import builtin_names, make_selector
+    from explorl.world.registry import load_world
+
+    sel_names = (
+        [*builtin_names(), "learned"] if selectors == "all" else [s.strip() for s in selectors.split(",")]
+    )
+    for s in sel_names:
+        make_selector(s)
+    world_names = [w.strip() for w in worlds.split(",") if w.strip()]
+    for w in world_names:
+        if w != HELDOUT:
+            load_world(world_spec(w, 0), workspace=workspace)
+    result_names = {s: make_selector(s).name for s in sel_names}
+    base = paired.split(" [")[0]  # 'learned [components, every 3 s]' names one set and cycle
+    if paired and base not in sel_names and base not in result_names.values():
+        raise ConfigError(f"--paired: {base!r} is not among --selectors")
+    return sel_names, world_names, result_names.get(base, base) + paired[len(base) :]
+
+
+def _write_explore(
+    folder: Path,
+    lines: list[str],
+    summary: list[SelectorSummary],
+    diffs: list[PairedDifference],
+    dist_stats: list,
+    results: list[dict],
+    seeds: str,
+) -> None:
+    """results.jsonl, summary.json and the coverage plots of ``bench explore``."""
+    from explorl.cli.common import console
+    from explorl.core.fileio import atomic_write_text
+
+    atomic_write_text(folder / "results.jsonl", "\n".join(lines) + "\n")
+    write_json(
+        folder / "summary.json",
+        {
+            "benchmark": "explore",
+            "summary": [asdict(s) for s in summary],
+            "paired": [asdict(d) for d in diffs],
+            "distance_score": [asdict(d) for d in dist_stats],
+        },
+    )
+    try:
+        _plot_coverage(results, folder, seeds)
+    except Exception as exc:  # plots are a bonus; the figures are printed and written above
+        console.print(f"(no coverage plot: {exc})")
+
+
 @app.command("explore")
 def explore(
     worlds: Annotated[str, typer.Option(help="comma-separated world specs")] = "aws_house,aws_bookstore",
@@ -298,7 +356,6 @@ def explore(
 
         from explorl.bench.explore import (
             HEADER,
-            HELDOUT,
             ORIGINAL_TIMES_S,
             PAIRED_HEADER,
             SHORT_HEADER,
@@ -310,34 +367,16 @@ def explore(
             run_one_with_records,
             short_rows,
             summarise,
-            world_spec,
         )
         from explorl.cli.common import console, parse_candidates, parse_cycles, parse_start
-        from explorl.core.errors import ConfigError
-        from explorl.core.fileio import atomic_write_text
         from explorl.cycle.policy import PolicyConfig
-        from explorl.cycle.registry import builtin_names, make_selector
         from explorl.sim.episode import EpisodeConfig
-        from explorl.world.registry import load_world
 
         start_pose = parse_start(start)
         cand_sets = parse_candidates(candidates)
         cycle_list = parse_cycles(cycles)
 
-        sel_names = (
-            [*builtin_names(), "learned"] if selectors == "all" else [s.strip() for s in selectors.split(",")]
-        )
-        for s in sel_names:
-            make_selector(s)
-        world_names = [w.strip() for w in worlds.split(",") if w.strip()]
-        for w in world_names:
-            if w != HELDOUT:
-                load_world(world_spec(w, 0), workspace=workspace)
-        result_names = {s: make_selector(s).name for s in sel_names}  # dqn:PATH is stored as dqn:FILE
-        base = paired.split(" [")[0]  # 'learned [components, every 3 s]' names one set and cycle
-        if paired and base not in sel_names and base not in result_names.values():
-            raise ConfigError(f"--paired: {base!r} is not among --selectors")
-        paired = result_names.get(base, base) + paired[len(base) :]
+        sel_names, world_names, paired = _explore_names(selectors, worlds, paired, workspace)
         ks = _seeds(seeds)
         base_cfg = EpisodeConfig(
             budget_s=budget,
@@ -389,20 +428,7 @@ def explore(
             "original on aws_house at 0.2 m/s: "
             + ", ".join(f"{k} {v:.0f} s" for k, v in ORIGINAL_TIMES_S.items())
         )
-        atomic_write_text(folder / "results.jsonl", "\n".join(lines) + "\n")
-        write_json(
-            folder / "summary.json",
-            {
-                "benchmark": "explore",
-                "summary": [asdict(s) for s in summary],
-                "paired": [asdict(d) for d in diffs],
-                "distance_score": [asdict(d) for d in dist_stats],
-            },
-        )
-        try:
-            _plot_coverage(results, folder, seeds)
-        except Exception as exc:  # plots are a bonus; the figures are printed and written above
-            console.print(f"(no coverage plot: {exc})")
+        _write_explore(folder, lines, summary, diffs, dist_stats, results, seeds)
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})

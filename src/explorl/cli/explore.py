@@ -26,6 +26,10 @@ from explorl.cli.common import (
 )
 
 if TYPE_CHECKING:
+    from PIL import Image
+
+    from explorl.ros.bag import BagRecorder
+    from explorl.sim.episode import Frame
     from explorl.sim.episode_metrics import EpisodeMetrics
     from explorl.sim.episode_records import EpisodeResult
 
@@ -83,12 +87,10 @@ def explore_command(
 ) -> None:
     """Explore WORLD with SELECTOR until no frontier is left or the budget runs out."""
     with user_errors():
-        from explorl.core.fileio import atomic_write_text, slug
+        from explorl.core.fileio import slug
         from explorl.cycle.policy import PolicyConfig
         from explorl.cycle.registry import make_selector
-        from explorl.sim.episode import EpisodeConfig, Frame, prepare_world, run_episode
-        from explorl.viz.render import render_exploration_frame, save_gif, save_png
-        from explorl.world.map_io import save_map
+        from explorl.sim.episode import EpisodeConfig, prepare_world, run_episode
         from explorl.world.registry import load_world
 
         sel = make_selector(selector)  # bad names fail before any work
@@ -120,42 +122,14 @@ def explore_command(
         # a dqn:PATH selector names its model file, not the path: no '/' in the folder name
         sel_tag = re.sub(r"[^A-Za-z0-9_.:-]+", "_", sel_name_for_folder(selector))
         folder = out if out is not None else Path(workspace) / "explore" / slug(f"{w.name}_{sel_tag}_{seed}")
-        frames = []
-        trail: list[tuple[float, float]] = []
         recorder = None
         if bag is not None:
             from explorl.ros.bag import BagRecorder
 
             bag.parent.mkdir(parents=True, exist_ok=True)
             recorder = BagRecorder(bag)
+        frames = _Frames(recorder, gif)
         frame_every = 0.5 if recorder is not None else 5.0
-        next_gif = [0.0]
-
-        def on_frame(f: Frame) -> None:
-            if recorder is not None:
-                recorder.on_frame(f)
-            if f.t < next_gif[0] - 1e-6:  # the frames come every frame_every; keep one per 5 s
-                return
-            next_gif[0] = f.t + 5.0
-            trail.append((f.pose.x, f.pose.y))
-            if not gif:
-                return
-            import numpy as np
-
-            frames.append(
-                render_exploration_frame(
-                    f.grid,
-                    f.pose,
-                    frontier_xy=f.frontier_xy,
-                    centroids=np.array([c.centroid for c in f.candidates]).reshape(-1, 2),
-                    goal=f.goal,
-                    path=f.path,
-                    keyframes=f.keyframes,
-                    trail=np.array(trail),
-                    scale=2,
-                    caption=f"t={f.t:4.0f}s  cov={100 * f.coverage:4.1f}%  {f.tracking}",
-                )
-            )
 
         with sim_progress(f"[bold]explore[/] {w.name} / {selector}") as progress:
             task = progress.add_task("", total=total, status="")
@@ -168,7 +142,7 @@ def explore_command(
                     cfg,
                     world=w,
                     selector=sel,
-                    on_frame=on_frame,
+                    on_frame=frames.on_frame,
                     frame_every_s=frame_every,
                     on_progress=on_progress,
                 )
@@ -179,28 +153,77 @@ def explore_command(
         if recorder is not None:
             console.print(f"recorded {recorder.messages} messages to {recorder.close()} ({recorder.kind})")
         m = result.metrics
-        folder.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(folder / "metrics.json", json.dumps(m.to_dict(), indent=2) + "\n")
-        save_map(result.grid, folder / "map.yaml")
-        save_map(result.world_grid(), folder / "map_world.yaml")  # in the truth map's frame
-        save_png(
-            render_exploration_frame(
-                result.grid,
-                result.slam.pose,
-                keyframes=result.slam.keyframe_poses(),
-                trail=result.est_trajectory,
-                scale=3,
-            ),
-            folder / "map.png",
-        )
-        atomic_write_text(folder / "trajectory.csv", _trajectory_csv(result))
-        if gif and frames:
-            save_gif(frames, folder / "explore.gif", frame_ms=120)
+        _write_outputs(folder, result, frames.images)
         print_table(
             f"explore {w.name} with {selector} (seed {seed}, {m.slam})",
             ["metric", "value"],
             _metric_rows(m, cfg.coverage_threshold, gif, folder),
         )
+
+
+class _Frames:
+    """What the episode's frames feed: the bag recorder (every frame) and, one frame per 5 s, the
+    trail and the animation's images."""
+
+    def __init__(self, recorder: BagRecorder | None, gif: bool) -> None:
+        self.recorder, self.gif = recorder, gif
+        self.images: list[Image.Image] = []
+        self._trail: list[tuple[float, float]] = []
+        self._next = 0.0
+
+    def on_frame(self, f: Frame) -> None:
+        import numpy as np
+
+        from explorl.viz.render import render_exploration_frame
+
+        if self.recorder is not None:
+            self.recorder.on_frame(f)
+        if f.t < self._next - 1e-6:  # the frames come every frame_every; keep one per 5 s
+            return
+        self._next = f.t + 5.0
+        self._trail.append((f.pose.x, f.pose.y))
+        if not self.gif:
+            return
+        self.images.append(
+            render_exploration_frame(
+                f.grid,
+                f.pose,
+                frontier_xy=f.frontier_xy,
+                centroids=np.array([c.centroid for c in f.candidates]).reshape(-1, 2),
+                goal=f.goal,
+                path=f.path,
+                keyframes=f.keyframes,
+                trail=np.array(self._trail),
+                scale=2,
+                caption=f"t={f.t:4.0f}s  cov={100 * f.coverage:4.1f}%  {f.tracking}",
+            )
+        )
+
+
+def _write_outputs(folder: Path, result: EpisodeResult, images: list[Image.Image]) -> None:
+    """metrics.json, the map in the map's and the truth's frame, map.png, trajectory.csv and, when there
+    are frames, explore.gif."""
+    from explorl.core.fileio import atomic_write_text
+    from explorl.viz.render import render_exploration_frame, save_gif, save_png
+    from explorl.world.map_io import save_map
+
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(folder / "metrics.json", json.dumps(result.metrics.to_dict(), indent=2) + "\n")
+    save_map(result.grid, folder / "map.yaml")
+    save_map(result.world_grid(), folder / "map_world.yaml")  # in the truth map's frame
+    save_png(
+        render_exploration_frame(
+            result.grid,
+            result.slam.pose,
+            keyframes=result.slam.keyframe_poses(),
+            trail=result.est_trajectory,
+            scale=3,
+        ),
+        folder / "map.png",
+    )
+    atomic_write_text(folder / "trajectory.csv", _trajectory_csv(result))
+    if images:
+        save_gif(images, folder / "explore.gif", frame_ms=120)
 
 
 def _trajectory_csv(result: EpisodeResult) -> str:
