@@ -110,6 +110,56 @@ def test_candidates_paths_and_costs_on_the_window_equal_the_whole_maps(seed: int
     assert p_full is not None and p_win is not None and np.array_equal(p_full, p_win)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_dijkstra_that_stops_at_the_goals_gives_the_same_candidates(seed: int) -> None:
+    g = _partly_known_map(seed)
+    pose = Pose2(-0.5, 1.0, 0.0)
+    lidar = np.array([[-0.2, 0.1], [0.3, 1.9]])
+    _, full, full_planner = _decide(g, pose, lidar)
+    costmap = build_costmap(g, lidar, CostmapConfig())
+    planner = Planner(costmap)
+    part = find_candidates(g, pose, costmap, planner, "components", FrontierConfig(), search=True).candidates
+    assert len(full) == len(part) > 0
+    for a, b in zip(full, part, strict=True):
+        assert np.array_equal(a.goal, b.goal) and np.array_equal(a.path, b.path)
+        assert a.path_length == b.path_length and a.gain == b.gain
+    # it did stop early: the unknown beyond the farthest goal was left out, and what it settled is exact
+    assert not planner.complete
+    settled = np.isfinite(planner.dist)
+    assert np.count_nonzero(settled) < 0.8 * np.count_nonzero(np.isfinite(full_planner.dist))
+    far = max(c.path_length for c in part) / g.resolution
+    nearer = full_planner.dist < far
+    assert np.array_equal(planner.dist[nearer], full_planner.dist[nearer])
+
+
+def test_a_dijkstra_to_an_unreachable_goal_runs_to_the_end() -> None:
+    g = _partly_known_map()
+    costmap = build_costmap(g, None, CostmapConfig())
+    whole, part = Planner(costmap), Planner(costmap)
+    assert whole.from_robot(-0.5, 1.0)
+    iy, ix = np.nonzero(g.data == CellState.OCCUPIED)  # a wall cell: lethal, never reached
+    walled = np.column_stack(g.cell_to_world(ix[:1], iy[:1]))
+    assert costmap.value_at(*walled[0]) >= 254
+    assert part.from_robot(-0.5, 1.0, np.vstack([[[0.0, 1.0]], walled]))
+    assert part.complete and np.array_equal(part.dist, whole.dist)
+
+
+def test_the_policys_reach_share_is_the_whole_searchs() -> None:
+    g = _partly_known_map()
+    pose = Pose2(-0.5, 1.0, 0.0)
+    policy = policy_mod.ExplorationPolicy(policy_mod.PolicyConfig(), clustering="components")
+    assert policy.reach_fraction == 1.0  # before any search
+    policy.candidates(g, pose)
+    grid, planner, _ = policy._reach
+    assert not planner.complete  # the decision's search stopped at the goals
+    whole = Planner(build_costmap(grid, None, CostmapConfig()), escape_m=policy.escape_m)
+    assert whole.from_robot(pose.x, pose.y)
+    free = grid.data == CellState.FREE
+    expected = np.count_nonzero(np.isfinite(whole.dist) & free) / np.count_nonzero(free)
+    assert 0.0 < expected < 1.0  # boxes and walls cut some free cells off
+    assert policy.reach_fraction == pytest.approx(expected, abs=0.0)
+
+
 def test_an_episode_on_windows_equals_the_episode_on_the_whole_map(monkeypatch: pytest.MonkeyPatch) -> None:
     world = two_rooms()
     cfg = EpisodeConfig(world="two_rooms", budget_s=120.0, candidates="components")

@@ -176,8 +176,8 @@ class ExplorationPolicy:
         goal executor replans with it"""
         self.goal_map_only = False
         """the last candidates were found on the map alone (no lidar or bumper layer)"""
-        self.reach_fraction = 1.0
-        """share of the mapped free cells the last candidate search's planner reached"""
+        self._reach: tuple[GridMap, Planner, Pose2] | None = None
+        """the last candidate search's map window, planner and robot pose (:attr:`reach_fraction`)"""
         f = self.frontiers
         self.window_margin_m = window_margin_m(self.costmap, max(f.gain_radius_m, f.novelty_radius_m))
         """the decision works on the known part of the map plus this margin (:func:`known_window`)"""
@@ -257,13 +257,9 @@ class ExplorationPolicy:
             extra += [p for p in (obstacles, detector_points) if p is not None and len(p)]
             grid = known_window(grid, self.window_margin_m, np.vstack(extra))
             costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
-        with stage("dijkstra from the robot"):
-            planner = Planner(costmap, escape_m=escape_m)
-            on_map = planner.from_robot(pose.x, pose.y)
-        free = grid.data == CellState.FREE
-        n_free = int(np.count_nonzero(free))
-        reached = np.count_nonzero(np.isfinite(planner.dist) & free) if on_map else 0
-        self.reach_fraction = float(reached) / n_free if n_free else 1.0
+        planner = Planner(costmap, escape_m=escape_m)
+        self._reach = (grid, planner, pose)
+        # the Dijkstra from the robot runs to the candidates' goals only
         return find_candidates(
             grid,
             pose,
@@ -275,7 +271,21 @@ class ExplorationPolicy:
             detector_points=detector_points,
             use_grid=self.use_grid,
             origin_filter=self.origin_filter,
+            search=True,
         )
+
+    @property
+    def reach_fraction(self) -> float:
+        """The share of the last candidate search's free cells that the robot can reach (1 before any)."""
+        if self._reach is None:
+            return 1.0
+        grid, planner, pose = self._reach
+        if planner.searched_from != (pose.x, pose.y) or not planner.complete:
+            planner.from_robot(pose.x, pose.y)  # the whole search (a stop at the goals left cells out)
+        free = grid.data == CellState.FREE
+        n_free = int(np.count_nonzero(free))
+        reached = np.count_nonzero(np.isfinite(planner.dist) & free) if planner.searched_from else 0
+        return float(reached) / n_free if n_free else 1.0
 
     def adjust(self, choice: Choice) -> Choice:
         """The original's retry bug in parity mode: after an abort it always sends the second best."""

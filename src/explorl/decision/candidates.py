@@ -79,8 +79,10 @@ def find_candidates(
     detector_points: np.ndarray | None = None,
     use_grid: bool = True,
     origin_filter: bool = False,
+    search: bool = False,
 ) -> CandidateSet:
-    """Candidates on ``grid`` for a robot at ``pose``; ``planner`` must hold a Dijkstra from the robot.
+    """Candidates on ``grid`` for a robot at ``pose``; ``planner`` must hold a Dijkstra from the robot,
+    or, with ``search``, runs it here, to the candidates' goal cells only (the same paths and lengths).
 
     ``blacklist``: (x, y, radius) discs whose centroids are dropped. ``detector_points``: frontier points
     from other detectors (RRT) to cluster with (or, without ``use_grid``, instead of) the grid's
@@ -104,19 +106,16 @@ def find_candidates(
     centres = np.array([k.centre for k in clusters])
     gains = information_gain(grid, centres, c.gain_radius_m)
     nov = novelty(grid, centres, c.novelty_radius_m)
-    reach = planner.cost_to(centres)
-    out: list[Candidate] = []
-    black: list[Candidate] = []
 
-    def move_to(k: int, xy: tuple[float, float]) -> tuple[float, float]:
+    def move_to(k: int, xy: tuple[float, float]) -> None:
         """Candidate ``k`` stands at ``xy`` instead of its cluster's mean: its figures follow."""
         centres[k] = xy
         at = centres[k : k + 1]
         gains[k] = information_gain(grid, at, c.gain_radius_m)[0]
         nov[k] = novelty(grid, at, c.novelty_radius_m)[0]
-        reach[k] = planner.cost_to(at)[0]
-        return xy
 
+    # where each kept cluster's goal stands: none of this depends on the paths
+    kept: list[int] = []
     for k, cl in enumerate(clusters):
         x, y = float(cl.centre[0]), float(cl.centre[1])
         if origin_filter and abs(x) + abs(y) < 0.1:
@@ -133,7 +132,7 @@ def find_candidates(
             if moved is None:
                 dropped["cost"] += 1
                 continue
-            x, y = move_to(k, moved)
+            move_to(k, moved)
         if gains[k] < c.min_gain_m2:
             # a spread-out cluster's mean can lie deep in mapped space (an L-shaped frontier round a
             # corner): the cluster still promises what its best member sees
@@ -141,7 +140,17 @@ def find_candidates(
             if moved is None:
                 dropped["gain"] += 1
                 continue
-            x, y = move_to(k, moved)
+            move_to(k, moved)
+        kept.append(k)
+    if search and kept:
+        with stage("dijkstra from the robot"):
+            planner.from_robot(pose.x, pose.y, centres[kept])
+    reach = planner.cost_to(centres)
+    out: list[Candidate] = []
+    black: list[Candidate] = []
+    for k in kept:
+        cl = clusters[k]
+        x, y = float(centres[k, 0]), float(centres[k, 1])
         if not np.isfinite(reach[k]):
             dropped["unreachable"] += 1
             continue

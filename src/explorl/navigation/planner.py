@@ -25,6 +25,7 @@ import numpy as np
 from explorl.navigation.costmap import INSCRIBED, LETHAL, Costmap
 
 _SQRT2 = math.sqrt(2.0)
+_NO_TARGETS = np.zeros(0, dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -76,13 +77,25 @@ def _search(
     clearance: np.ndarray,
     dist: np.ndarray,
     parent: np.ndarray,
-) -> bool:
-    """Dijkstra (goal < 0) or A* to ``goal``; ``dist`` in cells (inf = unreached), ``parent`` flat index."""
+    targets: np.ndarray,
+) -> int:
+    """Dijkstra (goal < 0) or A* to ``goal``; ``dist`` in cells (inf = unreached), ``parent`` flat index.
+
+    Returns 0 when A* found no path, 2 when a Dijkstra stopped because every cell of ``targets`` (flat
+    indices; empty: none) was settled, else 1. Settled cells have their final distance and parent, so
+    after a stop at the targets those of the targets (and of every cell settled before them) are the
+    same as after the whole search; the others may read inf or a longer tentative distance.
+    """
     h, w = cost.shape
     n_cells = h * w
     dist.fill(np.inf)
     parent.fill(-1)
-    closed = np.zeros(n_cells, dtype=np.bool_)
+    closed = np.zeros(n_cells, dtype=np.uint8)  # 1 settled, 2 a target not settled yet
+    left = 0
+    for t in targets:
+        if closed[t] == 0:
+            closed[t] = 2
+            left += 1
     cap = 8 * n_cells + 8
     hk = np.empty(cap, dtype=np.float64)
     hv = np.empty(cap, dtype=np.int64)
@@ -96,11 +109,16 @@ def _search(
     dys = (0, 0, 1, -1, 1, -1, 1, -1)
     while n > 0:
         _, u, n = _heap_pop(hk, hv, n)
-        if closed[u]:
+        if closed[u] == 1:
             continue
-        closed[u] = True
+        if closed[u] == 2:
+            left -= 1
+            if left == 0:
+                closed[u] = 1
+                return 2
+        closed[u] = 1
         if u == goal:
-            return True
+            return 1
         ux = u % w
         uy = u // w
         du = dist.flat[u]
@@ -138,7 +156,7 @@ def _search(
                     ey = vy - gy
                     key = nd + math.sqrt(ex * ex + ey * ey)
                 n = _heap_push(hk, hv, n, key, v)
-    return goal < 0
+    return 1 if goal < 0 else 0
 
 
 @nb.njit(cache=True, nogil=True)
@@ -169,27 +187,50 @@ class Planner:
         self.dist = np.empty((h, w), dtype=np.float64)
         self.parent = np.empty((h, w), dtype=np.int64)
         self._start: int | None = None
+        self.complete = True
+        """False after a Dijkstra that stopped at its targets (:meth:`from_robot`)"""
+        self.searched_from: tuple[float, float] | None = None
+        """the start of the Dijkstra the planner holds (None: none, or its start was off the map)"""
         self._clear = np.ascontiguousarray(costmap.clearance_m, dtype=np.float64)
 
     def _cell(self, x: float, y: float) -> int | None:
         cell = self.costmap.grid.cell_index(x, y)
         return None if cell is None else cell[1] * self.costmap.grid.width + cell[0]
 
-    def from_robot(self, x: float, y: float) -> bool:
-        """Dijkstra from (x, y) over the whole map; False if the start is off the map."""
+    def from_robot(self, x: float, y: float, targets: np.ndarray | None = None) -> bool:
+        """Dijkstra from (x, y) over the whole map; False if the start is off the map.
+
+        With ``targets`` (points [N, 2]) the search may stop once the cell of every target on the map is
+        settled (:attr:`complete` is then False): :meth:`cost_to` and :meth:`path_to` give those targets
+        exactly what the whole search gives them, and every cell nearer than the farthest target its
+        distance too, while farther cells may read inf. A target that cannot be reached makes the
+        search run to the end.
+        """
         s = self._cell(x, y)
         if s is None:
+            self.dist.fill(np.inf)
+            self._start, self.complete, self.searched_from = None, True, None
             return False
-        self._start = s
-        _search(
-            self.costmap.cost,
-            s,
-            -1,
-            self.inscribed_factor,
-            self._escape2,
-            self._clear,
-            self.dist,
-            self.parent,
+        self._start, self.searched_from = s, (x, y)
+        cells = _NO_TARGETS
+        if targets is not None:
+            g = self.costmap.grid
+            ix, iy = g.world_to_cell(targets[:, 0], targets[:, 1])
+            ok = g.in_bounds(ix, iy)
+            cells = np.ascontiguousarray(iy[ok] * g.width + ix[ok], dtype=np.int64)
+        self.complete = (
+            _search(
+                self.costmap.cost,
+                s,
+                -1,
+                self.inscribed_factor,
+                self._escape2,
+                self._clear,
+                self.dist,
+                self.parent,
+                cells,
+            )
+            != 2
         )
         return True
 
@@ -215,7 +256,7 @@ class Planner:
         gcell = self._cell(*goal)
         if s is None or gcell is None:
             return None
-        self._start = None
+        self._start, self.searched_from = None, None  # A* overwrites the Dijkstra tree
         if not _search(
             self.costmap.cost,
             s,
@@ -225,6 +266,7 @@ class Planner:
             self._clear,
             self.dist,
             self.parent,
+            _NO_TARGETS,
         ):
             return None
         self._start = s
