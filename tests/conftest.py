@@ -5,6 +5,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+# isort: off
+import explorl  # noqa: F401  (first: it pins numpy's and OpenBLAS's kernels before numpy loads)
+
+# isort: on
 import numpy as np
 import pytest
 

@@ -15,6 +15,10 @@ from __future__ import annotations
 import sys
 from typing import TYPE_CHECKING, Any
 
+from explorl._portable import pin_math_kernels
+
+pin_math_kernels()  # before numpy loads: the same kernels, so the same episodes, on every x86-64 CPU
+
 __version__ = "0.1.0"
 
 ENV_ID = "explorl/FrontierExploration-v1"
