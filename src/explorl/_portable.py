@@ -64,6 +64,17 @@ def pin_math_kernels() -> dict[str, str]:
         if k not in os.environ:
             os.environ[k] = v
             done[k] = v
+    if "numpy" in sys.modules and not kernels_pinned():
+        import warnings
+
+        warnings.warn(
+            "explorl: numpy was imported before explorl and runs its AVX-512 kernels, so episodes may "
+            "differ from other machines' (import explorl first, or set NPY_DISABLE_CPU_FEATURES="
+            f"'{want['NPY_DISABLE_CPU_FEATURES']}' and OPENBLAS_CORETYPE=Haswell; {NATIVE_VAR}=1 "
+            "silences this)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
     return done
 
 

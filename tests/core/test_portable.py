@@ -12,6 +12,7 @@ import sys
 
 import pytest
 
+from explorl import _portable as portable
 from explorl._portable import _has_avx2_fma
 
 pytestmark = pytest.mark.skipif(
@@ -65,3 +66,22 @@ def test_a_users_own_setting_is_kept_and_native_math_leaves_the_kernels_alone() 
     assert own["env"]["OPENBLAS_CORETYPE"] == "Sandybridge"
     native = _run({"EXPLORL_NATIVE_MATH": "1"})
     assert native["env"] == {"NPY_DISABLE_CPU_FEATURES": None, "OPENBLAS_CORETYPE": None}
+
+
+def test_numpy_loaded_first_on_an_avx512_machine_is_warned_about() -> None:
+    code = "import warnings; warnings.simplefilter('always'); import numpy; import explorl"
+    env = {k: v for k, v in os.environ.items() if k not in ("NPY_DISABLE_CPU_FEATURES", "OPENBLAS_CORETYPE")}
+    env.pop("EXPLORL_NATIVE_MATH", None)
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0
+    # the unpinned kernels, judged by the same test as the warning's, without importing the package
+    probe = (
+        "import importlib.util, numpy; "
+        f"spec = importlib.util.spec_from_file_location('p', {portable.__file__!r}); "
+        "m = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); print(m.kernels_pinned())"
+    )
+    pinned = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True).stdout
+    if pinned.strip() == "False":
+        assert "numpy was imported before explorl" in out.stderr
+    else:  # nothing to pin on this CPU: no warning
+        assert "numpy was imported before explorl" not in out.stderr
