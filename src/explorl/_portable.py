@@ -59,22 +59,26 @@ def pin_math_kernels() -> dict[str, str]:
     want = {"NPY_DISABLE_CPU_FEATURES": NUMPY_AVX512_BEFORE_2_4 if _numpy_before_2_4() else NUMPY_AVX512}
     if sys.platform.startswith("linux") and _has_avx2_fma():
         want["OPENBLAS_CORETYPE"] = "Haswell"
+    if "numpy" in sys.modules:
+        # too late for numpy; setting the variables now would pin the libraries loaded later (scipy's
+        # own OpenBLAS) and not numpy: a third set of kernels. All native instead, and said.
+        if not kernels_pinned():
+            import warnings
+
+            warnings.warn(
+                "explorl: numpy was imported before explorl and runs its AVX-512 kernels, so episodes "
+                "may differ from other machines' (import explorl first, or set NPY_DISABLE_CPU_FEATURES="
+                f"'{want['NPY_DISABLE_CPU_FEATURES']}' and OPENBLAS_CORETYPE=Haswell; {NATIVE_VAR}=1 "
+                "silences this)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        return {}
     done = {}
     for k, v in want.items():
         if k not in os.environ:
             os.environ[k] = v
             done[k] = v
-    if "numpy" in sys.modules and not kernels_pinned():
-        import warnings
-
-        warnings.warn(
-            "explorl: numpy was imported before explorl and runs its AVX-512 kernels, so episodes may "
-            "differ from other machines' (import explorl first, or set NPY_DISABLE_CPU_FEATURES="
-            f"'{want['NPY_DISABLE_CPU_FEATURES']}' and OPENBLAS_CORETYPE=Haswell; {NATIVE_VAR}=1 "
-            "silences this)",
-            RuntimeWarning,
-            stacklevel=3,
-        )
     return done
 
 

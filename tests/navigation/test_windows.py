@@ -144,20 +144,23 @@ def test_a_dijkstra_to_an_unreachable_goal_runs_to_the_end() -> None:
     assert part.complete and np.array_equal(part.dist, whole.dist)
 
 
-def test_the_policys_reach_share_is_the_whole_searchs() -> None:
+def test_the_reach_share_after_a_search_that_stopped_is_the_whole_searchs() -> None:
     g = _partly_known_map()
     pose = Pose2(-0.5, 1.0, 0.0)
-    policy = policy_mod.ExplorationPolicy(policy_mod.PolicyConfig(), clustering="components")
-    assert policy.reach_fraction == 1.0  # before any search
-    policy.candidates(g, pose)
-    grid, planner, _ = policy._reach
-    assert not planner.complete  # the decision's search stopped at the goals
-    whole = Planner(build_costmap(grid, None, CostmapConfig()), escape_m=policy.escape_m)
+    costmap = build_costmap(g, None, CostmapConfig())
+    stopped = Planner(costmap)
+    find_candidates(g, pose, costmap, stopped, "components", FrontierConfig(), search=True)
+    assert not stopped.complete
+    whole = Planner(costmap)
     assert whole.from_robot(pose.x, pose.y)
-    free = grid.data == CellState.FREE
+    free = g.data == CellState.FREE
     expected = np.count_nonzero(np.isfinite(whole.dist) & free) / np.count_nonzero(free)
     assert 0.0 < expected < 1.0  # boxes and walls cut some free cells off
-    assert policy.reach_fraction == pytest.approx(expected, abs=0.0)
+    assert policy_mod.reach_share(g, stopped, pose) == pytest.approx(expected, abs=0.0)
+    # the policy keeps neither the window's map nor the planner between decisions
+    policy = policy_mod.ExplorationPolicy(policy_mod.PolicyConfig(), clustering="components")
+    policy.candidates(g, pose)
+    assert policy._search is None and policy.reach_fraction is None  # not boxed in: not needed
 
 
 def test_an_episode_on_windows_equals_the_episode_on_the_whole_map(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -218,6 +221,34 @@ def test_the_occupancy_grid_reclassifies_only_what_changed_and_knows_its_box() -
         assert g.known_bounds() is not None
     # a map handed out earlier keeps its cells
     assert not np.array_equal(maps[3].data, maps[-1].data)
+
+
+def test_the_occupancy_map_is_updated_in_place_only_when_nobody_holds_it() -> None:
+    rng = np.random.default_rng(4)
+    occ = OccupancyGrid((-10.0, -10.0, 10.0, 10.0), OccupancyConfig())
+    angles = np.linspace(-0.8, 0.8, 64)
+
+    def scan() -> None:
+        pose = np.array([[rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-3, 3)]])
+        occ.integrate(pose, angles, rng.uniform(0.5, 4.0, (1, 64)), rng.random((1, 64)) < 0.7)
+
+    scan()
+    buf = occ.to_gridmap().data.ctypes.data  # dropped at once
+    scan()
+    g = occ.to_gridmap()
+    assert g.data.ctypes.data == buf  # nobody held the last map: its cells were reclassified in place
+    assert np.array_equal(g.data, _classify_all(occ))
+    kept = g.data.copy()
+    view = g.data[:, :120]  # a view of the cells (not the map) holds them too
+    del g
+    scan()
+    g2 = occ.to_gridmap()
+    assert g2.data.ctypes.data != buf and np.array_equal(g2.data, _classify_all(occ))
+    assert np.array_equal(view, kept[:, :120])  # the held cells are as they were
+    assert not np.array_equal(g2.data, kept)
+    held = g2  # and so does the map itself
+    scan()
+    assert occ.to_gridmap().data.ctypes.data != held.data.ctypes.data
 
 
 def test_the_coverage_meter_counts_as_a_whole_map_count() -> None:

@@ -129,6 +129,17 @@ aws_house map, explore_lite, seeds 0-9: 570 -> 774 s for the same coverage); don
 resort before a run stops (for a frontier beyond a narrow door), it cost 100-150 s on seeds 0-4."""
 
 
+def reach_share(grid: GridMap, planner: Planner, pose: Pose2) -> float:
+    """The share of ``grid``'s free cells a robot at ``pose`` can reach: ``planner``'s Dijkstra, run
+    again from ``pose`` over the whole grid when the one it holds stopped at its goals."""
+    if planner.searched_from != (pose.x, pose.y) or not planner.complete:
+        planner.from_robot(pose.x, pose.y)
+    free = grid.data == CellState.FREE
+    n_free = int(np.count_nonzero(free))
+    reached = np.count_nonzero(np.isfinite(planner.dist) & free) if planner.searched_from else 0
+    return float(reached) / n_free if n_free else 1.0
+
+
 class ExplorationPolicy:
     """``candidates`` -> (a selector chooses) -> ``commit`` or ``empty``; ``outcome`` when the goal ends.
 
@@ -176,8 +187,11 @@ class ExplorationPolicy:
         goal executor replans with it"""
         self.goal_map_only = False
         """the last candidates were found on the map alone (no lidar or bumper layer)"""
-        self._reach: tuple[GridMap, Planner, Pose2] | None = None
-        """the last candidate search's map window, planner and robot pose (:attr:`reach_fraction`)"""
+        self._search: tuple[GridMap, Planner, Pose2] | None = None
+        """the candidate search's map window, planner and robot pose, while :meth:`candidates` runs"""
+        self.reach_fraction: float | None = None
+        """the share of free cells the robot could reach, in the last decision that needed it (the
+        boxed-in check); None before"""
         f = self.frontiers
         self.window_margin_m = window_margin_m(self.costmap, max(f.gain_radius_m, f.novelty_radius_m))
         """the decision works on the known part of the map plus this margin (:func:`known_window`)"""
@@ -220,7 +234,7 @@ class ExplorationPolicy:
             cleared = True
             self.stats.costmap_clearings += 1
             boxed_in = not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0)
-        if boxed_in and self.costmap.footprint_padding_m > 0 and self.reach_fraction < BOXED_IN_REACH:
+        if boxed_in and self.costmap.footprint_padding_m > 0 and self._reach_share() < BOXED_IN_REACH:
             # the map alone: lidar hits on a doorway's jambs, binned into cells, close a door the
             # map's cells leave open (move_base's clearing recovery also empties the obstacle layer)
             bare = replace(self.costmap, footprint_padding_m=0.0)
@@ -228,6 +242,7 @@ class ExplorationPolicy:
             if found.candidates or found.blacklisted:
                 cset, self.goal_costmap, self.goal_map_only = found, bare, True
                 self.stats.bare_radius += 1
+        self._search = None  # the window's map and planner are not kept between decisions
         self.exclude = []
         self._sweeping = False
         self.exhausted = 0
@@ -258,7 +273,7 @@ class ExplorationPolicy:
             grid = known_window(grid, self.window_margin_m, np.vstack(extra))
             costmap = build_costmap(grid, obstacles, costmap_config or self.costmap)
         planner = Planner(costmap, escape_m=escape_m)
-        self._reach = (grid, planner, pose)
+        self._search = (grid, planner, pose)
         # the Dijkstra from the robot runs to the candidates' goals only
         return find_candidates(
             grid,
@@ -274,18 +289,11 @@ class ExplorationPolicy:
             search=True,
         )
 
-    @property
-    def reach_fraction(self) -> float:
-        """The share of the last candidate search's free cells that the robot can reach (1 before any)."""
-        if self._reach is None:
-            return 1.0
-        grid, planner, pose = self._reach
-        if planner.searched_from != (pose.x, pose.y) or not planner.complete:
-            planner.from_robot(pose.x, pose.y)  # the whole search (a stop at the goals left cells out)
-        free = grid.data == CellState.FREE
-        n_free = int(np.count_nonzero(free))
-        reached = np.count_nonzero(np.isfinite(planner.dist) & free) if planner.searched_from else 0
-        return float(reached) / n_free if n_free else 1.0
+    def _reach_share(self) -> float:
+        """The share of the last search's free cells the robot can reach (:attr:`reach_fraction`)."""
+        assert self._search is not None
+        self.reach_fraction = reach_share(*self._search)
+        return self.reach_fraction
 
     def adjust(self, choice: Choice) -> Choice:
         """The original's retry bug in parity mode: after an abort it always sends the second best."""

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig
+from explorl.core.memory import trim
 from explorl.core.types import Pose2
 from explorl.sensors.raycast import bucketed_points_in_view
 from explorl.world.gridmap import GridMap
@@ -63,6 +64,8 @@ class LandmarkCamera:
         self._items = np.ascontiguousarray(np.argsort(key, kind="stable"), dtype=np.int64)
         counts = np.bincount(key, minlength=self._nbx * self._nby)
         self._start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        del gx, gy, bx, by, key, counts
+        trim()  # the temporaries of a big world's million landmarks (tens of MB) back to the OS
 
     def _query(self, pose: Pose2, occlusion: bool) -> np.ndarray:
         gx, gy = self.grid.grid_point(pose.x, pose.y)

@@ -34,6 +34,12 @@ class CoverageMeter:
         bring the robot to."""
         reach = world.reachable_free(0.0)
         n_reach = int(np.count_nonzero(reach))
+        # the reachable truth kept as bits while the references are built (8x less than a bool array:
+        # on a 4000 x 4000-cell map the bool truth was 64 MB held through both passes)
+        tw = reach.shape[1]
+        packed = np.packbits(reach, axis=1)
+        del reach
+        trim()
         self.n_reachable = max(n_reach, 1)
         self.reachable_area_m2 = n_reach * world.truth.resolution**2
         # coverage_known's reference: each map cell weighted by the reachable truth cells whose centre it
@@ -43,7 +49,7 @@ class CoverageMeter:
         weights = np.zeros((grid.height, grid.width), dtype=np.uint16 if per_cell < 1 << 16 else np.int32)
         flat_w = weights.reshape(-1)
         for r0, r1 in world.truth.row_blocks(1 << 18):
-            ry, rx = np.nonzero(reach[r0:r1])
+            ry, rx = np.nonzero(np.unpackbits(packed[r0:r1], axis=1, count=tw))
             wx, wy = world.truth.cell_to_world(rx, ry + r0)
             mxy = compose_poses(inv, np.column_stack([wx, wy, np.zeros_like(wx)]))
             cix, ciy = grid.world_to_cell(mxy[:, 0], mxy[:, 1])
@@ -65,12 +71,14 @@ class CoverageMeter:
             tx, ty = world.truth.world_to_cell(wxy[:, 0], wxy[:, 1])
             tin = world.truth.in_bounds(tx, ty)
             keep = np.zeros(len(gx), bool)
-            keep[tin] = reach[ty[tin], tx[tin]]
+            tx, ty = tx[tin], ty[tin]
+            keep[tin] = (packed[ty, tx >> 3] >> (7 - (tx & 7))) & 1
             ref[gy[~keep], gx[~keep]] = False
-        del reach
+        del packed
         trim()  # the truth-sized reachability, before the references' last pass
         self._free_ref = _Cells.from_dense(ref)
         del ref
+        trim()
         self.n_reference = max(self._free_ref.n, 1)
         self._measured = False
         self.beyond_radius_m2 = 0.0
@@ -78,6 +86,9 @@ class CoverageMeter:
             near = _within_reach(wholly_free, grid, inscribed_m)
             out = self._free_ref.n - self._free_ref.count_in(near)
             self.beyond_radius_m2 = float(out) * grid.resolution**2
+            del near
+        del wholly_free
+        trim()  # the map-sized masks of the reach test (a big map's peak was its last 30 MB)
 
     def measure(self, grid: GridMap, rows: tuple[int, int] | None = None) -> tuple[float, float]:
         """(coverage_free, coverage_known) of the estimated map ``grid`` (same frame and shape as at

@@ -11,6 +11,7 @@ The grid is axis-aligned in the map frame.
 from __future__ import annotations
 
 import math
+import sys
 
 import numba as nb
 import numpy as np
@@ -254,10 +255,14 @@ class OccupancyGrid:
     def to_gridmap(self) -> GridMap:
         """The map as ROS cell values (-1 unknown, 0 free, 100 occupied); cached until the next update."""
         if self._cache is None or self._cache_version != self.version:
-            # a new array (maps handed out earlier stay as they were), reclassified where scans or a
-            # reset touched it since
+            # reclassified where scans or a reset touched it since; a map handed out earlier stays as
+            # it was: its cells are copied first unless nothing but this cache holds them (CPython's
+            # reference counts: the attribute and the call's argument), which spares a copy of the whole
+            # grid per update (16 MB on a 4,000-cell-square map, at the lidar rate)
             if self._cache is None:
                 out = np.full((self.height, self.width), CellState.UNKNOWN, dtype=np.int8)
+            elif sys.getrefcount(self._cache) <= 2 and sys.getrefcount(self._cache.data) <= 2:
+                out = self._cache.data
             else:
                 out = self._cache.data.copy()
             x0, y0, x1, y1 = (int(v) for v in self._dirty)

@@ -200,16 +200,20 @@ def _value_to_gray(values: np.ndarray, meta: MapMetadata) -> np.ndarray:
     for v, gray in preferred.items():
         if meta.mode != "raw" and table[gray] == v:
             lookup[v + 128] = gray
-    grays = lookup[values.astype(np.int16) + 128]
-    if (grays < 0).any():
-        bad = sorted({int(v) for v in np.unique(values[grays < 0])})
+    # indexed by the int8 cells' own bytes (v & 0xFF): no wider copy of a big map
+    values = np.ascontiguousarray(values, dtype=np.int8)
+    index = values.view(np.uint8)
+    by_byte = np.roll(lookup, -128)  # lookup[v + 128] at position v & 0xFF
+    unwritable = by_byte < 0
+    if unwritable[index].any():
+        bad = sorted({int(v) for v in np.unique(values[unwritable[index]])})
         raise MapFormatError(
             meta.image,
             "mode",
             f"cell values {bad[:8]} cannot be written in mode {meta.mode} with thresholds "
             f"{meta.free_thresh} / {meta.occupied_thresh}",
         )
-    return grays.astype(np.uint8)
+    return np.maximum(by_byte, 0).astype(np.uint8)[index]
 
 
 def encode_pgm(gray: np.ndarray, resolution: float) -> bytes:
