@@ -10,8 +10,9 @@ the AVX2 machine that measured the project's tables (mean 737 vs 729 s).
 :func:`pin_math_kernels` selects the AVX2-level kernels everywhere, through the variables both
 libraries read when they load: ``NPY_DISABLE_CPU_FEATURES`` (numpy's AVX-512 dispatch targets) and
 ``OPENBLAS_CORETYPE=Haswell`` (only where the CPU has AVX2 and FMA, which the Haswell kernels need).
-It runs when ``explorl`` is imported; it has no effect on a numpy already loaded (import explorl
-first), and a value the user set is kept. ``EXPLORL_NATIVE_MATH=1`` leaves both libraries alone
+It runs when ``explorl`` is imported; with numpy already loaded it sets nothing (a half-pinned set
+of kernels would be a third variant) and warns where that numpy runs AVX-512 kernels: import
+explorl first. A value the user set is kept. ``EXPLORL_NATIVE_MATH=1`` leaves both libraries alone
 (the fastest kernels of the machine, episodes that may differ from other machines'). No numpy here:
 this module must run before numpy loads.
 """
