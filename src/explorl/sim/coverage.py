@@ -46,7 +46,8 @@ class CoverageMeter:
         # holds, accumulated over blocks of truth rows (per-cell coordinates of a big world are GBs)
         inv = world.spawn.inverse().as_array()
         per_cell = (grid.resolution / world.truth.resolution + 2) ** 2  # more than a map cell can hold
-        weights = np.zeros((grid.height, grid.width), dtype=np.uint16 if per_cell < 1 << 16 else np.int32)
+        wtype = np.uint8 if per_cell < 1 << 8 else np.uint16 if per_cell < 1 << 16 else np.int32
+        weights = np.zeros((grid.height, grid.width), dtype=wtype)
         flat_w = weights.reshape(-1)
         for r0, r1 in world.truth.row_blocks(1 << 18):
             ry, rx = np.nonzero(np.unpackbits(packed[r0:r1], axis=1, count=tw))
