@@ -84,8 +84,9 @@ def pin_math_kernels() -> dict[str, str]:
 
 
 def kernels_pinned() -> bool:
-    """Whether the numpy in this process runs without its AVX-512 kernels (True off x86-64, where
-    there is nothing to pin, and False after ``EXPLORL_NATIVE_MATH=1`` or a numpy loaded first)."""
+    """Whether the numpy in this process runs without its AVX-512 kernels: True on a CPU without
+    them and off x86-64 (nothing to pin); on an AVX-512 CPU, False after ``EXPLORL_NATIVE_MATH=1`` or
+    a numpy loaded before explorl."""
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return True
     try:
