@@ -268,3 +268,34 @@ def test_a_config_is_stored_once_and_old_duplicates_are_removed(tmp_path) -> Non
         assert store.datasets() == {"d": 3, "e": 1}
     with Store(path) as store:
         assert store.deduplicated == 0
+
+
+def test_a_store_locked_while_another_process_creates_it_is_opened_once_free(tmp_path, monkeypatch) -> None:
+    """SQLite reports a journal-mode switch in progress elsewhere as 'locked' at once: the open waits."""
+    import explorl.store.db as db
+    from explorl.core.errors import ExplorlError
+
+    real = sqlite3.connect
+    busy = {"left": 3}
+
+    class Flaky:
+        def __init__(self, conn: sqlite3.Connection) -> None:
+            self.conn = conn
+
+        def execute(self, sql: str, *args: object) -> object:
+            if "journal_mode" in sql and busy["left"] > 0:
+                busy["left"] -= 1
+                raise sqlite3.OperationalError("database is locked")
+            return self.conn.execute(sql, *args)
+
+        def __getattr__(self, name: str) -> object:
+            return getattr(self.conn, name)
+
+    monkeypatch.setattr(db.sqlite3, "connect", lambda *a, **k: Flaky(real(*a, **k)))
+    with Store(tmp_path / "a.db") as store:  # locked three times, then free
+        assert store.episodes() == []
+    assert busy["left"] == 0
+    busy["left"] = 10**6  # locked for good: refused after the retry time, with one line
+    monkeypatch.setattr(db, "OPEN_RETRY_S", 0.2)
+    with pytest.raises(ExplorlError, match=r"b\.db: cannot use the store \(database is locked\)"):
+        Store(tmp_path / "b.db")

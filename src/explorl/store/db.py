@@ -25,6 +25,9 @@ from typing import Any
 
 from explorl.core.errors import ExplorlError
 
+OPEN_RETRY_S = 10.0
+"""how long opening a store locked by another process's first open is retried [s]"""
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS episodes (
     id INTEGER PRIMARY KEY,
@@ -129,19 +132,36 @@ class Store:
     def __init__(self, path: str | Path):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            self._db = sqlite3.connect(str(self.path), isolation_level=None)
-            self._db.execute("PRAGMA foreign_keys = ON")
-            self._db.execute("PRAGMA journal_mode = WAL")
-            self._db.executescript(SCHEMA)
-        except sqlite3.OperationalError as exc:  # read-only, locked, no space, cannot open
-            raise ExplorlError(f"{self.path}: cannot use the store ({exc})") from exc
-        except sqlite3.DatabaseError as exc:
-            raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
+        self._db = self._open()
         self.already_stored = 0
         """episodes :meth:`add_episode` did not write because their config was stored already"""
         self.deduplicated = self._unique_configs()
         """duplicate rows removed when this database was opened (written before the UNIQUE key)"""
+
+    def _open(self) -> sqlite3.Connection:
+        """Connect, switch to WAL and create the schema. Two processes opening a new store at once can
+        find it locked while the other switches the journal mode, which SQLite reports at once instead
+        of waiting: the open is retried for up to ``OPEN_RETRY_S`` before it is refused."""
+        deadline = time.monotonic() + OPEN_RETRY_S
+        while True:
+            db = None
+            try:
+                db = sqlite3.connect(str(self.path), isolation_level=None)
+                db.execute("PRAGMA foreign_keys = ON")
+                db.execute("PRAGMA journal_mode = WAL")
+                db.executescript(SCHEMA)
+                return db
+            except sqlite3.OperationalError as exc:  # read-only, locked, no space, cannot open
+                if db is not None:
+                    db.close()
+                if "locked" in str(exc) and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
+                raise ExplorlError(f"{self.path}: cannot use the store ({exc})") from exc
+            except sqlite3.DatabaseError as exc:
+                if db is not None:
+                    db.close()
+                raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
 
     def _unique_configs(self) -> int:
         try:
