@@ -54,6 +54,25 @@ BudgetOpt = Annotated[
 ]
 
 
+def parse_seeds(spec: str) -> list[int]:
+    """Seeds from '0-19', '0,3,5' or a mix ('0-4,9'), in the order given."""
+    from explorl.core.errors import ConfigError
+
+    out: list[int] = []
+    try:
+        for part in spec.split(","):
+            if "-" in part:
+                a, b = part.split("-", 1)
+                out.extend(range(int(a), int(b) + 1))
+            elif part.strip():
+                out.append(int(part))
+    except ValueError:
+        raise ConfigError(f"--seeds: expected e.g. 0-19 or 0,3,5, got {spec!r}") from None
+    if not out:
+        raise ConfigError(f"--seeds: no seed in {spec!r}")
+    return out
+
+
 def parse_candidates(text: str) -> list[str | None]:
     """``--candidates own,components,...`` -> [None (the selector's own), 'components', ...]."""
     from explorl.core.errors import ConfigError

@@ -127,9 +127,9 @@ def experiment_command(
             name = slug(
                 f"{world.replace(':', '_').replace('/', '_')}-{hashlib.sha256(key.encode()).hexdigest()[:8]}"
             )
-        from explorl.cli.bench import _seeds
+        from explorl.cli.common import parse_seeds
 
-        seed_list = tuple(_seeds(seeds)) if seeds else ()
+        seed_list = tuple(parse_seeds(seeds)) if seeds else ()
         cnn_models = tuple(m.strip() for m in cnn_similarity.split(",") if m.strip())
         if cnn_models:  # refused before any episode runs, not after all of them
             from explorl.core.errors import ConfigError
