@@ -30,6 +30,10 @@ NUMPY_AVX512_BEFORE_2_4 = "AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX AVX
 """the same targets under the names numpy < 2.4 dispatches"""
 
 
+def _x86_64() -> bool:
+    return platform.machine().lower() in ("x86_64", "amd64")
+
+
 def _numpy_before_2_4() -> bool:
     from importlib.metadata import PackageNotFoundError, version
 
@@ -55,7 +59,7 @@ def _has_avx2_fma() -> bool:
 def pin_math_kernels() -> dict[str, str]:
     """Set the kernel variables (where unset) for the libraries loaded later; returns what it set."""
     native = os.environ.get(NATIVE_VAR, "") not in ("", "0")
-    if native or platform.machine().lower() not in ("x86_64", "amd64"):
+    if native or not _x86_64():
         return {}
     want = {"NPY_DISABLE_CPU_FEATURES": NUMPY_AVX512_BEFORE_2_4 if _numpy_before_2_4() else NUMPY_AVX512}
     if sys.platform.startswith("linux") and _has_avx2_fma():
@@ -87,7 +91,7 @@ def kernels_pinned() -> bool:
     """Whether the numpy in this process runs without its AVX-512 kernels: True on a CPU without
     them and off x86-64 (nothing to pin); on an AVX-512 CPU, False after ``EXPLORL_NATIVE_MATH=1`` or
     a numpy loaded before explorl."""
-    if platform.machine().lower() not in ("x86_64", "amd64"):
+    if not _x86_64():
         return True
     try:
         from numpy._core._multiarray_umath import __cpu_features__ as features
