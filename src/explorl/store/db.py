@@ -151,17 +151,16 @@ class Store:
                 db.execute("PRAGMA journal_mode = WAL")
                 db.executescript(SCHEMA)
                 return db
-            except sqlite3.OperationalError as exc:  # read-only, locked, no space, cannot open
-                if db is not None:
-                    db.close()
-                if "locked" in str(exc) and time.monotonic() < deadline:
-                    time.sleep(0.05)
-                    continue
-                raise ExplorlError(f"{self.path}: cannot use the store ({exc})") from exc
             except sqlite3.DatabaseError as exc:
                 if db is not None:
                     db.close()
-                raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
+                if not isinstance(exc, sqlite3.OperationalError):
+                    raise ExplorlError(f"{self.path}: not an explorl database ({exc})") from exc
+                if "locked" in str(exc) and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                    continue
+                # read-only, locked for longer, no space, cannot open
+                raise ExplorlError(f"{self.path}: cannot use the store ({exc})") from exc
 
     def _unique_configs(self) -> int:
         try:
