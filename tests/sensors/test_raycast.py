@@ -140,14 +140,18 @@ def test_observation_noise_statistics(small_world):
     assert np.std(errs) == pytest.approx(cfg.bearing_noise_rad, rel=0.15)
 
 
-def test_the_bucketed_camera_query_equals_the_scan_of_every_landmark() -> None:
-    """The camera reads only the landmark buckets near it: the same indices, in the same order, as
-    :func:`points_in_view` over every landmark of the world (a 40 m x 32 m office, ~4,000 landmarks)."""
+@pytest.mark.parametrize("hfov_deg", [90.0, 170.0, 20.0])
+def test_the_bucketed_camera_query_equals_the_scan_of_every_landmark(hfov_deg: float) -> None:
+    """The camera reads only the landmark buckets that meet its view's bounding box: the same indices,
+    in the same order, as :func:`points_in_view` over every landmark of the world (a 40 m x 32 m
+    office, ~4,000 landmarks), for the default, a very wide and a narrow field of view."""
+    from explorl.core.config import LandmarkCameraConfig
     from explorl.sensors.raycast import points_in_view
     from explorl.world.registry import load_world
 
     world = load_world("office:2@40x32", seed=0)
-    cam = LandmarkCamera(world.truth, world.solid, world.landmarks.xy)
+    cfg = LandmarkCameraConfig(hfov_rad=math.radians(hfov_deg))
+    cam = LandmarkCamera(world.truth, world.solid, world.landmarks.xy, cfg)
     assert len(world.landmarks.xy) > 2000 and cam._nbx * cam._nby > 20
     buf = np.empty(len(world.landmarks.xy), dtype=np.int64)
     seen = 0

@@ -54,7 +54,7 @@ class LandmarkCamera:
         self._buf = np.empty(len(self.xy), dtype=np.int64)
         # landmarks bucketed by position (buckets of half the detection range): a query reads the
         # buckets near the camera, not every landmark of the world
-        self._bucket = max(self.config.detection_range_m / grid.resolution / 2, 1.0)
+        self._bucket = max(self.config.detection_range_m / grid.resolution / 8, 1.0)
         self._o = (float(gx.min()), float(gy.min())) if len(gx) else (0.0, 0.0)
         bx = np.floor((gx - self._o[0]) / self._bucket).astype(np.int64)
         by = np.floor((gy - self._o[1]) / self._bucket).astype(np.int64)

@@ -185,12 +185,21 @@ def bucketed_points_in_view(
     """:func:`points_in_view` over the points of the buckets near the camera only, the same indices in
     the same (ascending) order. ``points`` are bucketed by ``floor((p - (ox, oy)) / bucket)`` (cell units,
     ``nbx`` x ``nby`` buckets), bucket ``b`` holding ``items[start[b]:start[b + 1]]`` in ascending
-    order; a point in view is at most ``max_depth * sqrt(1 + tan_half^2)`` from the camera."""
-    reach = max_depth * math.sqrt(1.0 + tan_half * tan_half) + 1.0
-    bx0 = max(int((gx - ox - reach) // bucket), 0)
-    bx1 = min(int((gx - ox + reach) // bucket), nbx - 1)
-    by0 = max(int((gy - oy - reach) // bucket), 0)
-    by1 = min(int((gy - oy + reach) // bucket), nby - 1)
+    order. A point in view lies in the triangle of the camera and the two far corners of the view
+    (depth ``max_depth``, lateral offset ``+-max_depth * tan_half``), so only the buckets that meet
+    that triangle's bounding box (one cell wider on every side) are read."""
+    fx = gx + max_depth * c
+    fy = gy + max_depth * s
+    lx = max_depth * tan_half * -s
+    ly = max_depth * tan_half * c
+    x_lo = min(gx, fx - abs(lx)) - 1.0
+    x_hi = max(gx, fx + abs(lx)) + 1.0
+    y_lo = min(gy, fy - abs(ly)) - 1.0
+    y_hi = max(gy, fy + abs(ly)) + 1.0
+    bx0 = max(int((x_lo - ox) // bucket), 0)
+    bx1 = min(int((x_hi - ox) // bucket), nbx - 1)
+    by0 = max(int((y_lo - oy) // bucket), 0)
+    by1 = min(int((y_hi - oy) // bucket), nby - 1)
     n = 0
     for by in range(by0, by1 + 1):
         for bx in range(bx0, bx1 + 1):
