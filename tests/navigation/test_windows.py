@@ -8,6 +8,8 @@ blocks. Each is checked here against the whole-map computation it replaces.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -267,6 +269,23 @@ def test_the_coverage_meter_counts_as_a_whole_map_count() -> None:
     # the references are those of the per-truth-cell construction
     reach = world.reachable_free(0.0)
     assert known_ref.weight.sum() <= np.count_nonzero(reach) == meter.n_reachable
+
+
+def test_the_meter_in_a_fitted_frame_scores_a_turned_but_complete_map_as_complete() -> None:
+    """The truth drawn in a map frame turned 5 degrees about the start (a whole SLAM map whose heading
+    is off) reads well short of complete by the start pose, the rule, and complete with the meter's
+    frame put where the map's frame is."""
+    from explorl.slam.metrics import truth_on_grid
+
+    world = two_rooms()
+    grid = run_episode(EpisodeConfig(world="two_rooms", budget_s=5.0), world=world).grid
+    turned = world.spawn.compose(Pose2(0.0, 0.0, math.radians(5.0)))
+    drawn = GridMap(truth_on_grid(world.truth, grid, turned), grid.resolution, grid.origin)
+    by_start = CoverageMeter(world, grid).measure(drawn)[0]
+    fitted = CoverageMeter(world, grid, frame=turned).measure(drawn)[0]
+    assert fitted == 1.0
+    assert by_start < 0.95
+    assert CoverageMeter(world, grid, frame=world.spawn).measure(drawn)[0] == by_start
 
 
 def test_distances_below_a_cap_are_the_whole_arrays() -> None:

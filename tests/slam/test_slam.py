@@ -15,13 +15,13 @@ from explorl.core.config import (
 )
 from explorl.core.errors import ConfigError
 from explorl.core.rng import make_rng
-from explorl.core.types import Pose2, relative_poses
+from explorl.core.types import Pose2, compose_poses, relative_poses
 from explorl.robot.odometry import motion_covariance
 from explorl.sensors.suite import SensorSuite
 from explorl.sim.drive import LiveSensors
 from explorl.sim.slam_drive import make_slam, run_slam_drive
 from explorl.slam import TrackingState
-from explorl.slam.metrics import ate, rpe
+from explorl.slam.metrics import ate, rigid_fit, rpe
 from explorl.slam.tracking import refine_pose
 from explorl.world.landmarks import LandmarkConfig
 from explorl.world.layout import Layout
@@ -230,6 +230,30 @@ def test_ate_and_rpe_by_hand() -> None:
     assert ate(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), world_truth, start) == pytest.approx(
         0.0, abs=1e-12
     )
+
+
+def test_the_rigid_fit_takes_out_the_map_frames_turn_and_keeps_the_rest_of_the_error() -> None:
+    """A trajectory turned by 3 degrees about the start and shifted has a large ATE by the start pose
+    and none after the fit, which names the turn; noise on top stays in the fitted ATE; a mirrored
+    trajectory is not fitted by a reflection."""
+    rng = np.random.default_rng(0)
+    s = np.linspace(0.0, 60.0, 300)
+    truth = np.column_stack([8 * np.cos(s / 10) - 8, 5 * np.sin(s / 7), s / 10])  # a loop through the start
+    start = Pose2(1.0, -2.0, 0.4)
+    world_truth = compose_poses(start.as_array(), truth)
+    turn = math.radians(3.0)
+    c, si = math.cos(turn), math.sin(turn)
+    turned = truth.copy()
+    turned[:, 0], turned[:, 1] = c * truth[:, 0] - si * truth[:, 1] + 0.1, si * truth[:, 0] + c * truth[:, 1]
+    assert ate(turned, world_truth, start) > 0.3
+    fit = rigid_fit(turned, world_truth, start)
+    assert fit.ate_m == pytest.approx(0.0, abs=1e-9)
+    assert fit.rotation_rad == pytest.approx(turn, abs=1e-9)
+    noisy = turned + np.column_stack([rng.normal(0, 0.05, (len(s), 2)), np.zeros(len(s))])
+    assert rigid_fit(noisy, world_truth, start).ate_m == pytest.approx(0.05 * math.sqrt(2), rel=0.15)
+    mirrored = truth * np.array([1.0, -1.0, 1.0])
+    assert rigid_fit(mirrored, world_truth, start).ate_m > 1.0
+    assert rigid_fit(truth[:1], world_truth[:1], start).ate_m == 0.0
 
 
 @pytest.mark.parametrize(

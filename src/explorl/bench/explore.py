@@ -118,14 +118,16 @@ def paired_name(paired: str, names: set[str], candidates: str | None) -> str:
 
 
 SHORT_HEADER = [
-    "world", "selector", "seed", "coverage_free", "time", "stop", "frontiers left", "beyond radius", "aborts",
+    "world", "selector", "seed", "coverage_free", "time", "stop", "frontiers left", "beyond radius",
+    "ATE (rigid fit)", "map turned", "coverage_free, frame fitted", "aborts",
 ]  # fmt: skip
 """columns of the table of runs that did not complete"""
 
 
 def short_rows(runs: list[dict[str, Any]]) -> list[tuple[str, ...]]:
     """One row per run that did not complete: its closing state (stop reason, frontiers left, what
-    lies beyond the robot's radius, the aborts)."""
+    lies beyond the robot's radius, the SLAM's error before and after removing the map frame's own
+    offset, the aborts)."""
     return [
         (
             m["world_spec"],
@@ -136,7 +138,18 @@ def short_rows(runs: list[dict[str, Any]]) -> list[tuple[str, ...]]:
             m["stop_reason"],
             str(m["frontiers_left"]),
             f"{m.get('beyond_radius_m2', 0.0):.1f} m²",
+            _ate(m),
+            "-" if m.get("map_rotation_deg") is None else f"{m['map_rotation_deg']:+.1f}°",
+            "-" if m.get("coverage_free_fitted") is None else f"{100 * m['coverage_free_fitted']:.1f} %",
             ", ".join(f"{k} {v}" for k, v in sorted(m["abort_reasons"].items())) or "-",
         )
         for m in runs
     ]
+
+
+def _ate(m: dict[str, Any]) -> str:
+    """'ATE m (after the rigid fit m)', or '-' without SLAM figures."""
+    if m.get("ate") is None:
+        return "-"
+    fitted = m.get("ate_fitted")
+    return f"{m['ate']:.2f} m" + ("" if fitted is None else f" ({fitted:.2f} m)")

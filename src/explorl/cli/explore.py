@@ -248,7 +248,12 @@ def _metric_rows(m: EpisodeMetrics, threshold: float, gif: bool, folder: Path) -
         (
             "coverage_free",
             f"{100 * m.coverage_free:.1f} %  (t90 {_t(m.t90)}, t95 {_t(m.t95)}, t99 {_t(m.t99)}); "
-            f"known {100 * m.coverage_known:.1f} % of {m.reachable_area_m2:.0f} m^2",
+            f"known {100 * m.coverage_known:.1f} % of {m.reachable_area_m2:.0f} m^2"
+            + (
+                f"; {100 * m.coverage_free_fitted:.1f} % with the map's frame fitted to the truth"
+                if m.coverage_free_fitted is not None
+                else ""
+            ),
         ),
         ("start", f"({m.start[0]:.2f}, {m.start[1]:.2f}, {m.start[2]:.2f}), {m.start_source}"),
         ("path length", f"{m.path_length:.1f} m"),
@@ -260,8 +265,13 @@ def _metric_rows(m: EpisodeMetrics, threshold: float, gif: bool, folder: Path) -
         ),
         (
             "SLAM",
-            f"ATE {m.ate if m.ate is not None else float('nan'):.3f} m, "
-            f"{m.loop_closures} loop closures, lost {m.tracking_lost} times",
+            f"ATE {m.ate if m.ate is not None else float('nan'):.3f} m"
+            + (
+                f" ({m.ate_fitted:.3f} m after a rigid fit: the map is turned {m.map_rotation_deg:+.1f}°)"
+                if m.ate_fitted is not None and m.map_rotation_deg is not None
+                else ""
+            )
+            + f", {m.loop_closures} loop closures, lost {m.tracking_lost} times",
         ),
         ("map IoU free / occupied", f"{iou['free']:.3f} / {iou['occupied']:.3f}"),
         ("SLAM-lost recoveries", f"{m.recoveries} ({m.recovered} back on track)"),

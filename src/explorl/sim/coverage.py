@@ -21,17 +21,22 @@ import numpy as np
 from scipy import ndimage
 
 from explorl.core.memory import trim
-from explorl.core.types import CellState, compose_poses
+from explorl.core.types import CellState, Pose2, compose_poses
 from explorl.slam.metrics import truth_on_grid
 from explorl.world.gridmap import GridMap, distance_below
 from explorl.world.world import World, flood_fill
 
 
 class CoverageMeter:
-    def __init__(self, world: World, grid: GridMap, inscribed_m: float | None = None) -> None:
+    def __init__(
+        self, world: World, grid: GridMap, inscribed_m: float | None = None, frame: Pose2 | None = None
+    ) -> None:
         """``inscribed_m``: the smallest inscribed radius the planner uses (the bare robot radius, its
         last resort); with it, :attr:`beyond_radius_m2` is the part of the reference the planner cannot
-        bring the robot to."""
+        bring the robot to. ``frame``: the map frame's pose in the world, if not the start pose (the
+        rule): e.g. the one that best fits the SLAM's trajectory to the truth, to ask how much of a
+        shortfall is the frame's own offset."""
+        frame = world.spawn if frame is None else frame
         reach = world.reachable_free(0.0)
         n_reach = int(np.count_nonzero(reach))
         # the reachable truth kept as bits while the references are built (8x less than a bool array:
@@ -44,7 +49,7 @@ class CoverageMeter:
         self.reachable_area_m2 = n_reach * world.truth.resolution**2
         # coverage_known's reference: each map cell weighted by the reachable truth cells whose centre it
         # holds, accumulated over blocks of truth rows (per-cell coordinates of a big world are GBs)
-        inv = world.spawn.inverse().as_array()
+        inv = frame.inverse().as_array()
         per_cell = (grid.resolution / world.truth.resolution + 2) ** 2  # more than a map cell can hold
         wtype = np.uint8 if per_cell < 1 << 8 else np.uint16 if per_cell < 1 << 16 else np.int32
         weights = np.zeros((grid.height, grid.width), dtype=wtype)
@@ -61,9 +66,9 @@ class CoverageMeter:
         del weights, flat_w
         trim()  # the reachable truth's blocks and the dense weights
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
-        wholly_free = truth_on_grid(world.truth, grid, world.spawn) == CellState.FREE
+        wholly_free = truth_on_grid(world.truth, grid, frame) == CellState.FREE
         ref = ndimage.binary_erosion(wholly_free, np.ones((3, 3), bool))
-        spawn = world.spawn.as_array()
+        spawn = frame.as_array()
         for r0, r1 in grid.row_blocks(1 << 18):
             gy, gx = np.nonzero(ref[r0:r1])
             gy += r0

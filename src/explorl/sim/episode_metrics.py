@@ -71,6 +71,15 @@ class EpisodeMetrics:
     bare radius (its last resort when boxed in): behind an opening whose cells, on the truth at the
     map's resolution, leave no centre farther than the robot radius from a wall; a run that leaves
     about this much unmapped did all its radius allows"""
+    ate_fitted: float | None = None
+    """keyframe ATE [m] after the best rigid fit of the trajectory to the truth: the error left once the
+    map frame's own offset (the whole map turned and shifted about the start) is removed"""
+    map_rotation_deg: float | None = None
+    """that fit's rotation [deg]: how far the whole map is turned against the truth about the start"""
+    coverage_free_fitted: float | None = None
+    """``coverage_free`` of the final map with its frame put where that fit puts it, for a run that
+    stopped by itself short of the threshold (else None): a diagnosis, not the rule, which aligns by the
+    start pose; near 1 when the map is complete and only its frame is turned"""
     config: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self, with_config: bool = True) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from explorl.sim.episode_config import EpisodeConfig
 from explorl.sim.episode_metrics import STOPPED_BY_ITSELF, EpisodeMetrics
 from explorl.sim.episode_records import EpisodeResult, Frame
 from explorl.sim.plant import Plant
-from explorl.slam.metrics import ate, map_accuracy
+from explorl.slam.metrics import ate, map_accuracy, rigid_fit
 from explorl.world.world import World
 
 
@@ -153,10 +153,14 @@ def summarise(
     grid = slam.occupancy_map()
     wall = time.perf_counter() - wall0
     est_kf, truth_kf = slam.keyframe_poses(), slam.keyframe_truth()
+    fit = rigid_fit(est_kf, truth_kf, world.spawn) if truth_kf is not None and len(est_kf) else None
     ts, free = np.array(log.t), np.array(log.free)
     acc = map_accuracy(grid, world.truth, world.spawn)
     dms = np.array([d.decision_ms for d in policy.records]) if policy.records else np.zeros(0)
     finished = stop_reason in STOPPED_BY_ITSELF
+    fitted_free = None
+    if finished and free[-1] < cfg.coverage_threshold and fit is not None and not slam.config.perfect:
+        fitted_free = CoverageMeter(world, grid, frame=fit.frame).measure(grid)[0]
     st = policy.stats
     metrics = EpisodeMetrics(
         world=world.name,
@@ -178,7 +182,10 @@ def summarise(
         t99=_first_time(ts, free, 0.99),
         path_length=plant.robot.state.odometer_m,
         map_iou={"free": acc.free_iou, "occupied": acc.occupied_iou},
-        ate=ate(est_kf, truth_kf, world.spawn) if truth_kf is not None and len(est_kf) else None,
+        ate=ate(est_kf, truth_kf, world.spawn) if fit is not None else None,
+        ate_fitted=fit.ate_m if fit is not None else None,
+        map_rotation_deg=math.degrees(fit.rotation_rad) if fit is not None else None,
+        coverage_free_fitted=fitted_free,
         loop_closures=slam.loop_closures,
         tracking_lost=sum(e.kind == "lost" for e in slam.events),
         keyframes=slam.n_keyframes,

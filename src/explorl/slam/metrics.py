@@ -2,7 +2,8 @@
 
 Frames: estimates are in the map frame (the start pose); ground truth is in the world frame. The
 frames are aligned by the known start pose, as the architecture prescribes, not by a least-squares fit,
-so a wrong initial heading would count as error.
+so a wrong initial heading counts as error. :func:`rigid_fit` reports beside it how much of that error
+is the map frame's own offset (the whole map turned and shifted) and what is left after removing it.
 """
 
 from __future__ import annotations
@@ -27,6 +28,36 @@ def ate(est_map: np.ndarray, truth_world: np.ndarray, start: Pose2) -> float:
     if len(est) == 0:
         return float("nan")
     return float(np.sqrt(np.mean(np.sum((est[:, :2] - truth[:, :2]) ** 2, axis=1))))
+
+
+@dataclass(frozen=True)
+class RigidFit:
+    rotation_rad: float
+    """how far the estimate is turned against the truth (counter-clockwise positive): the best fit
+    turns it back by this much"""
+    ate_m: float
+    """position RMSE [m] after the fit"""
+    frame: Pose2
+    """the map frame's pose in the world after the fit (the start pose, moved by it)"""
+
+
+def rigid_fit(est_map: np.ndarray, truth_world: np.ndarray, start: Pose2) -> RigidFit:
+    """The rotation and translation that best carry the estimated positions (in the world frame by the
+    start pose) onto the true ones, least squares (Kabsch / Umeyama without scale, reflections
+    excluded), and the ATE left after it: what the estimate gets wrong beyond where its frame sits."""
+    est = to_world(est_map, start)[:, :2]
+    truth = np.asarray(truth_world, dtype=np.float64).reshape(-1, 3)[:, :2]
+    if len(est) < 2:
+        return RigidFit(0.0, float("nan") if len(est) == 0 else 0.0, start)
+    me, mt = est.mean(axis=0), truth.mean(axis=0)
+    u, _, vt = np.linalg.svd((est - me).T @ (truth - mt))
+    d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+    rot = vt.T @ np.diag([1.0, d]) @ u.T
+    fitted = (est - me) @ rot.T + mt
+    err = float(np.sqrt(np.mean(np.sum((fitted - truth) ** 2, axis=1))))
+    turn = float(np.arctan2(rot[1, 0], rot[0, 0]))
+    origin = rot @ np.array([start.x, start.y]) + mt - rot @ me
+    return RigidFit(-turn, err, Pose2(float(origin[0]), float(origin[1]), start.yaw + turn))
 
 
 @dataclass(frozen=True)
