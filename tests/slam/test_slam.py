@@ -21,7 +21,7 @@ from explorl.sensors.suite import SensorSuite
 from explorl.sim.drive import LiveSensors
 from explorl.sim.slam_drive import make_slam, run_slam_drive
 from explorl.slam import TrackingState
-from explorl.slam.metrics import ate, rigid_fit, rpe
+from explorl.slam.metrics import ate, rigid_fit, rpe, to_world
 from explorl.slam.tracking import refine_pose
 from explorl.world.landmarks import LandmarkConfig
 from explorl.world.layout import Layout
@@ -249,6 +249,8 @@ def test_the_rigid_fit_takes_out_the_map_frames_turn_and_keeps_the_rest_of_the_e
     fit = rigid_fit(turned, world_truth, start)
     assert fit.ate_m == pytest.approx(0.0, abs=1e-9)
     assert fit.rotation_rad == pytest.approx(turn, abs=1e-9)
+    # the fitted frame is where the map frame sits: it carries the estimate onto the truth
+    np.testing.assert_allclose(to_world(turned, fit.frame)[:, :2], world_truth[:, :2], atol=1e-9)
     noisy = turned + np.column_stack([rng.normal(0, 0.05, (len(s), 2)), np.zeros(len(s))])
     assert rigid_fit(noisy, world_truth, start).ate_m == pytest.approx(0.05 * math.sqrt(2), rel=0.15)
     mirrored = truth * np.array([1.0, -1.0, 1.0])
