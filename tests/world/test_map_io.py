@@ -174,25 +174,57 @@ def test_empty_image_is_an_error(tmp_path):
 
 
 def test_the_default_start_is_the_whole_map_formulas_in_blocks() -> None:
-    """The capped clearance and the block-by-block search give the start the whole-map computation gave:
-    the least hypot(x, y) + 1e-9 x rank over the largest region with the robot's clearance."""
+    """The capped clearances and the block-by-block search give the start the whole-map computation
+    gives: the least hypot(x, y) + 1e-9 x rank over the largest region with the robot's clearance when
+    the origin lies in it, else over its cells with 1 m (else 0.5 m) of clearance."""
     from scipy import ndimage
 
     from explorl.world.gridmap import GridMap
-    from explorl.world.world import default_start
+    from explorl.world.world import START_ROOM_M, default_start
 
     rng = np.random.default_rng(2)
     data = np.where(rng.random((120, 90)) < 0.04, 100, 0).astype(np.int8)
     data = np.where(ndimage.binary_dilation(data == 100, iterations=2), 100, 0).astype(np.int8)
-    for origin in [(-2.0, -3.0, 0.0), (1.0, 2.0, 0.0)]:
-        truth = GridMap(data, 0.05, origin)
+    sparse = np.where(rng.random((160, 140)) < 0.002, 100, 0).astype(np.int8)
+    cases = [(data, (-2.0, -3.0, 0.0)), (data, (1.0, 2.0, 0.0)), (sparse, (-1.0, -1.0, 0.0)),
+             (sparse, (1.0, 2.0, 0.0))]  # fmt: skip
+    rules = set()
+    for values, origin in cases:
+        truth = GridMap(values, 0.05, origin)
         r = 0.15 + 0.1
-        labels, _ = ndimage.label(truth.clearance_m() >= r)
+        clear = truth.clearance_m()
+        labels, _ = ndimage.label(clear >= r)
         sizes = np.bincount(labels.ravel())
         sizes[0] = 0
-        iy, ix = np.nonzero(labels == int(np.argmax(sizes)))
+        main = labels == int(np.argmax(sizes))
+        cell = truth.cell_index(0.0, 0.0)
+        mask, rule = main, "origin"
+        if cell is None or not main[cell[1], cell[0]]:
+            rule = "least"
+            for room in START_ROOM_M:
+                if (main & (clear >= room)).any():
+                    mask, rule = main & (clear >= room), f"{room} m"
+                    break
+        rules.add(rule)
+        iy, ix = np.nonzero(mask)
         x, y = truth.cell_to_world(ix, iy)
         k = int(np.argmin(np.hypot(x, y) + 1e-9 * np.arange(len(x))))
         for cells in (1 << 20, 700):  # one block, and blocks of 7 rows
             got = default_start(truth, cells=cells)
             assert (got.x, got.y) == (float(x[k]), float(y[k]))
+    assert {"origin", "1.0 m"} <= rules  # both branches met
+
+
+def test_a_floor_plan_whose_origin_is_in_a_wall_starts_clear_of_the_walls(tmp_path):
+    """Where the origin is no place to start, the default start keeps 1 m from every wall if the map has
+    such a place (the nearest cell with only the robot's clearance lies against a wall), else 0.5 m."""
+    room = np.full((100, 100), 0)
+    room[10:90, 10:90] = 254  # a 4 m x 4 m room, 0.05 m cells; the origin at its lower-left corner
+    w = world_from_map_file(_write(tmp_path, room, origin=[-0.55, -0.55, 0.0]))
+    assert w.start_source == "default"
+    assert w.clearance_at(0.0, 0.0) < 0.25  # the origin lies against the wall: no place to start
+    assert 1.0 <= w.clearance_at(w.spawn.x, w.spawn.y) < 1.1
+    corridor = np.full((100, 100), 0)
+    corridor[10:90, 38:62] = 254  # 1.2 m wide: no cell has 1 m of clearance, the middle has 0.5 m
+    w = world_from_map_file(_write(tmp_path, corridor, origin=[-2.5, -0.55, 0.0]))
+    assert 0.5 <= w.clearance_at(w.spawn.x, w.spawn.y) < 0.6

@@ -167,6 +167,9 @@ def _clearance_tile(truth: GridMap, tx: int, ty: int) -> np.ndarray:
 
 START_MARGIN_M = 0.1
 """the default start keeps this much more than the robot radius from every solid cell [m]"""
+START_ROOM_M = (1.0, 0.5)
+"""clearances [m] the default start asks for, in turn, when the map's origin is not a free place to
+start: the first that some cell of the robot's main free space has"""
 
 
 def default_start(
@@ -175,17 +178,21 @@ def default_start(
     margin_m: float = START_MARGIN_M,
     cells: int = 1 << 20,
 ) -> Pose2:
-    """The start a map file gets when none is given: among the cells with clearance >= robot radius +
-    ``margin_m``, those of the largest connected region (the robot's main free space, not a closet or a
-    speck outside the walls), the one nearest the map frame's origin (where map_server maps usually put
-    the robot); yaw 0. Deterministic; raises MapFormatError when no cell has that clearance. The region
-    is searched ``cells`` at a time (a whole-map clearance and coordinate arrays were GBs on a 4,000 x
+    """The start a map file gets when none is given; yaw 0. Deterministic; raises MapFormatError when
+    no cell has the robot radius + ``margin_m`` of clearance.
+
+    The robot's main free space is the largest connected region of cells with clearance >= robot radius
+    + ``margin_m`` (not a closet or a speck outside the walls). When the map's origin lies in it (where a
+    map built by a robot has the robot's start), the start is the cell nearest the origin. Otherwise
+    (a drawn floor plan whose origin is in a wall or outside) it is the cell of the main free space
+    nearest the origin with at least :data:`START_ROOM_M` of clearance (1 m, else 0.5 m, else the
+    least): the cell nearest the origin with only the least clearance lies against a wall, where the
+    camera's first landmarks are a hand's breadth away and hold the map's heading poorly (on
+    eb_loop_with_corridor the whole map then ended 2-5 degrees turned in 7 of 10 runs). The region is
+    searched ``cells`` at a time (a whole-map clearance and coordinate arrays were GBs on a 4,000 x
     4,000-cell map)."""
     r = (robot_radius_m if robot_radius_m is not None else RobotConfig().radius_m) + margin_m
-    if (truth.data != CellState.FREE).any():
-        ok = truth.clearance_m(cap_m=r + truth.resolution, at_least=r)  # exact: the cap lies above r
-    else:  # no solid cell: scipy's EDT of it, as World.clearance reads it
-        ok = truth.clearance_m() >= r
+    ok = _clearance_at_least(truth, r)
     labels, n = ndimage.label(ok)
     del ok
     if n == 0:
@@ -193,11 +200,33 @@ def default_start(
     sizes = np.bincount(labels.ravel())
     sizes[0] = 0
     main = int(np.argmax(sizes))
-    # the region's cells in row-major order, block by block: the first with the least
-    # hypot(x, y) + 1e-9 x (its rank in that order), as np.argmin over all of them at once
+    origin = truth.cell_index(0.0, 0.0)
+    if origin is None or labels[origin[1], origin[0]] != main:
+        for room in START_ROOM_M:
+            if room <= r:
+                break
+            roomy = _clearance_at_least(truth, room)
+            roomy &= labels == main
+            if roomy.any():
+                return _nearest_origin(truth, roomy, cells)
+            del roomy
+    return _nearest_origin(truth, labels == main, cells)
+
+
+def _clearance_at_least(truth: GridMap, r: float) -> np.ndarray:
+    """bool [H, W]: clearance >= ``r``, in bounded memory."""
+    if (truth.data != CellState.FREE).any():
+        return truth.clearance_m(cap_m=r + truth.resolution, at_least=r)  # exact: the cap lies above r
+    return truth.clearance_m() >= r  # no solid cell: scipy's EDT of it, as World.clearance reads it
+
+
+def _nearest_origin(truth: GridMap, mask: np.ndarray, cells: int) -> Pose2:
+    """The cell of ``mask`` (not empty) nearest the map frame's origin, yaw 0: in row-major order, block
+    by block, the first with the least hypot(x, y) + 1e-9 x (its rank in that order), as np.argmin over
+    all of them at once."""
     best, offset = (math.inf, 0.0, 0.0), 0
     for r0, r1 in truth.row_blocks(cells):  # ``cells`` per block
-        iy, ix = np.nonzero(labels[r0:r1] == main)
+        iy, ix = np.nonzero(mask[r0:r1])
         if not len(ix):
             continue
         x, y = truth.cell_to_world(ix, iy + r0)
