@@ -182,7 +182,7 @@ def summarise(
         t99=_first_time(ts, free, 0.99),
         path_length=plant.robot.state.odometer_m,
         map_iou={"free": acc.free_iou, "occupied": acc.occupied_iou},
-        ate=ate(est_kf, truth_kf, world.spawn) if fit is not None else None,
+        ate=ate(est_kf, truth_kf, world.spawn) if fit is not None and truth_kf is not None else None,
         ate_fitted=fit.ate_m if fit is not None else None,
         map_rotation_deg=math.degrees(fit.rotation_rad) if fit is not None else None,
         coverage_free_fitted=fitted_free,
