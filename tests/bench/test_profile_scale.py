@@ -38,7 +38,8 @@ def test_the_profile_adds_up_to_the_wall_time() -> None:
     by = {name: s for _, name, s in p.rows}
     for name in DECISION_STAGES[:-1]:  # every decision stage ran (selection is ~0 for nearest)
         assert by[name] > 0, name
-    assert by["iSAM2 updates"] > 0 and by["occupancy updates"] > 0
+    assert by["iSAM2 updates"] > 0 and by["occupancy updates (depth scans, integration)"] > 0
+    assert by["landmark camera (detections, noise)"] > 0 and by["read-backs of the whole solution"] > 0
     assert all(s >= -1e-3 for s in by.values()), by  # the subtracted rows are not negative
     assert p.decisions >= 1 and p.real_time_factor > 1
 

@@ -12,7 +12,7 @@ from explorl.core.timing import collecting
 from explorl.sim.episode import EpisodeConfig, run_episode
 
 DECISION_STAGES = (
-    "map read (estimate refresh, grid)", "costmap", "dijkstra from the robot", "frontier detection",
+    "map read (read-back, rebuilds, grid)", "costmap", "dijkstra from the robot", "frontier detection",
     "clustering", "candidate paths", "selection",
 )  # fmt: skip
 
@@ -51,20 +51,26 @@ def profile_episode(cfg: EpisodeConfig) -> Profile:
     m = res.metrics
     wb = dict(m.wall_breakdown)
     slam = res.slam
-    isam = float(sum(slam.optimisation_seconds))
+    split = slam.step_split
     occ = float(slam.mapping_seconds)
     cov = float(slam.covisibility_seconds)
+    parts = [
+        ("landmark camera (detections, noise)", split["camera"]),
+        ("iSAM2 updates", split["isam2"]),
+        ("read-backs of the whole solution", split["read-backs"]),
+        ("map rebuilds after loop closures", split["rebuilds"]),
+        ("occupancy updates (depth scans, integration)", occ),
+        ("covisibility graph", cov),
+    ]
     rows: list[tuple[str, str, float]] = [
-        ("robot", "kinematics, odometry, camera, depth", wb.get("robot", 0.0)),
+        ("robot", "kinematics, odometry, sensor poses", wb.get("robot", 0.0)),
         ("robot", "lidar", wb.get("lidar", 0.0)),
         (
             "SLAM",
-            "front end (tracking, keyframes, read-backs, rebuilds)",
-            wb.get("slam", 0.0) - isam - occ - cov,
+            "front end: tracking, keyframes, refinement",
+            wb.get("slam", 0.0) - sum(s for _, s in parts),
         ),
-        ("SLAM", "iSAM2 updates", isam),
-        ("SLAM", "occupancy updates", occ),
-        ("SLAM", "covisibility graph", cov),
+        *[("SLAM", name, s) for name, s in parts],
     ]
     inside = 0.0
     for name in DECISION_STAGES:

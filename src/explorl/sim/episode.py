@@ -158,7 +158,7 @@ def episode_steps(
                 break
             if due or periodic:
                 t0 = time.perf_counter()
-                with stage("map read (estimate refresh, grid)"):
+                with stage("map read (read-back, rebuilds, grid)"):
                     grid = slam.occupancy_map()
                 cset, cleared = policy.candidates(
                     grid, pose, plant.obstacles(), plant.lidar_xy, rrt.points(t) if rrt else None

@@ -56,6 +56,10 @@ class GtsamBackend:
         self.n_factors = 0
         self.update_seconds: list[float] = []
         self.estimate_seconds: list[float] = []
+        self.update_total_s = 0.0
+        """the sum of ``update_seconds`` (kept as it grows)"""
+        self.estimate_total_s = 0.0
+        """the sum of ``estimate_seconds``"""
         self._pending_graph = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
         self._pending = 0
@@ -127,6 +131,7 @@ class GtsamBackend:
         self._isam.update(self._pending_graph, self._pending_values)
         dt = time.perf_counter() - t0
         self.update_seconds.append(dt)
+        self.update_total_s += dt
         self._pending_graph = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
         self._pending = 0
@@ -144,7 +149,9 @@ class GtsamBackend:
         values = self._isam.calculateEstimate()
         poses = np.asarray(gtsam.utilities.extractPose2(values), dtype=np.float64).reshape(-1, 3)
         points = np.asarray(gtsam.utilities.extractPoint2(values), dtype=np.float64).reshape(-1, 2)
-        self.estimate_seconds.append(time.perf_counter() - t0)
+        dt = time.perf_counter() - t0
+        self.estimate_seconds.append(dt)
+        self.estimate_total_s += dt
         return poses, points
 
     @staticmethod

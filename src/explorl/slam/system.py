@@ -112,6 +112,10 @@ class Slam:
         self._scan_hits: Growing | None = None
         # timing
         self.step_seconds = 0.0
+        self.step_split = {"camera": 0.0, "isam2": 0.0, "read-backs": 0.0, "rebuilds": 0.0}
+        """of ``step_seconds``: the landmark camera's detections, iSAM2 updates, read-backs of the whole
+        solution and map rebuilds done inside :meth:`step` (those a public view triggers are not)"""
+        self._rebuild_total_s = 0.0
         self.covisibility_seconds = 0.0
         self.mapping_seconds = 0.0
         self.rebuild_seconds: list[float] = []
@@ -239,11 +243,26 @@ class Slam:
         evaluation.
         """
         t0 = time.perf_counter()
+        b = self.backend
+        u0, e0 = (b.update_total_s, b.estimate_total_s) if b is not None else (0.0, 0.0)
+        r0 = self._rebuild_total_s
         try:
             return self._step(t, odom, feed, truth)
         finally:
             self.step_seconds += time.perf_counter() - t0
             self.n_steps += 1
+            split = self.step_split
+            if b is not None:
+                split["isam2"] += b.update_total_s - u0
+                split["read-backs"] += b.estimate_total_s - e0
+            split["rebuilds"] += self._rebuild_total_s - r0
+
+    def _observe(self, feed: SensorFeed) -> LandmarkObservation:
+        """The camera's detections, timed."""
+        t0 = time.perf_counter()
+        obs = feed.observe()
+        self.step_split["camera"] += time.perf_counter() - t0
+        return obs
 
     def _step(self, t: float, odom: Pose2, feed: SensorFeed, truth: Pose2 | None) -> bool:
         c = self.config
@@ -264,7 +283,7 @@ class Slam:
             made = False
             if self.n_keyframes == 0 or self._motion_since_kf(self.pose) or self._force_kf:
                 if t - (self._kf_t[-1] if self._kf_t else -math.inf) >= c.keyframe_min_interval_s:
-                    self._make_keyframe(t, odom, feed.observe(), self.pose, truth)
+                    self._make_keyframe(t, odom, self._observe(feed), self.pose, truth)
                     if self.state is TrackingState.NOT_INITIALISED:
                         self.state = TrackingState.OK
                         self.events.append(SlamEvent(t, "initialised", 0))
@@ -282,7 +301,7 @@ class Slam:
             self._maybe_scan(t, feed, False)
             return False
         self._last_track_t = t
-        obs = feed.observe()
+        obs = self._observe(feed)
         if self.state is TrackingState.NOT_INITIALISED:
             self.pose = self._odom0.between(odom)
             if len(obs) >= c.init_min_landmarks:
@@ -544,6 +563,7 @@ class Slam:
         self.occupancy.integrate(poses, self._angles, self._scan_ranges.view, self._scan_hits.view)
         dt = time.perf_counter() - t0
         self.rebuild_seconds.append(dt)
+        self._rebuild_total_s += dt
         return dt
 
     @property
