@@ -176,7 +176,7 @@ def test_empty_image_is_an_error(tmp_path):
 def test_the_default_start_is_the_whole_map_formulas_in_blocks() -> None:
     """The capped clearances and the block-by-block search give the start the whole-map computation
     gives: the least hypot(x, y) + 1e-9 x rank over the largest region with the robot's clearance when
-    the origin lies in it, else over its cells with 1 m (else 0.5 m) of clearance."""
+    the origin lies in it with 0.5 m of clearance, else over its cells with 1 m (else 0.5 m)."""
     from scipy import ndimage
 
     from explorl.world.gridmap import GridMap
@@ -187,7 +187,7 @@ def test_the_default_start_is_the_whole_map_formulas_in_blocks() -> None:
     data = np.where(ndimage.binary_dilation(data == 100, iterations=2), 100, 0).astype(np.int8)
     sparse = np.where(rng.random((160, 140)) < 0.002, 100, 0).astype(np.int8)
     cases = [(data, (-2.0, -3.0, 0.0)), (data, (1.0, 2.0, 0.0)), (sparse, (-1.0, -1.0, 0.0)),
-             (sparse, (1.0, 2.0, 0.0))]  # fmt: skip
+             (sparse, (-3.5, -4.0, 0.0)), (sparse, (1.0, 2.0, 0.0))]  # fmt: skip
     rules = set()
     for values, origin in cases:
         truth = GridMap(values, 0.05, origin)
@@ -199,7 +199,7 @@ def test_the_default_start_is_the_whole_map_formulas_in_blocks() -> None:
         main = labels == int(np.argmax(sizes))
         cell = truth.cell_index(0.0, 0.0)
         mask, rule = main, "origin"
-        if cell is None or not main[cell[1], cell[0]]:
+        if cell is None or not main[cell[1], cell[0]] or clear[cell[1], cell[0]] < START_ROOM_M[-1]:
             rule = "least"
             for room in START_ROOM_M:
                 if (main & (clear >= room)).any():
@@ -212,7 +212,7 @@ def test_the_default_start_is_the_whole_map_formulas_in_blocks() -> None:
         for cells in (1 << 20, 700):  # one block, and blocks of 7 rows
             got = default_start(truth, cells=cells)
             assert (got.x, got.y) == (float(x[k]), float(y[k]))
-    assert {"origin", "1.0 m"} <= rules  # both branches met
+    assert {"origin", "1.0 m"} <= rules  # both branches met (an origin 0.38 m from a speck moves)
 
 
 def test_a_floor_plan_whose_origin_is_in_a_wall_starts_clear_of_the_walls(tmp_path):
@@ -223,6 +223,11 @@ def test_a_floor_plan_whose_origin_is_in_a_wall_starts_clear_of_the_walls(tmp_pa
     w = world_from_map_file(_write(tmp_path, room, origin=[-0.55, -0.55, 0.0]))
     assert w.start_source == "default"
     assert w.clearance_at(0.0, 0.0) < 0.25  # the origin lies against the wall: no place to start
+    assert 1.0 <= w.clearance_at(w.spawn.x, w.spawn.y) < 1.1
+    near_wall = np.full((100, 100), 0)
+    near_wall[10:90, 10:90] = 254  # the same room, the origin free but 0.3 m from its left wall
+    w = world_from_map_file(_write(tmp_path, near_wall, origin=[-0.8, -2.5, 0.0]))
+    assert 0.25 <= w.clearance_at(0.0, 0.0) < 0.5
     assert 1.0 <= w.clearance_at(w.spawn.x, w.spawn.y) < 1.1
     corridor = np.full((100, 100), 0)
     corridor[10:90, 38:62] = 254  # 1.2 m wide: no cell has 1 m of clearance, the middle has 0.5 m

@@ -182,15 +182,16 @@ def default_start(
     no cell has the robot radius + ``margin_m`` of clearance.
 
     The robot's main free space is the largest connected region of cells with clearance >= robot radius
-    + ``margin_m`` (not a closet or a speck outside the walls). When the map's origin lies in it (where a
-    map built by a robot has the robot's start), the start is the cell nearest the origin. Otherwise
-    (a drawn floor plan whose origin is in a wall or outside) it is the cell of the main free space
-    nearest the origin with at least :data:`START_ROOM_M` of clearance (1 m, else 0.5 m, else the
-    least): the cell nearest the origin with only the least clearance lies against a wall, where the
-    camera's first landmarks are a hand's breadth away and hold the map's heading poorly (on
-    eb_loop_with_corridor the whole map then ended 2-5 degrees turned in 7 of 10 runs). The region is
-    searched ``cells`` at a time (a whole-map clearance and coordinate arrays were GBs on a 4,000 x
-    4,000-cell map)."""
+    + ``margin_m`` (not a closet or a speck outside the walls). When the map's origin lies in it with
+    at least the last of :data:`START_ROOM_M` (0.5 m) of clearance (where a map built by a robot has the
+    robot's start, away from the walls), the start is the cell nearest the origin. Otherwise (a drawn
+    floor plan whose origin is in a wall or outside, or an origin against a wall) it is the cell of
+    the main free space nearest the origin with at least :data:`START_ROOM_M` of clearance (1 m, else
+    0.5 m, else the least): the cell nearest the origin with only the least clearance lies against a
+    wall, where the camera's first landmarks are a hand's breadth away and hold the map's heading
+    poorly (on eb_loop_with_corridor the whole map then ended 2-5 degrees turned in 7 of 10 runs). The
+    region is searched ``cells`` at a time (a whole-map clearance and coordinate arrays were GBs on a
+    4,000 x 4,000-cell map)."""
     r = (robot_radius_m if robot_radius_m is not None else RobotConfig().radius_m) + margin_m
     ok = _clearance_at_least(truth, r)
     labels, n = ndimage.label(ok)
@@ -201,7 +202,11 @@ def default_start(
     sizes[0] = 0
     main = int(np.argmax(sizes))
     origin = truth.cell_index(0.0, 0.0)
-    if origin is None or labels[origin[1], origin[0]] != main:
+    if (
+        origin is None
+        or labels[origin[1], origin[0]] != main
+        or not _clearance_at_cell(truth, origin[0], origin[1], START_ROOM_M[-1])
+    ):
         for room in START_ROOM_M:
             if room <= r:
                 break
@@ -218,6 +223,14 @@ def _clearance_at_least(truth: GridMap, r: float) -> np.ndarray:
     if (truth.data != CellState.FREE).any():
         return truth.clearance_m(cap_m=r + truth.resolution, at_least=r)  # exact: the cap lies above r
     return truth.clearance_m() >= r  # no solid cell: scipy's EDT of it, as World.clearance reads it
+
+
+def _clearance_at_cell(truth: GridMap, ix: int, iy: int, r: float) -> bool:
+    """Whether cell (ix, iy) has clearance >= ``r``: the capped clearance of a window around it with a
+    halo of the cap (exact, as :func:`_clearance_at_least` of the whole map reads it)."""
+    h = int(np.ceil((r + truth.resolution) / truth.resolution)) + 2
+    win = truth.window(ix - h, iy - h, ix + h + 1, iy + h + 1)
+    return bool(_clearance_at_least(win, r)[iy - max(iy - h, 0), ix - max(ix - h, 0)])
 
 
 def _nearest_origin(truth: GridMap, mask: np.ndarray, cells: int) -> Pose2:
