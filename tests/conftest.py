@@ -31,6 +31,17 @@ def reference_maps() -> Path:
 
 
 @pytest.fixture
+def dev_maps() -> Path:
+    folder = SHARED / "dev_maps"
+    if not folder.is_dir():
+        pytest.skip(
+            f"dev maps not at {folder}: set EXPLORL_SHARED to the folder that holds "
+            "dev_maps/<map>/map.yaml (README, 'Reference data')"
+        )
+    return folder
+
+
+@pytest.fixture
 def box_grid() -> GridMap:
     """A 4 m x 3 m room at 0.05 m with a 0.5 m pillar, walls one cell thick."""
     data = np.full((60, 80), CellState.FREE, dtype=np.int8)

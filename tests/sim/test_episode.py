@@ -165,6 +165,22 @@ def test_explorb_completes_the_real_aws_house_map_in_19_of_20_seeds(reference_ma
     assert done >= 19, [(m["seed"], m["coverage_free"], m["stop_reason"]) for m in results]
 
 
+@pytest.mark.slow
+@pytest.mark.shared
+def test_nearest_completes_the_loop_floor_plan_from_its_default_start(dev_maps) -> None:
+    """eb_loop_with_corridor's origin lies in a wall. From the old default start, 0.25 m from the wall it
+    faced, seeds 0-2 all stopped below 95 % with the whole map turned 2-3.4 degrees (the first landmarks a
+    hand's breadth away held its heading poorly). From the start 1 m off the walls they complete, the
+    map turned under 1.5 degrees, and the map is right within itself."""
+    from explorl.bench.explore import run_many
+
+    spec = str(dev_maps / "eb_loop_with_corridor" / "map.yaml")
+    results = run_many([EpisodeConfig(world=spec, selector="nearest", seed=s) for s in range(3)])
+    got = [(m["seed"], m["completed"], round(m["map_rotation_deg"], 2), m["start"]) for m in results]
+    assert all(m["completed"] for m in results), got
+    assert all(abs(m["map_rotation_deg"]) < 1.5 and m["ate_fitted"] < 0.1 for m in results), got
+
+
 def test_the_top_level_api() -> None:
     import explorl
 
