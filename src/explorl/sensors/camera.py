@@ -52,9 +52,9 @@ class LandmarkCamera:
         self._gxy = np.ascontiguousarray(np.column_stack([gx, gy]))
         self._tan_half = math.tan(self.config.hfov_rad / 2)
         self._buf = np.empty(len(self.xy), dtype=np.int64)
-        # landmarks bucketed by position (buckets of half the detection range): a query reads the
-        # buckets near the camera, not every landmark of the world
-        self._bucket = max(self.config.detection_range_m / grid.resolution / 8, 1.0)
+        # landmarks bucketed by position (buckets of a quarter of the detection range): a query reads
+        # the buckets its view's bounding box meets, not every landmark of the world
+        self._bucket = max(self.config.detection_range_m / grid.resolution / 4, 1.0)
         self._o = (float(gx.min()), float(gy.min())) if len(gx) else (0.0, 0.0)
         bx = np.floor((gx - self._o[0]) / self._bucket).astype(np.int64)
         by = np.floor((gy - self._o[1]) / self._bucket).astype(np.int64)

@@ -190,12 +190,12 @@ def bucketed_points_in_view(
     that triangle's bounding box (one cell wider on every side) are read."""
     fx = gx + max_depth * c
     fy = gy + max_depth * s
-    lx = max_depth * tan_half * -s
-    ly = max_depth * tan_half * c
-    x_lo = min(gx, fx - abs(lx)) - 1.0
-    x_hi = max(gx, fx + abs(lx)) + 1.0
-    y_lo = min(gy, fy - abs(ly)) - 1.0
-    y_hi = max(gy, fy + abs(ly)) + 1.0
+    lx = max_depth * tan_half * abs(s)  # the far corners' offsets from (fx, fy)
+    ly = max_depth * tan_half * abs(c)
+    x_lo = min(gx, fx - lx) - 1.0
+    x_hi = max(gx, fx + lx) + 1.0
+    y_lo = min(gy, fy - ly) - 1.0
+    y_hi = max(gy, fy + ly) + 1.0
     bx0 = max(int((x_lo - ox) // bucket), 0)
     bx1 = min(int((x_hi - ox) // bucket), nbx - 1)
     by0 = max(int((y_lo - oy) // bucket), 0)
