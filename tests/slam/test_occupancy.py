@@ -10,6 +10,7 @@ import pytest
 from explorl.core.config import OccupancyConfig, SlamConfig
 from explorl.core.types import CellState, Pose2
 from explorl.sensors.scans import DepthCamera
+from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.slam_drive import run_slam_drive
 from explorl.slam.metrics import map_accuracy, truth_on_grid
 from explorl.slam.occupancy import OccupancyGrid
@@ -93,8 +94,93 @@ def test_rebuild_with_unchanged_poses_reproduces_the_incremental_map() -> None:
     world = load_world("aws_house")
     _, slam, _ = run_slam_drive(world, duration_s=60.0, config=SlamConfig(perfect=True))
     incremental = slam.occupancy.logodds.copy()
-    slam.rebuild_map()
+    slam.rebuild_map(whole=True)
     np.testing.assert_array_equal(slam.occupancy.logodds, incremental)
+
+
+def _scans(k: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``k`` depth-camera-like scans along a winding route through a 24 m square (random ranges)."""
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0.0, 1.0, k)
+    poses = np.column_stack([8 * np.cos(6 * t), 8 * np.sin(4 * t), rng.uniform(-3, 3, k)])
+    return poses, np.linspace(-0.78, 0.78, 64), rng.uniform(0.3, 4.0, (k, 64)), rng.random((k, 64)) < 0.7
+
+
+@pytest.mark.parametrize(
+    "which", ["none", "one", "a few here and there", "the newest fifth", "most (a whole rebuild)"]
+)
+def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(which: str) -> None:
+    poses, angles, ranges, hits = _scans(300, 3)
+    rng = np.random.default_rng(4)
+    moved = {
+        "none": np.zeros(300, bool),
+        "one": np.arange(300) == 150,
+        "a few here and there": rng.random(300) < 0.03,
+        "the newest fifth": np.arange(300) >= 240,
+        "most (a whole rebuild)": rng.random(300) < 0.8,
+    }[which]
+    new = poses.copy()
+    new[moved] += rng.normal(0.0, 0.05, (int(moved.sum()), 3))
+    cfg = OccupancyConfig()
+    a = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+    boxes = a.integrate(poses, angles, ranges, hits)
+    before = a.to_gridmap().data.copy()
+    version = a.version
+    at = poses.copy()
+    n = a.rebuild(new, angles, ranges, hits, at, boxes)
+
+    b = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+    fresh_boxes = b.integrate(new, angles, ranges, hits)
+    np.testing.assert_array_equal(a.logodds, b.logodds)
+    np.testing.assert_array_equal(a.to_gridmap().data, b.to_gridmap().data)
+    assert a.known_box == b.known_box
+    np.testing.assert_array_equal(boxes, fresh_boxes)
+    np.testing.assert_array_equal(at, new)
+    # only the part the moved scans meet was re-integrated, and the change log covers what changed
+    if which == "none":
+        assert n == 0 and a.version == version
+    elif which == "most (a whole rebuild)":
+        assert n == 300
+    else:
+        assert moved.sum() <= n < 300
+    rows = np.flatnonzero((a.to_gridmap().data != before).any(axis=1))
+    span = a.changed_rows(version)
+    assert span is not None
+    assert len(rows) == 0 or (span[0] <= rows[0] and rows[-1] < span[1])
+
+
+@pytest.mark.slow
+def test_a_slam_rebuilt_in_parts_holds_the_map_of_every_scan_at_its_estimate(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The SLAM's bookkeeping of where each scan is in the map: an episode on a generated house big
+    enough that its loop closures move only a part of the map (so rebuilds re-integrate a part), and
+    one more rebuild at its end, give the map of all its scans integrated afresh at their estimates."""
+    parts: list[tuple[int, int]] = []
+    rebuild = OccupancyGrid.rebuild
+
+    def spy(self: OccupancyGrid, poses: np.ndarray, *args: np.ndarray) -> int:
+        n = rebuild(self, poses, *args)
+        parts.append((n, len(poses)))
+        return n
+
+    monkeypatch.setattr(OccupancyGrid, "rebuild", spy)
+    res = run_episode(EpisodeConfig(world="house:1@30x20", selector="nearest", seed=0, budget_s=1300.0))
+    assert any(0 < n < k for n, k in parts), parts
+    slam = res.slam
+    slam.refresh()
+    slam.rebuild_map()
+    assert slam._angles is not None and slam._scan_ranges is not None and slam._scan_hits is not None
+    fresh = OccupancyGrid(_bounds(slam.occupancy), slam.occupancy.config)
+    fresh.integrate(slam.scan_poses(), slam._angles, slam._scan_ranges.view, slam._scan_hits.view)
+    np.testing.assert_array_equal(slam.occupancy.logodds, fresh.logodds)
+    assert slam.occupancy.known_box == fresh.known_box
+
+
+def _bounds(grid: OccupancyGrid) -> tuple[float, float, float, float]:
+    """Bounds that give ``grid``'s cells."""
+    x0, y0 = grid.origin
+    return (x0, y0, x0 + grid.width * grid.resolution, y0 + grid.height * grid.resolution)
 
 
 def test_map_from_perfect_poses_matches_ground_truth() -> None:

@@ -59,6 +59,6 @@ def bench_slam(world: World, duration_s: float = 600.0, seed: int = 0) -> SlamBe
         world, duration_s=duration_s, seed=seed, config=SlamConfig(perfect=True)
     )
     t0 = time.perf_counter()
-    slam.rebuild_map()
+    slam.rebuild_map(whole=True)
     rebuild_ms = (time.perf_counter() - t0) * 1e3
     return SlamBenchResult(slam_report, perfect_report, rebuild_ms, slam.n_scans)

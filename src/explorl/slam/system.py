@@ -108,6 +108,9 @@ class Slam:
         self._angles: np.ndarray | None = None
         self._scan_kf: list[int] = []
         self._scan_rel = Growing((3,))
+        self._scan_at = Growing((3,))
+        """the pose each stored scan is in the map at, and the cells it visits there (for rebuilds)"""
+        self._scan_box = Growing((4,), dtype=np.int64)
         self._scan_ranges: Growing | None = None
         self._scan_hits: Growing | None = None
         # timing
@@ -544,7 +547,9 @@ class Slam:
         self._scan_rel.append(rel.as_array())
         self._scan_ranges.append(scan.ranges)
         self._scan_hits.append(scan.hit)
-        self.occupancy.integrate(self.pose.as_array()[None, :], self._angles, scan.ranges, scan.hit)
+        at = self.pose.as_array()
+        self._scan_at.append(at)
+        self._scan_box.append(self.occupancy.integrate(at[None, :], self._angles, scan.ranges, scan.hit)[0])
         self._last_scan_t = t
         self.mapping_seconds += time.perf_counter() - t0
 
@@ -553,14 +558,20 @@ class Slam:
         kf = np.asarray(self._scan_kf, dtype=np.int64)
         return compose_poses(self._kf_est.view[kf], self._scan_rel.view)
 
-    def rebuild_map(self) -> float:
-        """Re-integrate every stored scan at its keyframe's current estimate; returns the time [s]."""
+    def rebuild_map(self, whole: bool = False) -> float:
+        """The map of every stored scan at its keyframe's current estimate; returns the time [s]. Only
+        the part the scans that moved meet is re-integrated (:meth:`OccupancyGrid.rebuild`, the same
+        map), unless ``whole``."""
         if self._scan_ranges is None or self._scan_hits is None or self._angles is None:
             return 0.0
         t0 = time.perf_counter()
-        poses = self.scan_poses()
-        self.occupancy.reset()
-        self.occupancy.integrate(poses, self._angles, self._scan_ranges.view, self._scan_hits.view)
+        poses, ranges, hits = self.scan_poses(), self._scan_ranges.view, self._scan_hits.view
+        if whole:
+            self.occupancy.reset()
+            self._scan_box.replace(self.occupancy.integrate(poses, self._angles, ranges, hits))
+            self._scan_at.replace(poses)
+        else:
+            self.occupancy.rebuild(poses, self._angles, ranges, hits, self._scan_at.view, self._scan_box.view)
         dt = time.perf_counter() - t0
         self.rebuild_seconds.append(dt)
         self._rebuild_total_s += dt
