@@ -29,9 +29,8 @@ _BIG = np.iinfo(np.int64).max
 """the low corner of an empty box"""
 
 
-_ALL, _MASKED, _MARK = 0, 1, 2
-"""what :func:`_scan` does with the cells a scan's beams visit: vote in all, vote in those of marked
-blocks, mark their blocks"""
+_ALL, _MASKED = 0, 1
+"""where :func:`_scan` votes: in every cell a scan's beams visit, or in those of marked blocks"""
 
 
 @nb.njit(cache=True, nogil=True)
@@ -60,11 +59,11 @@ def _scan(
     box: np.ndarray,
 ) -> None:
     """One scan (stamp ``st``): its beams traced cell by cell (Amanatides-Woo), each cell's hits and
-    passes counted and then voted on (``mode`` _ALL or _MASKED, the cells of blocks
-    ``blocks[iy >> shift, ix >> shift]`` marked), or their blocks marked (_MARK). ``box`` (ix0, iy0,
-    ix1, iy1, half-open) is set to the cells visited: a beam's span is its first and last cell. With a
-    summed-area table ``sat`` of the blocks (not 1 x 1), _MASKED skips a beam whose ends' box meets no
-    marked block, and ``box`` is then not set (the scan's cells are known)."""
+    passes counted, then voted on; ``mode`` _MASKED counts only the cells whose block
+    ``blocks[iy >> shift, ix >> shift]`` is marked. ``box`` (ix0, iy0, ix1, iy1, half-open) is set to
+    the cells visited (a beam's span is its first and last cell). With a summed-area table ``sat`` of
+    the blocks (not 1 x 1), _MASKED skips every beam whose ends' box meets no marked block, and ``box``
+    then holds the other beams' cells only."""
     h, w = logodds.shape
     pass_mask = (1 << _COUNT_BITS) - 1
     one_hit = 1 << _COUNT_BITS
@@ -110,9 +109,7 @@ def _scan(
         while True:
             lx, ly = ix, iy
             last = min(t_max_x, t_max_y) > t_end
-            if mode == _MARK:
-                blocks[iy >> shift, ix >> shift] = 1
-            elif mode == _ALL or blocks[iy >> shift, ix >> shift]:
+            if mode == _ALL or blocks[iy >> shift, ix >> shift]:
                 s = state[iy, ix]
                 if (s >> 32) << 32 != st:
                     s = st
@@ -262,21 +259,21 @@ def _reintegrate_moved(
     region: np.ndarray,
 ) -> int:
     """The map with every scan at ``poses``, given it holds them at ``old_poses`` (equal but where
-    ``moved``) and ``boxes`` are their visited cells: the blocks (``2**shift`` cells square) any moved
-    scan visits, at its old pose or its new one, are cleared and re-integrated from every scan that
-    meets them, in order, so each of their cells gets the same sequence of votes as in a whole rebuild
-    and every other cell keeps its value. Returns the next stamp (``region``: the blocks' cell box), or
-    -1, changing nothing, when that would re-integrate more scans than a whole rebuild. The blocks
-    marked are those the moved scans' boxes meet (a superset of those they visit: cheaper to find)."""
+    ``moved``) and ``boxes`` are their visited cells. The blocks (``2**shift`` cells square) that a
+    moved scan's box meets, at its old pose or its new one (a superset of the cells it visits, cheaper
+    to find), are cleared and re-integrated from every scan that meets them, in order: each of their
+    cells gets the same sequence of votes as in a whole rebuild, and every other cell keeps its value.
+    Returns the next stamp (``region``: the blocks' cell box), or -1, changing nothing, when more than
+    half the scans moved or the replay would cost more than a whole rebuild."""
     h, w = logodds.shape
     n = poses.shape[0]
+    n_moved = int(np.count_nonzero(moved))
+    if 2 * n_moved > n:
+        return -1
     bh = ((h - 1) >> shift) + 1
     bw = ((w - 1) >> shift) + 1
     blocks = np.zeros((bh, bw), dtype=np.int64)
     touched = _touched_buffer(ranges, angles.shape[0], inv_res, hit_offset)
-    n_moved = int(np.count_nonzero(moved))
-    if 2 * n_moved > n:
-        return -1
     box = np.empty(4, dtype=np.int64)
     for s in range(n):
         if moved[s]:
