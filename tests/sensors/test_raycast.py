@@ -140,6 +140,30 @@ def test_observation_noise_statistics(small_world):
     assert np.std(errs) == pytest.approx(cfg.bearing_noise_rad, rel=0.15)
 
 
+def test_observations_are_numpys_element_wise_measurement_model_bit_for_bit(small_world):
+    """The camera measures in one compiled loop; the same bits as the numpy formula it replaced (so
+    episodes did not change): range = max(r + (s0 + s1 r) n0, 0), bearing = atan2 + (sb n1 - yaw + pi)
+    wrapped to [-pi, pi)."""
+    cfg = LandmarkCameraConfig()
+    cam = LandmarkCamera(small_world.truth, small_world.solid, small_world.landmarks.xy, cfg)
+    n = 0
+    for k, pose in enumerate(_free_poses(small_world, 25, 13)):
+        obs = cam.observe(pose, 0.1, make_rng(k))
+        rng = make_rng(k)
+        idx = cam.visible(pose)
+        idx = idx[rng.random(idx.size) < cfg.detection_probability(0.1)]
+        noise = rng.standard_normal((2, idx.size))
+        d = small_world.landmarks.xy[idx] - [pose.x, pose.y]
+        r = np.hypot(d[:, 0], d[:, 1])
+        ranges = np.maximum(r + (cfg.range_noise_m + cfg.range_noise_per_m * r) * noise[0], 0.0)
+        bearings = np.arctan2(d[:, 1], d[:, 0]) + (cfg.bearing_noise_rad * noise[1] - pose.yaw + math.pi)
+        np.testing.assert_array_equal(obs.ids, idx)
+        np.testing.assert_array_equal(obs.ranges, ranges)
+        np.testing.assert_array_equal(obs.bearings, bearings % (2 * math.pi) - math.pi)
+        n += len(idx)
+    assert n > 50
+
+
 @pytest.mark.parametrize("hfov_deg", [90.0, 170.0, 20.0])
 def test_the_bucketed_camera_query_equals_the_scan_of_every_landmark(hfov_deg: float) -> None:
     """The camera reads only the landmark buckets that meet its view's bounding box: the same indices,

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig
@@ -105,16 +106,48 @@ class LandmarkCamera:
         idx = self.visible(pose)
         p = self.config.detection_probability(angular_speed_rps)
         idx = idx[rng.random(idx.size) < p]
-        n = idx.size
-        dx = self.xy[idx, 0] - pose.x
-        dy = self.xy[idx, 1] - pose.y
-        rng_true = np.hypot(dx, dy)
-        noise = rng.standard_normal((2, n))
-        sigma_r = self.config.range_noise_m + self.config.range_noise_per_m * rng_true
-        ranges = np.maximum(rng_true + sigma_r * noise[0], 0.0)
-        bearings = np.arctan2(dy, dx) + (self.config.bearing_noise_rad * noise[1] - pose.yaw + math.pi)
-        bearings = bearings % (2 * math.pi) - math.pi
+        noise = rng.standard_normal((2, idx.size))
+        c = self.config
+        ranges, bearings = _measure(
+            self.xy,
+            idx,
+            pose.x,
+            pose.y,
+            pose.yaw,
+            noise,
+            c.range_noise_m,
+            c.range_noise_per_m,
+            c.bearing_noise_rad,
+        )
         return LandmarkObservation(pose, idx, ranges, bearings)
+
+
+@nb.njit(cache=True, nogil=True)
+def _measure(
+    xy: np.ndarray,
+    idx: np.ndarray,
+    px: float,
+    py: float,
+    yaw: float,
+    noise: np.ndarray,
+    range_noise: float,
+    range_noise_per_m: float,
+    bearing_noise: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(ranges, bearings) of landmarks ``xy[idx]`` from (px, py, yaw) with the standard normal draws
+    ``noise`` [2, N] scaled to the range and bearing noise (the range never below 0, the bearing
+    wrapped to [-pi, pi)); the same bits as numpy's element-wise arithmetic, in one call."""
+    n = idx.shape[0]
+    ranges = np.empty(n)
+    bearings = np.empty(n)
+    for k in range(n):
+        dx = xy[idx[k], 0] - px
+        dy = xy[idx[k], 1] - py
+        r = math.hypot(dx, dy)
+        ranges[k] = max(r + (range_noise + range_noise_per_m * r) * noise[0, k], 0.0)
+        b = math.atan2(dy, dx) + (bearing_noise * noise[1, k] - yaw + math.pi)
+        bearings[k] = b % (2 * math.pi) - math.pi
+    return ranges, bearings
 
 
 def visible_bruteforce(
