@@ -158,3 +158,30 @@ def test_spanning_trees_of_a_chain_and_a_loop() -> None:
     assert log_spanning_trees(weighted) == pytest.approx(math.log(10.0))  # product of the weights
     split = weighted_laplacian(4, [(0, 1, 1.0), (2, 3, 1.0)])
     assert log_spanning_trees(split) == -math.inf
+
+
+def test_edges_computed_on_request_in_one_batch_equal_those_computed_at_every_keyframe(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The SLAM records a keyframe's edges and computes them when the graph is first asked for, all
+    pending ones in one batch: the same edges, in the same order, as computing them at every keyframe."""
+    from explorl.sim.slam_drive import run_slam_drive
+    from explorl.slam.system import Slam
+    from explorl.world.registry import load_world
+
+    world = load_world("aws_house")
+    _, lazy, _ = run_slam_drive(world, duration_s=90.0)
+    add = Slam._add_covisibility_edges
+
+    def eager(self: Slam, k: int, ids: np.ndarray) -> None:
+        add(self, k, ids)
+        assert not self._edges_todo or len(self.edges) > 0  # computes what this keyframe recorded
+
+    monkeypatch.setattr(Slam, "_add_covisibility_edges", eager)
+    _, each, _ = run_slam_drive(world, duration_s=90.0)
+    # the drive's report asked for the lazy run's edges once, at its end: one batch
+    a, b = lazy.edges, each.edges
+    assert len(a) == len(b) > 50 and {e.kind for e in a} == {"odometry", "covisibility"}
+    for x, y in zip(a, b, strict=True):
+        assert (x.i, x.j, x.kind, x.shared, x.weight) == (y.i, y.j, y.kind, y.shared, y.weight)
+        np.testing.assert_array_equal(x.information, y.information)

@@ -36,6 +36,9 @@ __all__ = ["SensorFeed", "Slam", "SlamEvent", "TrackingState"]
 from explorl.slam.tracking import plausible_correction, refine_pose, whitened_rms
 from explorl.world.gridmap import GridMap
 
+_Pair = tuple[int, int, np.ndarray, np.ndarray, np.ndarray]
+"""keyframes i, j sharing landmarks: (i, j, pose i, pose j, the shared landmarks' xy) as of j's insertion"""
+
 
 class Slam:
     """Keyframe landmark SLAM with iSAM2 (or perfect localisation) and log-odds occupancy mapping."""
@@ -70,8 +73,11 @@ class Slam:
         self.pose = Pose2(0.0, 0.0, 0.0)
         """current estimate (map frame)"""
         self.events: list[SlamEvent] = []
-        self.edges: list[Edge] = []
-        self._weak_pairs: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._edges: list[Edge] = []
+        self._edges_todo: list[tuple[int, int, np.ndarray] | list[_Pair]] = []
+        """edges recorded but not computed yet, in order: (i, j, odometry covariance) or a keyframe's
+        strong covisibility pairs; :attr:`edges` computes them on the first request"""
+        self._weak_pairs: list[_Pair] = []
         """keyframe pairs sharing 2 .. covisibility_min_shared - 1 landmarks: (i, j, pose i, pose j,
         shared landmarks' xy), all as of j's insertion, for :meth:`graph` with a lower threshold"""
         self._weak_edges: dict[int, Edge] = {}
@@ -197,7 +203,27 @@ class Slam:
         self._weak_done[min_shared] = (len(self._weak_pairs), out)
         return out
 
-    def _pair_edges(self, pairs: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]]) -> list[Edge]:
+    @property
+    def edges(self) -> list[Edge]:
+        """The pose graph's edges in the order they were recorded: each keyframe's odometry edge, then
+        its covisibility edges (computed on the first request, all pending ones in one batch, from the
+        poses and landmarks as they were when the keyframe was inserted)."""
+        if self._edges_todo:
+            todo, self._edges_todo = self._edges_todo, []
+            batch = self._pair_edges([p for item in todo if isinstance(item, list) for p in item])
+            at = 0
+            for item in todo:
+                if isinstance(item, list):
+                    self._edges.extend(batch[at : at + len(item)])
+                    at += len(item)
+                else:
+                    i, j, cov = item
+                    info = np.linalg.inv(cov)
+                    info = 0.5 * (info + info.T)
+                    self._edges.append(Edge(i, j, "odometry", info, d_optimality(info)))
+        return self._edges
+
+    def _pair_edges(self, pairs: list[_Pair]) -> list[Edge]:
         """Covisibility edges of (i, j, pose i, pose j, shared landmarks' xy) pairs, in one batch."""
         if not pairs:
             return []
@@ -505,9 +531,7 @@ class Slam:
         return Pose2.from_array(refined)
 
     def _add_odometry_edge(self, k: int, cov: np.ndarray) -> None:
-        info = np.linalg.inv(cov)
-        info = 0.5 * (info + info.T)
-        self.edges.append(Edge(k - 1, k, "odometry", info, d_optimality(info)))
+        self._edges_todo.append((k - 1, k, cov))
 
     def _add_covisibility_edges(self, k: int, ids: np.ndarray) -> None:
         shared: dict[int, list[int]] = {}
@@ -521,13 +545,14 @@ class Slam:
             kfs.append(k)
         n_min = self.config.covisibility_min_shared
         est = self._kf_est.view
-        strong: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]] = []
+        strong: list[_Pair] = []
         for other, lms in shared.items():
             if len(lms) < 2:
                 continue
             pair = (other, k, est[other].copy(), est[k].copy(), self._lm_xy[np.array(lms)].copy())
             (strong if len(lms) >= n_min else self._weak_pairs).append(pair)
-        self.edges.extend(self._pair_edges(strong))
+        if strong:
+            self._edges_todo.append(strong)
 
     def _maybe_scan(self, t: float, feed: SensorFeed, keyframe: bool) -> None:
         if self.n_keyframes == 0:
