@@ -121,6 +121,76 @@ def profile(
             write_json(json_out, {"benchmark": "profile", **asdict(p)})
 
 
+@app.command("rollout")
+def rollout(
+    world: Annotated[str, typer.Option(help="world spec")] = "aws_house",
+    seeds: Annotated[str, typer.Option(help="episode seeds, e.g. 0-2")] = "0-2",
+    k: Annotated[int, typer.Option(help="candidates tried per decision, nearest by path first", min=1)] = 3,
+    m: Annotated[int, typer.Option(help="rollouts per candidate, each on noise of its own", min=1)] = 2,
+    candidates: Annotated[str, typer.Option(help="candidate set: own, mean_shift, components, union")] = (
+        "components"
+    ),
+    decide_every: Annotated[
+        float, typer.Option(help="re-decide at this period while driving [s] (inf: blocking goals)")
+    ] = 3.0,
+    slam: Annotated[bool, typer.Option("--slam", help="SLAM on (default: perfect localisation)")] = False,
+    budget: BudgetOpt = None,
+    jobs: JobsOpt = 0,
+    json_out: JsonOpt = None,
+) -> None:
+    """How much faster frontier choice alone can make an episode: rollout improvement of `nearest`
+    (docs/learned.md). At every decision the K candidates nearest by path are each tried by M
+    rollouts (the episode replayed with the choices kept, the candidate, then `nearest`; noise from
+    that decision on drawn afresh, so a rollout cannot know the episode's future), and the best mean
+    is kept. The rollouts drive in the true world, so this bounds what a selector that reads only the
+    map could gain. Prints each seed's time beside `nearest`'s on the same seed and the paired change.
+    Costs about K x M episodes per decision: minutes per seed with perfect localisation."""
+    with user_errors():
+        import math
+
+        from explorl.cli.common import console, parse_candidates
+        from explorl.core.threads import map_pinned
+        from explorl.experiments.stats import mean_ci
+        from explorl.rl.rollout import probe_task
+        from explorl.sim.episode import EpisodeConfig
+        from explorl.world.registry import load_world
+
+        load_world(world)  # a bad world fails before any episode
+        every = None if math.isinf(decide_every) else decide_every
+        cfgs = [
+            EpisodeConfig(
+                world=world, selector="nearest", seed=sd, perfect_slam=not slam, budget_s=budget,
+                candidates=parse_candidates(candidates)[0], decide_every_s=every,
+            )
+            for sd in parse_seeds(seeds)
+        ]  # fmt: skip
+        with sim_progress("[bold]rollout improvement", counts=True) as progress:
+            task = progress.add_task("", total=len(cfgs), status="")
+            rows = map_pinned(
+                probe_task, [(c, k, m) for c in cfgs], jobs or None, lambda _: progress.advance(task)
+            )
+        table = [
+            (
+                str(r["seed"]), f"{r['nearest_s']:.1f}" + ("" if r["nearest_completed"] else " (unfinished)"),
+                f"{r['rollout_s']:.1f}" + ("" if r["rollout_completed"] else " (unfinished)"),
+                f"{100 * r['change']:+.1f} %", f"{r['changed']} of {r['decisions']}", str(r["episodes"]),
+                f"{r['wall_s']:.0f}",
+            )
+            for r in rows
+        ]  # fmt: skip
+        header = ["seed", "nearest [s]", "rollout [s]", "change", "decisions changed", "episodes", "wall [s]"]
+        loc = "SLAM on" if slam else "perfect localisation"
+        print_table(f"rollout improvement of nearest on {world} (k={k}, m={m}, {loc})", header, table)
+        mean, ci = mean_ci([r["change"] for r in rows])
+        console.print(
+            f"paired change against nearest: {100 * mean:+.1f} ± {100 * ci:.1f} % (95 % CI, "
+            f"{len(rows)} seeds); completed {sum(r['rollout_completed'] for r in rows)} vs "
+            f"{sum(r['nearest_completed'] for r in rows)}"
+        )
+        if json_out is not None:
+            write_json(json_out, {"benchmark": "rollout", "k": k, "m": m, "runs": rows})
+
+
 @app.command("scale")
 def scale(
     generator: Annotated[str, typer.Option(help="world generator (sizes set its outer size)")] = "office",

@@ -107,16 +107,20 @@ def episode_steps(
     on_progress: Callable[[float, float], None] | None = None,
     workspace: str | None = None,
     external: bool = False,
+    on_plant: Callable[[Plant], None] | None = None,
 ) -> Generator[DecisionContext, int | None, EpisodeResult]:
     """The episode as a generator; with ``external`` it yields the :class:`DecisionContext` of every
     decision that has candidates and takes the chosen candidate index through ``send`` (the Gymnasium
     env's step). ``selector`` still supplies the clustering and whether the graph is needed; its
-    ``select`` is not called. The generator's return value is the :class:`EpisodeResult`."""
+    ``select`` is not called. The generator's return value is the :class:`EpisodeResult`.
+    ``on_plant`` gets the episode's :class:`Plant` once it is built (e.g. to re-draw its noise)."""
     cfg = config or EpisodeConfig()
     wall0 = time.perf_counter()
     world = prepare_world(cfg, world, workspace)
     selector = selector or make_selector(cfg.selector)
     plant = Plant(cfg, world)
+    if on_plant is not None:
+        on_plant(plant)
     slam, nav = plant.slam, cfg.navigation
     clustering = cfg.candidates or selector.clustering
     decide_every = redecision_period(cfg.decide_every_s, selector)  # inf: blocking, whatever its own

@@ -77,6 +77,13 @@ class Plant:
         """Add ``dt`` of wall time to the stage ``key`` (the episode's ``wall_breakdown``)."""
         self.timers[key] = self.timers.get(key, 0.0) + dt
 
+    def reseed_noise(self, seed: int) -> None:
+        """Draw the sensor and odometry noise from here on from ``seed`` (the same streams
+        :func:`~explorl.core.rng.make_rng` names for an episode of that seed): the same state, another
+        future of the noise."""
+        self.feed.rng = make_rng(seed, "sensors")
+        self.odom.rng = make_rng(seed, "odometry")
+
     # -- time ---------------------------------------------------------------------------------------
     def step(self, v: float, w: float) -> bool:
         """Drive with (v, w) for one step; True when the lidar was read (every ``lidar_interval_s``)."""
