@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import pytest
 
-from explorl.rl.rollout import play, rollout_improvement
+from explorl.rl.rollout import noise_spread, play, rollout_improvement
 from explorl.sim.episode import EpisodeConfig, run_episode
 
 CFG = EpisodeConfig(
@@ -50,3 +50,16 @@ def test_the_rollout_figure_is_the_episode_of_its_choices_on_its_own_noise() -> 
     )
     with pytest.raises(ValueError, match="k and m"):
         rollout_improvement(CFG, k=0)
+
+
+@pytest.mark.slow
+def test_the_noise_spread_follows_each_candidate_from_the_same_state() -> None:
+    cfg = replace(CFG, perfect_slam=False)
+    base, rows = noise_spread(cfg, fractions=(0.5,), k=2, n=3)
+    d = base.decisions // 2
+    assert [r.candidate for r in rows] == base.ranked[d] and [r.rank for r in rows] == list(range(len(rows)))
+    assert all(r.decision == d and r.n == 3 and r.std_s >= 0.0 and r.mean_s > 0.0 for r in rows)
+    assert any(r.std_s > 0.0 for r in rows)  # with SLAM on, fresh noise gives other episodes
+    assert noise_spread(cfg, fractions=(0.5,), k=2, n=3)[1] == rows  # the same seed, the same figures
+    with pytest.raises(ValueError, match="n >= 2"):
+        noise_spread(cfg, n=1)

@@ -135,6 +135,14 @@ def rollout(
     ] = 3.0,
     slam: Annotated[bool, typer.Option("--slam", help="SLAM on (default: perfect localisation)")] = False,
     budget: BudgetOpt = None,
+    spread: Annotated[
+        int,
+        typer.Option(
+            help="instead: the noise floor, N episodes per candidate from the decisions 10, 30 and 50 "
+            "percent of the way through nearest's episode, each with noise drawn afresh from there",
+            min=0,
+        ),
+    ] = 0,
     jobs: JobsOpt = 0,
     json_out: JsonOpt = None,
 ) -> None:
@@ -164,6 +172,9 @@ def rollout(
             )
             for sd in parse_seeds(seeds)
         ]  # fmt: skip
+        if spread:
+            _noise_spread(cfgs, k, spread, jobs, json_out)
+            return
         with sim_progress("[bold]rollout improvement", counts=True) as progress:
             task = progress.add_task("", total=len(cfgs), status="")
             rows = map_pinned(
@@ -189,6 +200,27 @@ def rollout(
         )
         if json_out is not None:
             write_json(json_out, {"benchmark": "rollout", "k": k, "m": m, "runs": rows})
+
+
+def _noise_spread(cfgs: list, k: int, n: int, jobs: int, json_out: Path | None) -> None:
+    from explorl.core.threads import map_pinned
+    from explorl.rl.rollout import spread_task
+
+    with sim_progress("[bold]noise spread", counts=True) as progress:
+        task = progress.add_task("", total=len(cfgs), status="")
+        items = [(c, k, n) for c in cfgs]
+        out = map_pinned(spread_task, items, jobs or None, lambda _: progress.advance(task))
+    table = [
+        (
+            str(r["seed"]), f"{r['decision']} of {r['decisions']}", str(r["rank"]), f"{r['mean_s']:.1f}",
+            f"{r['std_s']:.1f}", f"{r['mean_s'] - r['nearest_mean_s']:+.1f}",
+        )
+        for r in (row for res in out for row in res)
+    ]  # fmt: skip
+    header = ["seed", "decision", "rank by path", "mean [s]", "std of one episode [s]", "vs nearest's [s]"]
+    print_table(f"noise floor of rollouts on {cfgs[0].world} ({n} episodes per candidate)", header, table)
+    if json_out is not None:
+        write_json(json_out, {"benchmark": "rollout spread", "k": k, "n": n, "rows": out})
 
 
 @app.command("scale")

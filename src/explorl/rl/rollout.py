@@ -13,9 +13,9 @@ changes. That branch's time says nothing about a rule a robot could follow.
 
 The rollouts drive in the true world, unknown parts included. That is knowledge a selector reading
 only the map does not have, so the result bounds what frontier choice could save; it does not show
-what a learner could save. This is a probe and a teacher, not a selector. An episode costs ``k * m`` episodes per decision, and
-every rollout replays the episode from its start (the SLAM's iSAM2 state cannot be copied). The same
-seed gives the same result.
+what a learner could save. This is a probe and a teacher, not a selector. An episode costs ``k * m``
+episodes per decision, and every rollout replays the episode from its start (the SLAM's iSAM2 state
+cannot be copied). The same seed gives the same result.
 """
 
 from __future__ import annotations
@@ -152,3 +152,48 @@ def probe_task(args: tuple[EpisodeConfig, int, int]) -> dict[str, Any]:
     """:func:`rollout_improvement` of one episode in a worker (``explorl bench rollout``)."""
     cfg, k, m = args
     return rollout_improvement(cfg, k, m).as_dict()
+
+
+@dataclass(frozen=True)
+class SpreadRow:
+    decision: int
+    candidate: int
+    rank: int
+    """0 for nearest's choice"""
+    mean_s: float
+    std_s: float
+    n: int
+
+
+def noise_spread(
+    cfg: EpisodeConfig, fractions: tuple[float, ...] = (0.1, 0.3, 0.5), k: int = 3, n: int = 8
+) -> tuple[Play, list[SpreadRow]]:
+    """The noise floor under rollout improvement. At the decisions a ``fraction`` of the way through
+    ``nearest``'s episode, each of the ``k`` nearest candidates is followed by ``nearest``, ``n`` times,
+    each time with the noise from that decision on drawn afresh. It returns each candidate's mean and
+    standard deviation of the exploration time: how far apart the choices lie, against how much the
+    noise alone moves one episode."""
+    if k < 1 or n < 2:
+        raise ValueError(f"noise spread: k >= 1 and n >= 2, got k={k}, n={n}")
+    base = play(cfg, [], k)
+    noise = make_rng(cfg.seed, "noise spread")
+    rows = []
+    for f in fractions:
+        d = min(int(f * base.decisions), base.decisions - 1)
+        prefix = [r[0] for r in base.ranked[:d]]
+        for rank, c in enumerate(base.ranked[d]):
+            t = [play(cfg, [*prefix, c], k, int(noise.integers(2**31 - 1))).time_s for _ in range(n)]
+            rows.append(SpreadRow(d, c, rank, float(np.mean(t)), float(np.std(t, ddof=1)), n))
+    return base, rows
+
+
+def spread_task(args: tuple[EpisodeConfig, int, int]) -> list[dict[str, Any]]:
+    """:func:`noise_spread` of one episode in a worker, as rows (``explorl bench rollout --spread``)."""
+    cfg, k, n = args
+    base, rows = noise_spread(cfg, k=k, n=n)
+    first = {r.decision: r.mean_s for r in rows if r.rank == 0}
+    return [
+        {"seed": cfg.seed, "decisions": base.decisions, "nearest_s": base.time_s, **asdict(r),
+         "nearest_mean_s": first[r.decision]}
+        for r in rows
+    ]  # fmt: skip
