@@ -8,8 +8,9 @@ shortest mean time (an unfinished rollout counts at its budget plus a penalty) i
 goes on with its own noise.
 
 Re-drawing the noise matters: with the episode's own noise a rollout knows the future. It can then pick
-whichever branch happens to be lucky, since an exploration time swings by ~10 % when one decision
-changes. That branch's time says nothing about a rule a robot could follow.
+whichever branch happens to be lucky: from one state with the same choices, the noise alone moves the
+house's exploration time by a standard deviation of 3-17 % (docs/learned.md). That branch's time says
+nothing about a rule a robot could follow.
 
 The rollouts drive in the true world, unknown parts included. That is knowledge a selector reading
 only the map does not have, so the result bounds what frontier choice could save; it does not show
