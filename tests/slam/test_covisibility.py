@@ -175,7 +175,7 @@ def test_edges_computed_on_request_in_one_batch_equal_those_computed_at_every_ke
 
     def eager(self: Slam, k: int, ids: np.ndarray) -> None:
         add(self, k, ids)
-        assert not self._edges_todo or len(self.edges) > 0  # computes what this keyframe recorded
+        assert not self._graph.pending or len(self.edges) > 0  # computes what this keyframe recorded
 
     monkeypatch.setattr(Slam, "_add_covisibility_edges", eager)
     _, each, _ = run_slam_drive(world, duration_s=90.0)

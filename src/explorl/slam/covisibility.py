@@ -179,3 +179,106 @@ def log_spanning_trees(laplacian: np.ndarray) -> float:
         return 0.0
     sign, logdet = np.linalg.slogdet(laplacian[1:, 1:])
     return float(logdet) if sign > 0 else -math.inf
+
+
+Pair = tuple[int, int, np.ndarray, np.ndarray, np.ndarray]
+"""keyframes i, j sharing landmarks: (i, j, pose i, pose j, the shared landmarks' xy) as of j's insertion"""
+
+
+class EdgeRecorder:
+    """The pose graph's edges as a SLAM makes keyframes: each keyframe's odometry edge and its pairs
+    with earlier keyframes that share landmarks, recorded with the poses and landmarks of that moment
+    and computed on the first request, all pending ones in one batch.
+
+    Pairs with at least ``min_shared`` landmarks are the graph's covisibility edges; pairs with 2 to
+    ``min_shared - 1`` are kept for :meth:`weak_edges` (a graph with a lower threshold)."""
+
+    def __init__(
+        self, min_shared: int, bearing_sigma_rad: float, range_sigma_m: float, range_sigma_per_m: float
+    ):
+        self.min_shared = min_shared
+        self._sigmas = (bearing_sigma_rad, range_sigma_m, range_sigma_per_m)
+        self._edges: list[Edge] = []
+        self.pending: list[tuple[int, int, np.ndarray] | list[Pair]] = []
+        """edges recorded but not computed yet, in order: (i, j, odometry covariance) or a keyframe's
+        strong pairs; :attr:`edges` computes them"""
+        self._lm_kfs: dict[int, list[int]] = {}
+        """the keyframes that hold each landmark as a measurement"""
+        self._weak_pairs: list[Pair] = []
+        self._weak_edges: dict[int, Edge] = {}
+        """the edges of ``_weak_pairs`` computed so far, by their index there"""
+        self._weak_done: dict[int, tuple[int, list[Edge]]] = {}
+        """by threshold: how many weak pairs were looked at, and the edges they gave"""
+
+    def add_odometry(self, i: int, j: int, cov: np.ndarray) -> None:
+        """The odometry edge between consecutive keyframes: the inverse of the odometry covariance."""
+        self.pending.append((i, j, cov))
+
+    def add_keyframe(self, k: int, ids: np.ndarray, poses: np.ndarray, landmarks_xy: np.ndarray) -> None:
+        """Keyframe ``k`` holds landmarks ``ids``; ``poses`` [>= k + 1, 3] and ``landmarks_xy`` (by id) are
+        the estimates now."""
+        shared: dict[int, list[int]] = {}
+        for i in ids.tolist():
+            kfs = self._lm_kfs.get(i)
+            if kfs is None:
+                self._lm_kfs[i] = [k]
+                continue
+            for other in kfs:
+                shared.setdefault(other, []).append(i)
+            kfs.append(k)
+        strong: list[Pair] = []
+        for other, lms in shared.items():
+            if len(lms) < 2:
+                continue
+            pair = (other, k, poses[other].copy(), poses[k].copy(), landmarks_xy[np.array(lms)].copy())
+            (strong if len(lms) >= self.min_shared else self._weak_pairs).append(pair)
+        if strong:
+            self.pending.append(strong)
+
+    @property
+    def edges(self) -> list[Edge]:
+        """The edges in the order they were recorded: each keyframe's odometry edge, then its
+        covisibility edges."""
+        if self.pending:
+            todo, self.pending = self.pending, []
+            batch = self._pair_edges([p for item in todo if isinstance(item, list) for p in item])
+            at = 0
+            for item in todo:
+                if isinstance(item, list):
+                    self._edges.extend(batch[at : at + len(item)])
+                    at += len(item)
+                else:
+                    i, j, cov = item
+                    info = np.linalg.inv(cov)
+                    info = 0.5 * (info + info.T)
+                    self._edges.append(Edge(i, j, "odometry", info, d_optimality(info)))
+        return self._edges
+
+    def weak_edges(self, min_shared: int) -> list[Edge]:
+        """The weak pairs' edges with at least ``min_shared`` landmarks; only the pairs recorded since
+        the last request are looked at, and their new edges computed in one batch."""
+        done, out = self._weak_done.get(min_shared, (0, []))
+        todo = [a for a in range(done, len(self._weak_pairs)) if len(self._weak_pairs[a][4]) >= min_shared]
+        missing = [a for a in todo if a not in self._weak_edges]
+        if missing:
+            pairs = [self._weak_pairs[a] for a in missing]
+            for a, e in zip(missing, self._pair_edges(pairs), strict=True):
+                self._weak_edges[a] = e
+        out = out + [self._weak_edges[a] for a in todo]
+        self._weak_done[min_shared] = (len(self._weak_pairs), out)
+        return out
+
+    def _pair_edges(self, pairs: list[Pair]) -> list[Edge]:
+        """Covisibility edges of (i, j, pose i, pose j, shared landmarks' xy) pairs, in one batch."""
+        if not pairs:
+            return []
+        lm = np.concatenate([p[4] for p in pairs])
+        which = np.repeat(np.arange(len(pairs)), [len(p[4]) for p in pairs])
+        infos = pair_informations(
+            np.array([p[2] for p in pairs]), np.array([p[3] for p in pairs]), lm, which, *self._sigmas
+        )
+        weights = d_optimality_many(infos)
+        return [
+            Edge(i, j, "covisibility", info, float(w), len(xy))
+            for (i, j, _, _, xy), info, w in zip(pairs, infos, weights, strict=True)
+        ]

@@ -22,22 +22,13 @@ from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2, compose_poses, wrap_angle
 from explorl.robot.odometry import motion_covariance
 from explorl.sensors.camera import LandmarkObservation
-from explorl.slam.covisibility import (
-    CovisibilityGraph,
-    Edge,
-    d_optimality,
-    d_optimality_many,
-    pair_informations,
-)
+from explorl.slam.covisibility import CovisibilityGraph, Edge, EdgeRecorder
 from explorl.slam.occupancy import OccupancyGrid
 from explorl.slam.state import Growing, SensorFeed, SlamEvent, TrackingState
 
 __all__ = ["SensorFeed", "Slam", "SlamEvent", "TrackingState"]
 from explorl.slam.tracking import plausible_correction, refine_pose, whitened_rms
 from explorl.world.gridmap import GridMap
-
-_Pair = tuple[int, int, np.ndarray, np.ndarray, np.ndarray]
-"""keyframes i, j sharing landmarks: (i, j, pose i, pose j, the shared landmarks' xy) as of j's insertion"""
 
 
 class Slam:
@@ -73,17 +64,14 @@ class Slam:
         self.pose = Pose2(0.0, 0.0, 0.0)
         """current estimate (map frame)"""
         self.events: list[SlamEvent] = []
-        self._edges: list[Edge] = []
-        self._edges_todo: list[tuple[int, int, np.ndarray] | list[_Pair]] = []
-        """edges recorded but not computed yet, in order: (i, j, odometry covariance) or a keyframe's
-        strong covisibility pairs; :attr:`edges` computes them on the first request"""
-        self._weak_pairs: list[_Pair] = []
-        """keyframe pairs sharing 2 .. covisibility_min_shared - 1 landmarks: (i, j, pose i, pose j,
-        shared landmarks' xy), all as of j's insertion, for :meth:`graph` with a lower threshold"""
-        self._weak_edges: dict[int, Edge] = {}
-        """the edges of ``_weak_pairs`` computed so far, by their index there"""
-        self._weak_done: dict[int, tuple[int, list[Edge]]] = {}
-        """by threshold: how many weak pairs were looked at, and the edges they gave"""
+        cam = self.camera
+        self._graph = EdgeRecorder(
+            self.config.covisibility_min_shared,
+            cam.bearing_noise_rad,
+            cam.range_noise_m,
+            cam.range_noise_per_m,
+        )
+        """the pose graph's edges, recorded at each keyframe and computed on request"""
         # keyframes
         self._kf_est = Growing((3,))
         self._kf_t: list[float] = []
@@ -93,7 +81,6 @@ class Slam:
         # landmarks (indexed by the camera's landmark id)
         self._mapped = np.zeros(256, dtype=bool)
         self._lm_xy = np.zeros((256, 2))
-        self._lm_kfs: dict[int, list[int]] = {}
         self._in_last_kf = np.zeros(256, dtype=bool)
         """mapped landmarks the last keyframe detected (for the tracked-ratio keyframe rule)"""
         self._n_in_last_kf = 0
@@ -186,64 +173,14 @@ class Slam:
             if min_shared > self.config.covisibility_min_shared:
                 edges = [e for e in edges if e.kind != "covisibility" or e.shared >= min_shared]
             else:
-                edges += self._weak_edges_from(min_shared)
+                edges += self._graph.weak_edges(min_shared)
         return CovisibilityGraph(self.keyframe_poses(), edges)
-
-    def _weak_edges_from(self, min_shared: int) -> list[Edge]:
-        """The weak pairs' edges with at least ``min_shared`` landmarks; only the pairs recorded since
-        the last request are looked at, and their new edges computed in one batch."""
-        done, out = self._weak_done.get(min_shared, (0, []))
-        todo = [a for a in range(done, len(self._weak_pairs)) if len(self._weak_pairs[a][4]) >= min_shared]
-        missing = [a for a in todo if a not in self._weak_edges]
-        if missing:
-            pairs = [self._weak_pairs[a] for a in missing]
-            for a, e in zip(missing, self._pair_edges(pairs), strict=True):
-                self._weak_edges[a] = e
-        out = out + [self._weak_edges[a] for a in todo]
-        self._weak_done[min_shared] = (len(self._weak_pairs), out)
-        return out
 
     @property
     def edges(self) -> list[Edge]:
-        """The pose graph's edges in the order they were recorded: each keyframe's odometry edge, then
-        its covisibility edges (computed on the first request, all pending ones in one batch, from the
-        poses and landmarks as they were when the keyframe was inserted)."""
-        if self._edges_todo:
-            todo, self._edges_todo = self._edges_todo, []
-            batch = self._pair_edges([p for item in todo if isinstance(item, list) for p in item])
-            at = 0
-            for item in todo:
-                if isinstance(item, list):
-                    self._edges.extend(batch[at : at + len(item)])
-                    at += len(item)
-                else:
-                    i, j, cov = item
-                    info = np.linalg.inv(cov)
-                    info = 0.5 * (info + info.T)
-                    self._edges.append(Edge(i, j, "odometry", info, d_optimality(info)))
-        return self._edges
-
-    def _pair_edges(self, pairs: list[_Pair]) -> list[Edge]:
-        """Covisibility edges of (i, j, pose i, pose j, shared landmarks' xy) pairs, in one batch."""
-        if not pairs:
-            return []
-        cam = self.camera
-        lm = np.concatenate([p[4] for p in pairs])
-        which = np.repeat(np.arange(len(pairs)), [len(p[4]) for p in pairs])
-        infos = pair_informations(
-            np.array([p[2] for p in pairs]),
-            np.array([p[3] for p in pairs]),
-            lm,
-            which,
-            cam.bearing_noise_rad,
-            cam.range_noise_m,
-            cam.range_noise_per_m,
-        )
-        weights = d_optimality_many(infos)
-        return [
-            Edge(i, j, "covisibility", info, float(w), len(xy))
-            for (i, j, _, _, xy), info, w in zip(pairs, infos, weights, strict=True)
-        ]
+        """The pose graph's edges in the order they were recorded (:class:`EdgeRecorder`): each
+        keyframe's odometry edge, then its covisibility edges, computed on the first request."""
+        return self._graph.edges
 
     def occupancy_map(self) -> GridMap:
         """The occupancy grid as ROS cell values (map frame)."""
@@ -438,7 +375,7 @@ class Slam:
                 rel, self._path_since_kf, self._turn_since_kf, self.odometry_noise, c.odometry_sigma_floor
             )
             odometry = (rel.as_array(), cov)
-            self._add_odometry_edge(k, cov)
+            self._graph.add_odometry(k - 1, k, cov)
         if self.backend is not None:
             self.backend.add_keyframe(
                 guess.as_array(),
@@ -530,29 +467,8 @@ class Slam:
             return guess
         return Pose2.from_array(refined)
 
-    def _add_odometry_edge(self, k: int, cov: np.ndarray) -> None:
-        self._edges_todo.append((k - 1, k, cov))
-
     def _add_covisibility_edges(self, k: int, ids: np.ndarray) -> None:
-        shared: dict[int, list[int]] = {}
-        for i in ids.tolist():
-            kfs = self._lm_kfs.get(i)
-            if kfs is None:
-                self._lm_kfs[i] = [k]
-                continue
-            for other in kfs:
-                shared.setdefault(other, []).append(i)
-            kfs.append(k)
-        n_min = self.config.covisibility_min_shared
-        est = self._kf_est.view
-        strong: list[_Pair] = []
-        for other, lms in shared.items():
-            if len(lms) < 2:
-                continue
-            pair = (other, k, est[other].copy(), est[k].copy(), self._lm_xy[np.array(lms)].copy())
-            (strong if len(lms) >= n_min else self._weak_pairs).append(pair)
-        if strong:
-            self._edges_todo.append(strong)
+        self._graph.add_keyframe(k, ids, self._kf_est.view, self._lm_xy)
 
     def _maybe_scan(self, t: float, feed: SensorFeed, keyframe: bool) -> None:
         if self.n_keyframes == 0:
