@@ -21,7 +21,7 @@ pin_math_kernels()  # before numpy loads: the same kernels, so the same episodes
 
 __version__ = "0.1.0"
 
-ENV_ID = "explorl/FrontierExploration-v1"
+ENV_ID = "explorl/FrontierExploration-v2"
 """the Gymnasium id of the frontier-selection env (:mod:`explorl.rl.env`)"""
 
 

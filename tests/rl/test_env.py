@@ -50,7 +50,7 @@ def test_importing_explorl_after_gymnasium_registers_the_env_and_options_are_che
 
     code = (
         "import gymnasium as gym, explorl; gym.register_envs(explorl); "
-        "e = gym.make('explorl/FrontierExploration-v1', worlds=('maze',)); print(type(e.unwrapped).__name__)"
+        "e = gym.make('explorl/FrontierExploration-v2', worlds=('maze',)); print(type(e.unwrapped).__name__)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.stdout.strip() == "FrontierExplorationEnv", out.stderr

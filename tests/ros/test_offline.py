@@ -17,11 +17,12 @@ from explorl.ros.convert import (
     grid_to_fields,
     pose_from_parts,
     quaternion_to_yaw,
+    scan_beams,
     scan_points,
     scan_to_fields,
     yaw_to_quaternion,
 )
-from explorl.ros.explorer import ExploreParams, Explorer
+from explorl.ros.explorer import ExploreParams, Explorer, ScanObstacles
 from explorl.sim.episode_config import EpisodeConfig
 from explorl.sim.sim_robot import SimRobot
 from explorl.world.gridmap import GridMap
@@ -95,6 +96,41 @@ def test_scan_points_are_the_returns_in_the_map_frame() -> None:
     np.testing.assert_allclose(got, want, atol=1e-4)
     with pytest.raises(BadMessage, match="scan"):
         scan_points(math.nan, 0.1, 0.1, 8.0, r, pose)
+
+
+def test_scan_beams_end_at_the_range_limit_and_the_node_layer_is_the_plants() -> None:
+    pose = Pose2(1.0, 2.0, math.pi / 2)
+    r = [1.0, math.inf, math.nan, 0.05, 2.0, 9.0]  # NaN and below range_min dropped; inf, 9 > 8: no return
+    ends, hit = scan_beams(0.0, math.pi / 2, 0.12, 8.0, r, pose)
+    np.testing.assert_allclose(ends, [[1.0, 3.0], [-7.0, 2.0], [1.0, 4.0], [-7.0, 2.0]], atol=1e-9)
+    assert hit.tolist() == [True, False, True, False]
+    with pytest.raises(BadMessage, match="range_max"):
+        scan_beams(0.0, 0.1, 0.1, math.inf, r, pose)
+    # the node's layer, fed the simulated robot's scans as LaserScan fields, holds the plant's cells
+    robot = SimRobot(EpisodeConfig(world="two_rooms", perfect_slam=True), world=two_rooms())
+    node, latest = ScanObstacles(), ScanObstacles(keep=False)
+    seen = None
+    for _ in range(120):
+        robot.plant.step(0.1, 0.25)
+        scan = robot.plant.last_scan
+        if scan is not None and scan is not seen:
+            seen = scan
+            f = scan_to_fields(scan)
+            fields = (f.angle_min, f.angle_increment, f.range_min, f.range_max, f.ranges)
+            node.add(robot.occupancy(), robot.map_pose, fields, robot.t)
+            latest.add(robot.occupancy(), robot.map_pose, fields, robot.t)
+    layer = robot.plant.layer
+    assert layer is not None and node.layer is not None
+    mine = np.column_stack(layer.geometry.world_to_cell(*layer.points().T))
+    theirs = np.column_stack(node.layer.geometry.world_to_cell(*node.layer.points().T))
+    assert len(mine) > 50 and abs(len(mine) - len(theirs)) <= 0.05 * len(mine)
+    for a, b in ((mine, theirs), (theirs, mine)):  # float32 ranges: a cell apart at most
+        gap = np.abs(a[:, None, :] - b[None, :, :]).max(axis=2).min(axis=1)
+        assert gap.max() <= 1
+    got = latest.points(fresh=True)  # without keep: the latest scan's returns, all in the layer
+    assert got is not None and latest.points(fresh=False) is None
+    cells = {tuple(c) for c in np.column_stack(node.layer.geometry.world_to_cell(*got.T)).tolist()}
+    assert cells <= {tuple(c) for c in theirs.tolist()}
 
 
 def test_params_from_the_parameter_server_are_checked() -> None:

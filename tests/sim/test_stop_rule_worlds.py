@@ -13,6 +13,7 @@ from typing import Any
 
 import pytest
 
+from explorl.cycle.executor import NavigationConfig
 from explorl.cycle.policy import PolicyConfig
 from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.episode_metrics import EpisodeMetrics
@@ -28,14 +29,27 @@ def _run(world: World, selector: str, seed: int, **kw: Any) -> EpisodeMetrics:
 
 
 def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() -> None:
+    """Built when the costmap held the latest lidar scan only (``obstacle_layer=False``), the case
+    that ended a real-map run at half its coverage; with the obstacle layer the same seed goes
+    around it, so the case is kept in the costmap it was found in."""
     world = halls_and_corridor()
-    m = _run(world, "nearest", 1)
+    latest = NavigationConfig(obstacle_layer=False)
+    m = _run(world, "nearest", 1, navigation=latest)
     assert m.completed and m.coverage_free >= 0.95, m.to_dict(with_config=False)
     assert m.sweeps >= 1  # the far hall was reached through a region swept again
     # the old rule (a blacklisted region is dropped for good) stops this run with half the world unseen
-    old = _run(world, "nearest", 1, policy=PolicyConfig(sweep_retries=0))
+    old = _run(world, "nearest", 1, navigation=latest, policy=PolicyConfig(sweep_retries=0))
     assert not old.completed and old.coverage_free < 0.8
     assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
+
+
+def test_a_blacklisted_frontier_is_swept_with_the_obstacle_layer_too() -> None:
+    world = halls_and_corridor()
+    m = _run(world, "nearest", 0)
+    assert m.completed and m.sweeps >= 1 and m.stop_reason == "no_frontiers", m.to_dict(with_config=False)
+    old = _run(world, "nearest", 0, policy=PolicyConfig(sweep_retries=0))
+    assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
+    assert old.coverage_free < m.coverage_free - 0.02
 
 
 def test_a_frontier_cluster_whose_mean_lies_in_mapped_space_is_still_explored() -> None:

@@ -179,7 +179,7 @@ def train_online_command(
     """Train a frontier selector on generated worlds. --method search (default) reproduces the shipped
     'learned' selector: CMA-ES on its weights, objective the mean exploration time (OUT/model.json,
     OUT/search.json, OUT/search.png; use as --selector learned:OUT/model.json). --method dqn trains a
-    DQN-family network in explorl/FrontierExploration-v1 (OUT/model.pt, TensorBoard in OUT/tb)."""
+    DQN-family network in explorl/FrontierExploration-v2 (OUT/model.pt, TensorBoard in OUT/tb)."""
     with user_errors():
         from explorl.core.errors import ConfigError
 

@@ -10,6 +10,7 @@ for ``stuck_timeout_s``) or no progress (the remaining path has not shrunk by ``
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -53,6 +54,10 @@ class Outcome(StrEnum):
 class NavigationConfig:
     lidar_interval_s: float = 0.5
     """the lidar feeds the costmap and the blocked-path check this often [s]"""
+    obstacle_layer: bool = True
+    """the lidar's hits stay in the costmap until a later beam passes through them (costmap_2d's
+    obstacle layer, as in the original's move_base; :mod:`explorl.navigation.obstacle_layer`); False:
+    the costmap holds the latest scan only (explorl before 2026-12-18)"""
     replan_period_s: float = 10.0
     """the path to the goal is replanned on the current map this often [s]"""
     progress_timeout_s: float = 30.0
@@ -185,10 +190,11 @@ class GoalExecutor:
         pose: Pose2,
         grid: GridMap,
         lidar_xy: np.ndarray,
-        obstacles: np.ndarray | None,
+        obstacles: np.ndarray | Callable[[], np.ndarray] | None,
         collided: bool,
     ) -> Outcome | None:
-        """Progress, blocked path, replan and contact checks; an Outcome when the goal is given up."""
+        """Progress, blocked path, replan and contact checks; an Outcome when the goal is given up.
+        ``obstacles`` (the costmap's obstacle points) may be a function, called only to replan."""
         f = self.follower
         if f is None:
             return None
@@ -198,7 +204,7 @@ class GoalExecutor:
         if rem < self._best_remaining - nav.progress_m:
             self._best_remaining, self._progress_t = rem, t
         if f.blocked_by(lidar_xy, nav.block_clearance_m) or t - self._replan_t >= nav.replan_period_s:
-            path = self.replan(grid, pose, obstacles)
+            path = self.replan(grid, pose, obstacles() if callable(obstacles) else obstacles)
             self._replan_t = t
             if path is None:
                 self.follower = None

@@ -1,4 +1,4 @@
-"""``explorl/FrontierExploration-v1``: the exploration simulator as a Gymnasium environment.
+"""``explorl/FrontierExploration-v2``: the exploration simulator as a Gymnasium environment.
 
 One step is one frontier decision: the simulator runs (robot, odometry, SLAM, mapping, planning)
 until a decision with at least one valid candidate comes up, the agent picks a candidate, and the
@@ -6,7 +6,7 @@ robot drives there (or gives up on it) until the next such decision.
 
     import gymnasium as gym
     import explorl  # after gymnasium: registers the id (as does importing this module)
-    env = gym.make("explorl/FrontierExploration-v1", worlds=("house",), world_seeds=(0, 999))
+    env = gym.make("explorl/FrontierExploration-v2", worlds=("house",), world_seeds=(0, 999))
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ CANDIDATE_FEATURES = ("valid", *FEATURES)
 """per-slot features of the observation, each scaled to [0, 1] (see :data:`FEATURE_SCALES`)"""
 GLOBAL_FEATURES = ("time", "known_area", "candidates", "decisions")
 
-ENV_ID = "explorl/FrontierExploration-v1"  # the same as explorl.ENV_ID
+ENV_ID = "explorl/FrontierExploration-v2"  # the same as explorl.ENV_ID
 """v1 (issue 14): size, isolation, detour and explore_lite's cost per slot, 16 slots, the reward in
 simulated minutes with area as potential-based shaping; v0 had 7 features, 10 slots and
 ``0.1 x area - 0.02 x seconds``"""

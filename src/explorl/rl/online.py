@@ -1,4 +1,4 @@
-"""The "explore" formulation: DQN-family agents trained online in ``explorl/FrontierExploration-v1``.
+"""The "explore" formulation: DQN-family agents trained online in ``explorl/FrontierExploration-v2``.
 
 Same family and switches as the paper formulation (:mod:`explorl.rl.paper`): ``double`` picks the
 next action with the online network, ``dueling`` splits value and advantage, and both share

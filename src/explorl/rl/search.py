@@ -1,7 +1,7 @@
 """Policy search for the ``learned`` selector: CMA-ES (pycma) on the weights of :mod:`explorl.rl.learned`.
 
 The objective is the metric: the exploration time of whole episodes (an unfinished one counts to its
-budget), i.e. minus the undiscounted return of ``explorl/FrontierExploration-v1`` without shaping, a
+budget), i.e. minus the undiscounted return of ``explorl/FrontierExploration-v2`` without shaping, a
 Monte-Carlo estimate from complete episodes; members are ranked on their mean time relative to the
 starting rule's on the same worlds. Every generation draws fresh training
 worlds (every generator, seeds in ``world_seeds``) and episode seeds; every member of the population

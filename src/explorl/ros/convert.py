@@ -130,6 +130,24 @@ def scan_points(
     return np.column_stack([pose.x + r * np.cos(a), pose.y + r * np.sin(a)])
 
 
+def scan_beams(
+    angle_min: float, angle_increment: float, range_min: float, range_max: float, ranges: Any, pose: Pose2
+) -> tuple[np.ndarray, np.ndarray]:
+    """A ``sensor_msgs/LaserScan`` as beam ends [B, 2] in the map frame and ``hit`` flags [B], for the
+    obstacle layer: a return ends where it was measured; a beam without one (inf, or beyond
+    ``range_max``) ends at ``range_max`` and clears its whole length; NaN and readings below
+    ``range_min`` are dropped (they say nothing about the cells on the way)."""
+    r = np.asarray(ranges, float)
+    if not (math.isfinite(angle_min) and math.isfinite(angle_increment) and math.isfinite(range_max)):
+        raise BadMessage("scan: angle_min, angle_increment or range_max not finite")
+    a = pose.yaw + angle_min + angle_increment * np.arange(r.size)
+    keep = ~np.isnan(r) & (r >= range_min)
+    r, a = r[keep], a[keep]
+    hit = r <= range_max
+    r = np.where(hit, r, range_max)
+    return np.column_stack([pose.x + r * np.cos(a), pose.y + r * np.sin(a)]), hit
+
+
 @dataclass(frozen=True)
 class MarkerSpec:
     """One ``visualization_msgs/Marker``: ``kind`` is 'points', 'spheres', 'sphere' or 'line'."""

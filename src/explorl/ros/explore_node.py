@@ -66,7 +66,7 @@ def run_explore_node(argv: list[str]) -> int:
     from explorl.core.fileio import atomic_write_text
     from explorl.core.types import Pose2
     from explorl.ros.convert import BadMessage, grid_from_fields, pose_from_parts
-    from explorl.ros.explorer import ExploreParams, Explorer
+    from explorl.ros.explorer import ExploreParams, Explorer, ScanObstacles
 
     require_master()
     rospy.init_node("explorl_explore", argv=argv)
@@ -80,7 +80,7 @@ def run_explore_node(argv: list[str]) -> int:
         return 2
     state: dict[str, Any] = {
         "grid": None, "map_t": -math.inf, "odom_pose": None, "scan": None, "scan_t": -math.inf,
-        "markers": 0, "goal_end_t": None,
+        "markers": 0, "goal_end_t": None, "obstacles": ScanObstacles(params.obstacle_layer),
     }  # fmt: skip
 
     def on_map(msg: Any) -> None:
@@ -111,6 +111,10 @@ def run_explore_node(argv: list[str]) -> int:
         if not (math.isfinite(msg.angle_min) and math.isfinite(msg.angle_increment)):
             explorer.stats.bad_messages += 1
             rospy.logerr(f"{params.scan_topic}: message dropped: scan angles not finite")
+            return
+        if not math.isfinite(msg.range_max):
+            explorer.stats.bad_messages += 1
+            rospy.logerr(f"{params.scan_topic}: message dropped: range_max not finite")
             return
         state["scan"] = (msg.angle_min, msg.angle_increment, msg.range_min, msg.range_max, msg.ranges)
         state["scan_t"] = msg.header.stamp.to_sec()
@@ -175,7 +179,7 @@ def run_explore_node(argv: list[str]) -> int:
 
 
 SCAN_MAX_AGE_S = 1.0
-"""a scan older than this is not used as the obstacle layer (it was taken somewhere else)"""
+"""a scan older than this is not added to the obstacle layer (it was taken somewhere else)"""
 
 
 def _server_ready(client: Any) -> bool:
@@ -254,6 +258,7 @@ def _follow(
     from actionlib_msgs.msg import GoalStatus
 
     checks = explorer.decide_every_s is not None or params.end_when_seen
+    ticks = checks or params.obstacle_layer  # the layer takes the scans while move_base drives
     t_sent, sent = rospy.get_time(), d.goal  # the goal move_base is driving to
     while True:
         left = params.goal_timeout_s - (rospy.get_time() - t_sent)
@@ -264,7 +269,7 @@ def _follow(
                 "cancelled"
             )
             return "timeout"
-        done = client.wait_for_result(rospy.Duration(min(GOAL_CHECK_S, left) if checks else left))
+        done = client.wait_for_result(rospy.Duration(min(GOAL_CHECK_S, left) if ticks else left))
         if rospy.is_shutdown():
             return ""
         if done:
@@ -273,7 +278,10 @@ def _follow(
             rospy.logwarn(f"goal ({d.goal[0]:.2f}, {d.goal[1]:.2f}) aborted: {client.get_goal_status_text()}")
             return "aborted"
         grid, pose = state["grid"], robot_pose()
-        if not checks or grid is None or pose is None:
+        if grid is None or pose is None:
+            continue
+        _obstacles(state, pose)  # the layer takes the latest scan
+        if not checks:
             continue
         if explorer.goal_seen(grid):
             client.cancel_goal()
@@ -293,15 +301,15 @@ def _follow(
 
 
 def _obstacles(state: dict[str, Any], pose: Any) -> np.ndarray | None:
-    """The latest lidar returns in the map frame, when recent enough to be the obstacle layer."""
+    """The costmap's obstacle points in the map frame (:class:`~explorl.ros.explorer.ScanObstacles`),
+    the latest scan added first when it is recent enough to have been taken here."""
     import rospy
 
-    from explorl.ros.convert import scan_points
-
-    if state["scan"] is None or rospy.get_time() - state["scan_t"] > SCAN_MAX_AGE_S:
-        return None
-    a0, inc, r_min, r_max, ranges = state["scan"]  # checked on receipt
-    out: np.ndarray = scan_points(a0, inc, r_min, r_max, ranges, pose)
+    obstacles = state["obstacles"]
+    fresh = state["scan"] is not None and rospy.get_time() - state["scan_t"] <= SCAN_MAX_AGE_S
+    if fresh and state["grid"] is not None:
+        obstacles.add(state["grid"], pose, state["scan"], state["scan_t"])  # checked on receipt
+    out: np.ndarray | None = obstacles.points(fresh)
     return out
 
 

@@ -23,6 +23,8 @@ from explorl.cycle.registry import make_selector
 from explorl.decision.base import Choice, DecisionContext, FrontierSelector
 from explorl.decision.candidates import CANDIDATE_SETS, CandidateSet, FrontierConfig
 from explorl.navigation.costmap import CostmapConfig
+from explorl.navigation.obstacle_layer import ObstacleLayer
+from explorl.ros.convert import scan_beams, scan_points
 from explorl.ros.pose_graph import PoseGraphData
 from explorl.ros.pose_graph import decode as decode_graph
 from explorl.world.gridmap import GridMap
@@ -41,8 +43,11 @@ class ExploreParams:
     """'tf' (global_frame -> robot_frame) or 'odom' (``odom_topic``, taken as the map frame)"""
     odom_topic: str = "/odom"
     scan_topic: str = "/scan"
-    """the lidar; its latest returns are the candidates' obstacle layer, as in move_base's costmap
-    ('' for none: candidates on the map alone)"""
+    """the lidar: the candidates' obstacle layer, as in move_base's costmap ('' for none: candidates
+    on the map alone)"""
+    obstacle_layer: bool = True
+    """keep every scan's returns until a later beam passes through them (costmap_2d's obstacle layer,
+    the simulator's ``NavigationConfig.obstacle_layer``); False: the latest scan only"""
     global_frame: str = "map"
     robot_frame: str = "base_footprint"
     move_base: str = "move_base"
@@ -107,6 +112,38 @@ class ExploreParams:
             except (TypeError, ValueError):
                 raise ConfigError(f"{k}: expected {kind.__name__}, got {v!r}") from None
         return ExploreParams(**out)
+
+
+class ScanObstacles:
+    """The node's obstacle points for the candidates' costmap: with ``keep`` every scan, integrated
+    once, into an :class:`~explorl.navigation.obstacle_layer.ObstacleLayer` that follows the map (the
+    simulator's plant does the same at its lidar rate); without, the latest scan's returns."""
+
+    def __init__(self, keep: bool = True) -> None:
+        self.keep = keep
+        self.layer: ObstacleLayer | None = None
+        self.latest: np.ndarray | None = None
+        self._stamp: float | None = None
+
+    def add(
+        self, grid: GridMap, pose: Pose2, scan: tuple[float, float, float, float, Any], stamp: float
+    ) -> None:
+        """The scan ``(angle_min, angle_increment, range_min, range_max, ranges)`` stamped ``stamp``,
+        seen from ``pose`` (map frame); a scan already added is not added again."""
+        if stamp == self._stamp:
+            return
+        self._stamp = stamp
+        self.latest = scan_points(*scan, pose)
+        if self.keep:
+            ends, hit = scan_beams(*scan, pose)
+            self.layer = (self.layer or ObstacleLayer.like(grid)).follow(grid)
+            self.layer.update(pose.x, pose.y, ends, hit)
+
+    def points(self, fresh: bool) -> np.ndarray | None:
+        """The layer's points; without ``keep``, the latest scan's when it is ``fresh`` (else None)."""
+        if self.keep:
+            return None if self.layer is None else self.layer.points()
+        return self.latest if fresh else None
 
 
 @dataclass

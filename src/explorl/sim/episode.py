@@ -165,10 +165,10 @@ def episode_steps(
                 with stage("map read (read-back, rebuilds, grid)"):
                     grid = slam.occupancy_map()
                 cset, cleared = policy.candidates(
-                    grid, pose, plant.obstacles(), plant.lidar_xy, rrt.points(t) if rrt else None
+                    grid, pose, plant.obstacles(), plant.clearing_obstacles(), rrt.points(t) if rrt else None
                 )
                 if cleared:
-                    plant.contacts.clear()
+                    plant.clear_costmaps()
                 ctx = _context(
                     t, pose, cset.candidates, grid, slam, selector, sel_rng, executor.goal, cfg.parity
                 )
@@ -230,7 +230,7 @@ def episode_steps(
                 slam.pose,
                 slam.occupancy.to_gridmap(),
                 plant.lidar_xy,
-                plant.obstacles(),
+                plant.obstacles,
                 plant.state.collided,
             )
             if out is None and policy.goal_seen(slam.occupancy.to_gridmap()):

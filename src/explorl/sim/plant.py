@@ -2,7 +2,8 @@
 
 Used by the exploration episode (and through it the Gymnasium env) and by ``explorl ros sim``: the one
 place that sets them up from an :class:`EpisodeConfig`. The lidar is read into map-frame obstacle
-points at ``lidar_interval_s``; stuck contacts are kept as a bumper layer.
+points at ``lidar_interval_s`` and kept in an obstacle layer (``NavigationConfig.obstacle_layer``);
+stuck contacts are kept as a bumper layer.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 
 from explorl.core.rng import make_rng
 from explorl.core.types import Pose2
+from explorl.navigation.obstacle_layer import ObstacleLayer
 from explorl.robot.kinematics import DiffDriveRobot, RobotState
 from explorl.robot.odometry import Odometry
 from explorl.sensors.scans import Scan
@@ -48,6 +50,13 @@ class Plant:
         self.last_scan: Scan | None = None
         """the last lidar scan read (for recordings)"""
         self.contacts: list[tuple[float, float]] = []
+        occ = self.slam.occupancy
+        self.layer: ObstacleLayer | None = (
+            ObstacleLayer(occ.resolution, (occ.origin[0], occ.origin[1], 0.0), occ.width, occ.height)
+            if cfg.navigation.obstacle_layer
+            else None
+        )
+        """what the lidar saw, kept until a beam passes through it (None: the latest scan only)"""
         self._last_lidar_t = -math.inf
         self.timers: dict[str, float] = {}
 
@@ -62,10 +71,32 @@ class Plant:
         return self.slam.state
 
     def obstacles(self) -> np.ndarray:
-        """Lidar hits and bumper contacts (map frame) for the costmap."""
+        """The obstacle layer (or the latest lidar hits) and the bumper contacts (map frame) for the
+        costmap."""
+        seen = self.lidar_xy if self.layer is None else self.layer.points()
         if not self.contacts:
+            return seen
+        return np.vstack([seen, np.array(self.contacts).reshape(-1, 2)])
+
+    def clearing_obstacles(self) -> np.ndarray:
+        """What the costmap holds after move_base's clearing recovery (:meth:`clear_costmaps`): the
+        latest scan, and beyond its reach what the layer kept; no contacts."""
+        if self.layer is None:
             return self.lidar_xy
-        return np.vstack([self.lidar_xy, np.array(self.contacts).reshape(-1, 2)])
+        p = self.slam.pose
+        far = self.layer.points_beyond(p.x, p.y, self.config.sensors.lidar.max_range_m)
+        return np.vstack([self.lidar_xy, far]) if len(far) else self.lidar_xy
+
+    def clear_costmaps(self) -> None:
+        """The bumper layer emptied and, within the lidar's reach, the obstacle layer replaced by the
+        latest scan: the costmap becomes :meth:`clearing_obstacles` (a robot boxed in by hits on a
+        doorway's jambs, or by a contact, gets out)."""
+        self.contacts.clear()
+        if self.layer is not None:
+            p = self.slam.pose
+            self.layer.clear_within(p.x, p.y, self.config.sensors.lidar.max_range_m)
+            if len(self.lidar_xy):
+                self.layer.update(p.x, p.y, self.lidar_xy, np.ones(len(self.lidar_xy), dtype=np.bool_))
 
     def add_contact(self) -> None:
         """What the robot ran into becomes an obstacle for every later plan (the bumper layer)."""
@@ -106,6 +137,10 @@ class Plant:
         a = p.yaw + scan.angles[scan.hit]
         r = scan.ranges[scan.hit]
         self.lidar_xy = np.column_stack([p.x + r * np.cos(a), p.y + r * np.sin(a)])
+        if self.layer is not None:
+            a_all = p.yaw + scan.angles
+            ends = np.column_stack([p.x + scan.ranges * np.cos(a_all), p.y + scan.ranges * np.sin(a_all)])
+            self.layer.update(p.x, p.y, ends, scan.hit)
         self._last_lidar_t = self.t
         self.add_time("lidar", time.perf_counter() - t2)
         return True

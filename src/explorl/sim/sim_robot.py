@@ -89,7 +89,7 @@ class SimRobot:
             return False
         est = self.map_pose
         planner = Planner(
-            build_costmap(self.occupancy(), self.plant.lidar_xy, self.config.costmap),
+            build_costmap(self.occupancy(), self.plant.obstacles(), self.config.costmap),
             escape_m=self.config.navigation.escape_m,
         )
         path = planner.plan((est.x, est.y), (x, y))
@@ -121,7 +121,7 @@ class SimRobot:
         if lidar_read and self.executor.active:
             p = self.plant
             out = self.executor.check(
-                p.t, self.map_pose, self.occupancy(), p.lidar_xy, p.obstacles(), p.state.collided
+                p.t, self.map_pose, self.occupancy(), p.lidar_xy, p.obstacles, p.state.collided
             )
             if out is not None:
                 self.goal_state, self.last_outcome = "aborted", out

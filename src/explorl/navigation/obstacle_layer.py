@@ -1,0 +1,183 @@
+"""costmap_2d's obstacle layer: lidar hits kept in a grid until a later beam passes through them.
+
+move_base's global costmap (the original system's planner) marks every lidar return in its obstacle
+layer and clears the cells each beam passes through (``marking`` and ``clearing`` on its scan
+source), so what the lidar saw stays in the costmap when the robot turns or drives away. The depth
+fan that builds the SLAM map leaves gaps in walls it saw at a glancing angle or from poses a cell
+apart; with only the latest scan in the costmap, the planner routed through such gaps whenever the
+lidar was not looking, and frontiers behind them (outside the building) stayed candidates until a trip
+there failed. With the layer, a gap the lidar has seen shut stays shut.
+
+The layer lives in the frame and cells of a map (:class:`~explorl.world.gridmap.GridMap`, rotation
+included); a map that grows (ROS) is followed with :meth:`ObstacleLayer.follow`. Its array is
+``np.zeros``, whose pages the OS commits only where the lidar writes, so its memory follows the
+explored area rather than the map's bounding box.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from explorl.world.gridmap import GridMap
+
+_BIG = np.iinfo(np.int64).max
+
+
+@nb.njit(cache=True, nogil=True)
+def _trace(cells: np.ndarray, sx: float, sy: float, ex: np.ndarray, ey: np.ndarray, hit: np.ndarray,
+           box: np.ndarray) -> int:  # fmt: skip
+    """Clear the cells every beam from (sx, sy) passes through (grid units; the end cell of a beam
+    without a return too), then mark the end cells of the returns; ``box`` grows to hold every mark.
+    Returns how many cells changed."""
+    h, w = cells.shape
+    changed = 0
+    ix0, iy0 = math.floor(sx), math.floor(sy)
+    for b in range(ex.shape[0]):
+        dx, dy = ex[b] - sx, ey[b] - sy
+        length = math.hypot(dx, dy)
+        if length == 0.0:
+            continue
+        dx, dy = dx / length, dy / length
+        tx, ty = math.floor(ex[b]), math.floor(ey[b])
+        ix, iy = ix0, iy0
+        step_x = 1 if dx > 0 else -1
+        step_y = 1 if dy > 0 else -1
+        if dx != 0.0:
+            t_max_x = ((ix + 1.0 - sx) if dx > 0 else (sx - ix)) / abs(dx)
+            t_dx = 1.0 / abs(dx)
+        else:
+            t_max_x, t_dx = 1e30, 1e30
+        if dy != 0.0:
+            t_max_y = ((iy + 1.0 - sy) if dy > 0 else (sy - iy)) / abs(dy)
+            t_dy = 1.0 / abs(dy)
+        else:
+            t_max_y, t_dy = 1e30, 1e30
+        while True:
+            end = (ix == tx and iy == ty) or min(t_max_x, t_max_y) > length
+            if end and hit[b]:
+                break
+            if 0 <= ix < w and 0 <= iy < h and cells[iy, ix]:
+                cells[iy, ix] = 0
+                changed += 1
+            if end:
+                break
+            if t_max_x < t_max_y:
+                ix += step_x
+                t_max_x += t_dx
+            else:
+                iy += step_y
+                t_max_y += t_dy
+    for b in range(ex.shape[0]):
+        if not hit[b]:
+            continue
+        ix, iy = math.floor(ex[b]), math.floor(ey[b])
+        if 0 <= ix < w and 0 <= iy < h and not cells[iy, ix]:
+            cells[iy, ix] = 1
+            changed += 1
+            box[0], box[1] = min(box[0], ix), min(box[1], iy)
+            box[2], box[3] = max(box[2], ix + 1), max(box[3], iy + 1)
+    return changed
+
+
+class ObstacleLayer:
+    """The lidar's persistent obstacle cells: ``width`` x ``height`` cells of ``resolution`` [m] with
+    cell (0, 0) at ``origin`` (x, y, yaw), as in a :class:`~explorl.world.gridmap.GridMap`."""
+
+    def __init__(
+        self, resolution: float, origin: tuple[float, float, float], width: int, height: int
+    ) -> None:
+        self.geometry = GridMap(np.zeros((1, 1), np.int8), resolution, origin)
+        """the frame (its one cell is not used)"""
+        self.shape = (int(height), int(width))
+        self.cells = np.zeros(self.shape, dtype=np.uint8)
+        self._box = np.array([_BIG, _BIG, -1, -1], dtype=np.int64)
+        """(ix0, iy0, ix1, iy1), half-open: every marked cell lies in it"""
+        self.version = 0
+        self._points: np.ndarray | None = None
+
+    @staticmethod
+    def like(grid: GridMap) -> ObstacleLayer:
+        """An empty layer in ``grid``'s frame and cells."""
+        return ObstacleLayer(grid.resolution, grid.origin, grid.width, grid.height)
+
+    # -- input ----------------------------------------------------------------------------------------
+    def update(self, x: float, y: float, ends_xy: np.ndarray, hit: np.ndarray) -> None:
+        """One scan from the sensor at (``x``, ``y``) with beam ends ``ends_xy`` [B, 2] (map frame)
+        and ``hit`` [B] (a return, not the range limit)."""
+        if not len(ends_xy):
+            return
+        g = self.geometry
+        sx, sy = g.grid_point(x, y)
+        ex, ey = g.world_to_grid(ends_xy[:, 0], ends_xy[:, 1])
+        n = _trace(
+            self.cells, sx, sy, np.ascontiguousarray(ex, dtype=np.float64),
+            np.ascontiguousarray(ey, dtype=np.float64), np.ascontiguousarray(hit, dtype=np.bool_), self._box,
+        )  # fmt: skip
+        if n:
+            self._changed()
+
+    def clear_within(self, x: float, y: float, radius_m: float) -> None:
+        """Forget every mark within ``radius_m`` of (``x``, ``y``) (move_base's clearing recovery, here
+        where the latest scan stands in for the layer)."""
+        pts = self.points()
+        if not len(pts):
+            return
+        near = np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= radius_m
+        if near.any():
+            ix, iy = self.geometry.world_to_cell(pts[near, 0], pts[near, 1])
+            self.cells[iy, ix] = 0
+            self._changed()
+
+    def clear(self) -> None:
+        if self._box[2] > self._box[0]:
+            x0, y0, x1, y1 = (int(v) for v in self._box)
+            self.cells[y0:y1, x0:x1] = 0
+        self._box[:] = (_BIG, _BIG, -1, -1)
+        self._changed()
+
+    def follow(self, grid: GridMap) -> ObstacleLayer:
+        """This layer in ``grid``'s frame and size (the layer itself when they match): with the same
+        resolution and rotation each mark moves to the new cell holding its old cell's centre (a map
+        that grew), else the layer starts empty."""
+        g = self.geometry
+        same_cells = grid.resolution == g.resolution and grid.origin[2] == g.origin[2]
+        if same_cells and grid.origin == g.origin and self.shape == (grid.height, grid.width):
+            return self
+        new = ObstacleLayer.like(grid)
+        pts = self.points()
+        if len(pts) and same_cells:
+            ix, iy = new.geometry.world_to_cell(pts[:, 0], pts[:, 1])
+            ok = (ix >= 0) & (iy >= 0) & (ix < grid.width) & (iy < grid.height)
+            new.cells[iy[ok], ix[ok]] = 1
+            if ok.any():
+                new._box[:] = (ix[ok].min(), iy[ok].min(), ix[ok].max() + 1, iy[ok].max() + 1)
+            new._changed()
+        return new
+
+    # -- output ---------------------------------------------------------------------------------------
+    def points(self) -> np.ndarray:
+        """[N, 2] centres of the marked cells (map frame), cached until the layer changes."""
+        if self._points is None:
+            x0, y0, x1, y1 = (int(v) for v in self._box)
+            if x1 <= x0 or y1 <= y0:
+                self._points = np.zeros((0, 2))
+            else:
+                iy, ix = np.nonzero(self.cells[y0:y1, x0:x1])
+                wx, wy = self.geometry.cell_to_world(ix + x0, iy + y0)
+                self._points = np.column_stack([wx, wy])
+        return self._points
+
+    def points_beyond(self, x: float, y: float, radius_m: float) -> np.ndarray:
+        """The marked cells farther than ``radius_m`` from (``x``, ``y``)."""
+        pts = self.points()
+        return pts[np.hypot(pts[:, 0] - x, pts[:, 1] - y) > radius_m]
+
+    def __len__(self) -> int:
+        return len(self.points())
+
+    def _changed(self) -> None:
+        self.version += 1
+        self._points = None

@@ -1,0 +1,81 @@
+"""The persistent obstacle layer (costmap_2d's marking and clearing) on hand-made scans, and in the plant."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from explorl.core.types import CellState
+from explorl.navigation.costmap import LETHAL, build_costmap
+from explorl.navigation.obstacle_layer import ObstacleLayer
+from explorl.world.gridmap import GridMap
+
+
+def _fan(x: float, y: float, ranges: np.ndarray, angles: np.ndarray, max_range: float):
+    ends = np.column_stack([x + ranges * np.cos(angles), y + ranges * np.sin(angles)])
+    return ends, ranges < max_range
+
+
+def _cells(layer: ObstacleLayer) -> set[tuple[int, int]]:
+    ix, iy = layer.geometry.world_to_cell(*layer.points().T)
+    return set(zip(ix.tolist(), iy.tolist(), strict=True))
+
+
+def test_a_return_is_marked_and_stays_when_the_lidar_looks_elsewhere() -> None:
+    layer = ObstacleLayer(0.1, (0.0, 0.0, 0.0), 100, 100)
+    ends, hit = _fan(2.05, 5.05, np.array([2.0]), np.array([0.0]), 3.5)  # a wall cell at x = 4.05
+    layer.update(2.05, 5.05, ends, hit)
+    assert _cells(layer) == {(40, 50)}
+    v = layer.version
+    # the next scan looks the other way, out of range: the wall stays
+    ends, hit = _fan(2.05, 5.05, np.array([3.5]), np.array([math.pi]), 3.5)
+    layer.update(2.05, 5.05, ends, hit)
+    assert _cells(layer) == {(40, 50)} and layer.version == v
+    # the costmap built on the layer's points has the wall where only that first scan saw it
+    grid = GridMap(np.full((100, 100), CellState.FREE, dtype=np.int8), 0.1)
+    assert build_costmap(grid, layer.points()).value_at(4.05, 5.05) == LETHAL
+
+
+def test_a_beam_through_a_mark_clears_it_and_returns_win_within_one_scan() -> None:
+    layer = ObstacleLayer(0.1, (0.0, 0.0, 0.0), 100, 100)
+    ends, hit = _fan(2.05, 5.05, np.array([2.0]), np.array([0.0]), 3.5)
+    layer.update(2.05, 5.05, ends, hit)
+    # the obstacle moved: a beam now ends 1 m beyond the old mark, passing through its cell
+    ends, hit = _fan(2.05, 5.05, np.array([3.0]), np.array([0.0]), 3.5)
+    layer.update(2.05, 5.05, ends, hit)
+    assert _cells(layer) == {(50, 50)}
+    # a beam without a return clears its whole length, its last cell included
+    ends, hit = _fan(2.05, 5.05, np.array([3.0]), np.array([0.0]), 3.0)
+    layer.update(2.05, 5.05, ends, hit)
+    assert _cells(layer) == set()
+    # two beams of one scan: one ends in a cell the other passes through; the return is kept
+    ends = np.array([[4.05, 5.05], [6.05, 5.05]])
+    layer.update(2.05, 5.05, ends, np.array([True, True]))
+    assert _cells(layer) == {(40, 50), (60, 50)}
+
+
+def test_clearing_near_the_robot_keeps_what_lies_beyond() -> None:
+    layer = ObstacleLayer(0.1, (0.0, 0.0, 0.0), 100, 100)
+    ends = np.array([[3.05, 5.05], [8.05, 5.05]])
+    layer.update(2.05, 5.05, ends, np.array([True, True]))
+    assert len(layer.points_beyond(2.05, 5.05, 3.5)) == 1
+    layer.clear_within(2.05, 5.05, 3.5)
+    assert _cells(layer) == {(80, 50)}
+    layer.clear()
+    assert len(layer) == 0
+
+
+def test_the_layer_follows_a_map_that_grows_and_a_rotated_frame() -> None:
+    layer = ObstacleLayer(0.1, (0.0, 0.0, 0.0), 50, 50)
+    layer.update(1.05, 1.05, np.array([[3.05, 1.05]]), np.array([True]))
+    grown = GridMap(np.full((80, 90), CellState.UNKNOWN, dtype=np.int8), 0.1, (-2.0, -1.0, 0.0))
+    moved = layer.follow(grown)
+    assert moved is not layer
+    np.testing.assert_allclose(moved.points(), [[3.05, 1.05]])
+    same = GridMap(np.zeros((50, 50), dtype=np.int8), 0.1, (0.0, 0.0, 0.0))
+    assert layer.follow(same) is layer
+    # a rotated map: the mark is where the beam ended in the world frame
+    rot = ObstacleLayer(0.1, (1.0, 1.0, math.pi / 2), 60, 60)
+    rot.update(0.55, 1.55, np.array([[0.55, 3.55]]), np.array([True]))
+    np.testing.assert_allclose(rot.points(), [[0.55, 3.55]], atol=1e-9)

@@ -1,0 +1,59 @@
+"""The plant's costmap inputs: the obstacle layer keeps what the lidar saw; the clearing recovery."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from explorl.cycle.executor import NavigationConfig
+from explorl.sim.episode_config import EpisodeConfig
+from explorl.sim.plant import Plant
+
+from ..worlds import halls_and_corridor
+
+
+def _drive(obstacle_layer: bool) -> Plant:
+    world = halls_and_corridor()
+    cfg = EpisodeConfig(world=world.name, selector="nearest", seed=0, perfect_slam=True)
+    cfg = replace(cfg, navigation=replace(NavigationConfig(), obstacle_layer=obstacle_layer))
+    plant = Plant(cfg, world)
+    for _ in range(300):  # 30 s along +x: from the first hall into the corridor (~5.8 m)
+        plant.step(0.2, 0.0)
+    return plant
+
+
+def test_the_obstacle_layer_keeps_hits_the_latest_scan_no_longer_has() -> None:
+    plant = _drive(True)
+    assert plant.layer is not None
+    p = plant.pose
+    reach = plant.config.sensors.lidar.max_range_m
+    far = plant.layer.points_beyond(p.x, p.y, reach)
+    # the first hall's walls, seen on the way, lie beyond the lidar's reach now
+    assert len(far) > 20 and float(far[:, 0].min()) < p.x - reach
+    latest = plant.lidar_xy
+    assert float(np.hypot(latest[:, 0] - p.x, latest[:, 1] - p.y).max()) <= reach + 0.05
+    assert len(plant.obstacles()) > len(latest)
+    # the old behaviour: the costmap holds the latest scan only
+    old = _drive(False)
+    assert old.layer is None
+    np.testing.assert_array_equal(old.obstacles(), old.lidar_xy)
+
+
+def test_the_clearing_recovery_keeps_the_far_layer_and_takes_the_latest_scan_near() -> None:
+    plant = _drive(True)
+    assert plant.layer is not None
+    plant.add_contact()
+    p = plant.pose
+    reach = plant.config.sensors.lidar.max_range_m
+    far_before = plant.layer.points_beyond(p.x, p.y, reach)
+    expected = plant.clearing_obstacles()
+    assert len(expected) == len(plant.lidar_xy) + len(far_before)
+    plant.clear_costmaps()
+    assert plant.contacts == []
+    np.testing.assert_array_equal(plant.layer.points_beyond(p.x, p.y, reach), far_before)
+    near = plant.layer.points()
+    near = near[np.hypot(near[:, 0] - p.x, near[:, 1] - p.y) <= reach]
+    ix, iy = plant.layer.geometry.world_to_cell(*plant.lidar_xy.T)
+    jx, jy = plant.layer.geometry.world_to_cell(*near.T)
+    assert set(zip(jx.tolist(), jy.tolist(), strict=True)) == set(zip(ix.tolist(), iy.tolist(), strict=True))
