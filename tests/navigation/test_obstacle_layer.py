@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from explorl.core.types import CellState
 from explorl.navigation.costmap import LETHAL, build_costmap
@@ -79,3 +80,18 @@ def test_the_layer_follows_a_map_that_grows_and_a_rotated_frame() -> None:
     rot = ObstacleLayer(0.1, (1.0, 1.0, math.pi / 2), 60, 60)
     rot.update(0.55, 1.55, np.array([[0.55, 3.55]]), np.array([True]))
     np.testing.assert_allclose(rot.points(), [[0.55, 3.55]], atol=1e-9)
+
+
+def test_marks_on_cells_a_map_holds_free_are_left_out_on_request() -> None:
+    layer = ObstacleLayer(0.1, (0.0, 0.0, 0.0), 100, 100)
+    layer.update(2.05, 5.05, np.array([[4.05, 5.05], [6.05, 5.05], [2.05, 8.05]]), np.array([True] * 3))
+    grid = GridMap(np.full((100, 100), CellState.UNKNOWN, dtype=np.int8), 0.1)
+    grid.data[50, 40] = CellState.FREE  # the corrected map says the first mark's cell is free
+    grid.data[50, 60] = CellState.OCCUPIED
+    assert _cells(layer) == {(40, 50), (60, 50), (20, 80)}
+    kept = layer.points(unless_free=grid)
+    ix, iy = grid.world_to_cell(*kept.T)
+    assert set(zip(ix.tolist(), iy.tolist(), strict=True)) == {(60, 50), (20, 80)}
+    assert len(layer.points_beyond(2.05, 5.05, 2.5, unless_free=grid)) == 2
+    with pytest.raises(ValueError, match="cells"):
+        layer.points(unless_free=GridMap(np.zeros((10, 10), dtype=np.int8), 0.1))

@@ -127,8 +127,11 @@ def test_scan_beams_end_at_the_range_limit_and_the_node_layer_is_the_plants() ->
     for a, b in ((mine, theirs), (theirs, mine)):  # float32 ranges: a cell apart at most
         gap = np.abs(a[:, None, :] - b[None, :, :]).max(axis=2).min(axis=1)
         assert gap.max() <= 1
-    got = latest.points(fresh=True)  # without keep: the latest scan's returns, all in the layer
-    assert got is not None and latest.points(fresh=False) is None
+    got = latest.points(robot.occupancy(), fresh=True)  # without keep: the latest scan's returns
+    assert got is not None and latest.points(robot.occupancy(), fresh=False) is None
+    np.testing.assert_array_equal(got, latest.latest)
+    both = node.points(robot.occupancy(), fresh=True)  # with keep: those and the layer's marks
+    assert both is not None and len(both) > len(got)
     cells = {tuple(c) for c in np.column_stack(node.layer.geometry.world_to_cell(*got.T)).tolist()}
     assert cells <= {tuple(c) for c in theirs.tolist()}
 

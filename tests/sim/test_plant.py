@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from explorl.core.types import CellState
 from explorl.cycle.executor import NavigationConfig
 from explorl.sim.episode_config import EpisodeConfig
 from explorl.sim.plant import Plant
@@ -46,9 +47,10 @@ def test_the_clearing_recovery_keeps_the_far_layer_and_takes_the_latest_scan_nea
     plant.add_contact()
     p = plant.pose
     reach = plant.config.sensors.lidar.max_range_m
+    grid = plant.slam.occupancy.to_gridmap()
     far_before = plant.layer.points_beyond(p.x, p.y, reach)
     expected = plant.clearing_obstacles()
-    assert len(expected) == len(plant.lidar_xy) + len(far_before)
+    assert len(expected) == len(plant.lidar_xy) + len(plant.layer.points_beyond(p.x, p.y, reach, grid))
     plant.clear_costmaps()
     assert plant.contacts == []
     np.testing.assert_array_equal(plant.layer.points_beyond(p.x, p.y, reach), far_before)
@@ -57,3 +59,22 @@ def test_the_clearing_recovery_keeps_the_far_layer_and_takes_the_latest_scan_nea
     ix, iy = plant.layer.geometry.world_to_cell(*plant.lidar_xy.T)
     jx, jy = plant.layer.geometry.world_to_cell(*near.T)
     assert set(zip(jx.tolist(), jy.tolist(), strict=True)) == set(zip(ix.tolist(), iy.tolist(), strict=True))
+
+
+def test_a_mark_the_map_holds_free_is_taken_for_stale() -> None:
+    """A mark stays where its scan's pose estimate put it; after a loop closure moved the map, one on a
+    cell the corrected map holds free is left out of the costmap (a wall seen from a pose a metre off
+    lay across a corridor and closed it). The latest scan counts in full."""
+    plant = _drive(True)
+    assert plant.layer is not None
+    grid = plant.slam.occupancy.to_gridmap()
+    free = np.argwhere(grid.data == CellState.FREE)
+    iy, ix = free[len(free) // 2]
+    x, y = grid.cell_to_world(ix, iy)
+    plant.layer.update(float(x) + 0.01, float(y), np.array([[float(x), float(y)]]), np.array([True]))
+    assert any(np.allclose(q, (x, y)) for q in plant.layer.points())
+    assert not any(np.allclose(q, (x, y)) for q in plant.obstacles())
+    kept = plant.layer.points(unless_free=grid)
+    kx, ky = grid.world_to_cell(*kept.T)
+    assert len(kept) and np.all(grid.data[ky, kx] != CellState.FREE)
+    assert len(plant.obstacles()) == len(plant.lidar_xy) + len(kept)

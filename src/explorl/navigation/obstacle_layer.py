@@ -8,6 +8,12 @@ apart; with only the latest scan in the costmap, the planner routed through such
 lidar was not looking, and frontiers behind them (outside the building) stayed candidates until a trip
 there failed. With the layer, a gap the lidar has seen shut stays shut.
 
+A mark is placed at the pose estimate of its scan and stays there; the SLAM map is rebuilt when a loop
+closure moves it. A mark the corrected map holds free is therefore taken for stale (a wall seen from a
+pose that was off by a metre lay across a corridor, and every frontier beyond it was unreachable): the
+costmap takes the marks on cells the map does not hold free (:meth:`ObstacleLayer.points` with
+``unless_free``), plus the latest scan in full, as before the layer.
+
 The layer lives in the frame and cells of a map (:class:`~explorl.world.gridmap.GridMap`, rotation
 included); a map that grows (ROS) is followed with :meth:`ObstacleLayer.follow`. Its array is
 ``np.zeros``, whose pages the OS commits only where the lidar writes, so its memory follows the
@@ -21,6 +27,7 @@ import math
 import numba as nb
 import numpy as np
 
+from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
 
 _BIG = np.iinfo(np.int64).max
@@ -158,22 +165,34 @@ class ObstacleLayer:
         return new
 
     # -- output ---------------------------------------------------------------------------------------
-    def points(self) -> np.ndarray:
-        """[N, 2] centres of the marked cells (map frame), cached until the layer changes."""
-        if self._points is None:
-            x0, y0, x1, y1 = (int(v) for v in self._box)
-            if x1 <= x0 or y1 <= y0:
-                self._points = np.zeros((0, 2))
-            else:
-                iy, ix = np.nonzero(self.cells[y0:y1, x0:x1])
-                wx, wy = self.geometry.cell_to_world(ix + x0, iy + y0)
-                self._points = np.column_stack([wx, wy])
-        return self._points
+    def points(self, unless_free: GridMap | None = None) -> np.ndarray:
+        """[N, 2] centres of the marked cells (map frame); with ``unless_free``, a map in this layer's
+        frame and cells, only those it does not hold free (cached until the layer changes, without)."""
+        x0, y0, x1, y1 = (int(v) for v in self._box)
+        if x1 <= x0 or y1 <= y0:
+            return np.zeros((0, 2))
+        if unless_free is None:
+            if self._points is None:
+                self._points = self._centres(self.cells[y0:y1, x0:x1], x0, y0)
+            return self._points
+        if (unless_free.height, unless_free.width) != self.shape or unless_free.offset != (0, 0):
+            shape = (unless_free.height, unless_free.width)
+            raise ValueError(f"ObstacleLayer: a map of {shape} cells, the layer has {self.shape}")
+        free = unless_free.data[y0:y1, x0:x1] == CellState.FREE
+        return self._centres(self.cells[y0:y1, x0:x1].astype(bool) & ~free, x0, y0)
 
-    def points_beyond(self, x: float, y: float, radius_m: float) -> np.ndarray:
-        """The marked cells farther than ``radius_m`` from (``x``, ``y``)."""
-        pts = self.points()
+    def points_beyond(
+        self, x: float, y: float, radius_m: float, unless_free: GridMap | None = None
+    ) -> np.ndarray:
+        """The marked cells farther than ``radius_m`` from (``x``, ``y``) (``unless_free``: as in
+        :meth:`points`)."""
+        pts = self.points(unless_free)
         return pts[np.hypot(pts[:, 0] - x, pts[:, 1] - y) > radius_m]
+
+    def _centres(self, marked: np.ndarray, x0: int, y0: int) -> np.ndarray:
+        iy, ix = np.nonzero(marked)
+        wx, wy = self.geometry.cell_to_world(ix + x0, iy + y0)
+        return np.column_stack([wx, wy])
 
     def __len__(self) -> int:
         return len(self.points())

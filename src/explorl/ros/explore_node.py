@@ -309,7 +309,7 @@ def _obstacles(state: dict[str, Any], pose: Any) -> np.ndarray | None:
     fresh = state["scan"] is not None and rospy.get_time() - state["scan_t"] <= SCAN_MAX_AGE_S
     if fresh and state["grid"] is not None:
         obstacles.add(state["grid"], pose, state["scan"], state["scan_t"])  # checked on receipt
-    out: np.ndarray | None = obstacles.points(fresh)
+    out: np.ndarray | None = obstacles.points(state["grid"], fresh)
     return out
 
 

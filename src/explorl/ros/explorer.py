@@ -115,9 +115,10 @@ class ExploreParams:
 
 
 class ScanObstacles:
-    """The node's obstacle points for the candidates' costmap: with ``keep`` every scan, integrated
-    once, into an :class:`~explorl.navigation.obstacle_layer.ObstacleLayer` that follows the map (the
-    simulator's plant does the same at its lidar rate); without, the latest scan's returns."""
+    """The node's obstacle points for the candidates' costmap, as the simulator's plant gives them:
+    the latest scan's returns and, with ``keep``, every scan integrated once into an
+    :class:`~explorl.navigation.obstacle_layer.ObstacleLayer` that follows the map, whose marks count
+    where the map does not hold the cell free."""
 
     def __init__(self, keep: bool = True) -> None:
         self.keep = keep
@@ -139,11 +140,14 @@ class ScanObstacles:
             self.layer = (self.layer or ObstacleLayer.like(grid)).follow(grid)
             self.layer.update(pose.x, pose.y, ends, hit)
 
-    def points(self, fresh: bool) -> np.ndarray | None:
-        """The layer's points; without ``keep``, the latest scan's when it is ``fresh`` (else None)."""
-        if self.keep:
-            return None if self.layer is None else self.layer.points()
-        return self.latest if fresh else None
+    def points(self, grid: GridMap | None, fresh: bool) -> np.ndarray | None:
+        """The latest scan's returns when ``fresh``, and the layer's marks on cells ``grid`` does not
+        hold free; None when there is neither."""
+        parts = [self.latest] if fresh and self.latest is not None else []
+        if self.keep and self.layer is not None and grid is not None:
+            self.layer = self.layer.follow(grid)
+            parts.append(self.layer.points(unless_free=grid))
+        return np.vstack(parts) if parts else None
 
 
 @dataclass

@@ -71,20 +71,24 @@ class Plant:
         return self.slam.state
 
     def obstacles(self) -> np.ndarray:
-        """The obstacle layer (or the latest lidar hits) and the bumper contacts (map frame) for the
-        costmap."""
-        seen = self.lidar_xy if self.layer is None else self.layer.points()
-        if not self.contacts:
-            return seen
-        return np.vstack([seen, np.array(self.contacts).reshape(-1, 2)])
+        """The costmap's obstacle points (map frame): the latest lidar hits, the obstacle layer's marks
+        on cells the SLAM map does not hold free, and the bumper contacts."""
+        parts = [self.lidar_xy]
+        if self.layer is not None:
+            parts.append(self.layer.points(unless_free=self.slam.occupancy.to_gridmap()))
+        if self.contacts:
+            parts.append(np.array(self.contacts).reshape(-1, 2))
+        return np.vstack(parts) if len(parts) > 1 else self.lidar_xy
 
     def clearing_obstacles(self) -> np.ndarray:
         """What the costmap holds after move_base's clearing recovery (:meth:`clear_costmaps`): the
-        latest scan, and beyond its reach what the layer kept; no contacts."""
+        latest scan, and beyond its reach the layer's marks (on cells the map does not hold free); no
+        contacts."""
         if self.layer is None:
             return self.lidar_xy
         p = self.slam.pose
-        far = self.layer.points_beyond(p.x, p.y, self.config.sensors.lidar.max_range_m)
+        reach = self.config.sensors.lidar.max_range_m
+        far = self.layer.points_beyond(p.x, p.y, reach, unless_free=self.slam.occupancy.to_gridmap())
         return np.vstack([self.lidar_xy, far]) if len(far) else self.lidar_xy
 
     def clear_costmaps(self) -> None:
