@@ -95,3 +95,5 @@ def test_marks_on_cells_a_map_holds_free_are_left_out_on_request() -> None:
     assert len(layer.points_beyond(2.05, 5.05, 2.5, unless_free=grid)) == 2
     with pytest.raises(ValueError, match="cells"):
         layer.points(unless_free=GridMap(np.zeros((10, 10), dtype=np.int8), 0.1))
+    with pytest.raises(ValueError, match="m cells"):
+        layer.points(unless_free=GridMap(grid.data, 0.1, (1.0, 0.0, 0.0)))

@@ -175,9 +175,14 @@ class ObstacleLayer:
             if self._points is None:
                 self._points = self._centres(self.cells[y0:y1, x0:x1], x0, y0)
             return self._points
-        if (unless_free.height, unless_free.width) != self.shape or unless_free.offset != (0, 0):
-            shape = (unless_free.height, unless_free.width)
+        g, shape = self.geometry, (unless_free.height, unless_free.width)
+        if shape != self.shape or unless_free.offset != (0, 0):
             raise ValueError(f"ObstacleLayer: a map of {shape} cells, the layer has {self.shape}")
+        if unless_free.resolution != g.resolution or unless_free.origin != g.origin:
+            raise ValueError(
+                f"ObstacleLayer: a map at {unless_free.origin} with {unless_free.resolution} m cells,"
+                f" the layer is at {g.origin} with {g.resolution} m cells"
+            )
         free = unless_free.data[y0:y1, x0:x1] == CellState.FREE
         return self._centres(self.cells[y0:y1, x0:x1].astype(bool) & ~free, x0, y0)
 
