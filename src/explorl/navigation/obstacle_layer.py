@@ -3,10 +3,11 @@
 move_base's global costmap (the original system's planner) marks every lidar return in its obstacle
 layer and clears the cells each beam passes through (``marking`` and ``clearing`` on its scan
 source), so what the lidar saw stays in the costmap when the robot turns or drives away. The depth
-fan that builds the SLAM map leaves gaps in walls it saw at a glancing angle or from poses a cell
-apart; with only the latest scan in the costmap, the planner routed through such gaps whenever the
-lidar was not looking, and frontiers behind them (outside the building) stayed candidates until a trip
-there failed. With the layer, a gap the lidar has seen shut stays shut.
+fan that builds the SLAM map leaves stretches of wall unknown where it saw them only at a glancing
+angle, and the planner may cross unknown cells; with only the latest scan in the costmap, it routed
+through such a stretch whenever the lidar was not looking, and frontiers behind it (outside the
+building) stayed candidates until a trip there failed. With the layer, a wall the lidar has seen
+stays shut.
 
 A mark is placed at the pose estimate of its scan and stays there; the SLAM map is rebuilt when a loop
 closure moves it. A mark the corrected map holds free is therefore taken for stale (a wall seen from a
