@@ -116,6 +116,47 @@ def test_explore_writes_metrics_map_trajectory_and_gif(tmp_path):
     assert rows[0].startswith("t_s,coverage") and len(rows) > 30
 
 
+def test_no_obstacle_layer_reaches_the_episode_config_and_the_bench_label(tmp_path):
+    """``--no-obstacle-layer`` runs the costmap of the latest scan only (stored in the episode's
+    config), and the bench says so over its table; the default keeps the layer."""
+    runs = {}
+    for flag in ([], ["--no-obstacle-layer"]):
+        out = tmp_path / ("latest" if flag else "layer")
+        r = runner.invoke(
+            app,
+            [
+                "explore",
+                "--world",
+                "aws_house",
+                "--budget",
+                "200",
+                "--perfect-slam",
+                "--out",
+                str(out),
+                *flag,
+            ],
+        )
+        assert r.exit_code == 0, r.output
+        runs[bool(flag)] = json.loads((out / "metrics.json").read_text())
+    assert runs[False]["config"]["navigation"]["obstacle_layer"] is True
+    assert runs[True]["config"]["navigation"]["obstacle_layer"] is False
+    args = [
+        "bench",
+        "explore",
+        "--worlds",
+        "aws_house",
+        "--selectors",
+        "nearest",
+        "--seeds",
+        "0",
+        "--jobs",
+        "1",
+    ]
+    r = runner.invoke(app, [*args, "--budget", "30", "--no-obstacle-layer", "--out", str(tmp_path / "b")])
+    assert r.exit_code == 0, r.output
+    assert "the latest lidar scan as the costmap's obstacles" in r.output
+
+
 def test_explore_rejects_an_unknown_selector(tmp_path):
     r = runner.invoke(app, ["explore", "--selector", "oracle", "--out", str(tmp_path)])
     assert r.exit_code == 2

@@ -113,6 +113,14 @@ def explore(
             "--end-when-seen", help="end a goal as soon as its frontier has been mapped (every run)"
         ),
     ] = False,
+    no_obstacle_layer: Annotated[
+        bool,
+        typer.Option(
+            "--no-obstacle-layer",
+            help="the costmap holds the latest lidar scan only, not the obstacle layer (explorl before "
+            "2026-12-18; every run)",
+        ),
+    ] = False,
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
@@ -157,6 +165,7 @@ def explore(
             summarise,
         )
         from explorl.cli.common import console, parse_candidates, parse_cycles, parse_start
+        from explorl.cycle.executor import NavigationConfig
         from explorl.cycle.policy import PolicyConfig
         from explorl.sim.episode import EpisodeConfig
 
@@ -172,6 +181,7 @@ def explore(
             perfect_slam=perfect_slam,
             detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
             policy=PolicyConfig(end_when_seen=end_when_seen),
+            navigation=NavigationConfig(obstacle_layer=not no_obstacle_layer),
         )
         runs, configs = run_grid(world_names, sel_names, cand_sets, cycle_list, ks, base_cfg)
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
@@ -197,6 +207,7 @@ def explore(
             paired = paired_name(paired, {m["selector"] for m in results}, cand_sets[0])
         summary = summarise(results)
         seen = ", goals end when their frontier is seen" if end_when_seen else ""
+        seen += ", the latest lidar scan as the costmap's obstacles" if no_obstacle_layer else ""
         print_table(
             f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'}{seen})",
             HEADER,

@@ -63,6 +63,14 @@ def explore_command(
     end_when_seen: Annotated[
         bool, typer.Option("--end-when-seen", help="end a goal as soon as its frontier has been mapped")
     ] = False,
+    no_obstacle_layer: Annotated[
+        bool,
+        typer.Option(
+            "--no-obstacle-layer",
+            help="the costmap holds the latest lidar scan only, not the obstacle layer (explorl before "
+            "2026-12-18)",
+        ),
+    ] = False,
     gif: Annotated[bool, typer.Option("--gif", help="write an animation (one frame per 5 s)")] = False,
     bag: Annotated[
         Path | None,
@@ -88,6 +96,7 @@ def explore_command(
     """Explore WORLD with SELECTOR until no frontier is left or the budget runs out."""
     with user_errors():
         from explorl.core.fileio import slug
+        from explorl.cycle.executor import NavigationConfig
         from explorl.cycle.policy import PolicyConfig
         from explorl.cycle.registry import make_selector
         from explorl.sim.episode import EpisodeConfig, prepare_world, run_episode
@@ -107,6 +116,7 @@ def explore_command(
             perfect_slam=perfect_slam,
             decide_every_s=decide_every,
             policy=PolicyConfig(end_when_seen=end_when_seen),
+            navigation=NavigationConfig(obstacle_layer=not no_obstacle_layer),
             detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
             candidates=parse_candidates(candidates)[0],
             parity=parity,
