@@ -29,6 +29,7 @@ import numba as nb
 import numpy as np
 
 from explorl.core.types import CellState
+from explorl.world.grid_walk import walk_start
 from explorl.world.gridmap import GridMap
 
 _BIG = np.iinfo(np.int64).max
@@ -42,7 +43,6 @@ def _trace(cells: np.ndarray, sx: float, sy: float, ex: np.ndarray, ey: np.ndarr
     Returns how many cells changed."""
     h, w = cells.shape
     changed = 0
-    ix0, iy0 = math.floor(sx), math.floor(sy)
     for b in range(ex.shape[0]):
         dx, dy = ex[b] - sx, ey[b] - sy
         length = math.hypot(dx, dy)
@@ -50,19 +50,7 @@ def _trace(cells: np.ndarray, sx: float, sy: float, ex: np.ndarray, ey: np.ndarr
             continue
         dx, dy = dx / length, dy / length
         tx, ty = math.floor(ex[b]), math.floor(ey[b])
-        ix, iy = ix0, iy0
-        step_x = 1 if dx > 0 else -1
-        step_y = 1 if dy > 0 else -1
-        if dx != 0.0:
-            t_max_x = ((ix + 1.0 - sx) if dx > 0 else (sx - ix)) / abs(dx)
-            t_dx = 1.0 / abs(dx)
-        else:
-            t_max_x, t_dx = 1e30, 1e30
-        if dy != 0.0:
-            t_max_y = ((iy + 1.0 - sy) if dy > 0 else (sy - iy)) / abs(dy)
-            t_dy = 1.0 / abs(dy)
-        else:
-            t_max_y, t_dy = 1e30, 1e30
+        ix, iy, step_x, step_y, t_max_x, t_max_y, t_dx, t_dy = walk_start(sx, sy, dx, dy)
         while True:
             end = (ix == tx and iy == ty) or min(t_max_x, t_max_y) > length
             if end and hit[b]:

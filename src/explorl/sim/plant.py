@@ -138,12 +138,10 @@ class Plant:
         scan = self.feed.lidar_scan()
         self.last_scan = scan
         p = self.slam.pose
-        a = p.yaw + scan.angles[scan.hit]
-        r = scan.ranges[scan.hit]
-        self.lidar_xy = np.column_stack([p.x + r * np.cos(a), p.y + r * np.sin(a)])
+        a = p.yaw + scan.angles
+        ends = np.column_stack([p.x + scan.ranges * np.cos(a), p.y + scan.ranges * np.sin(a)])
+        self.lidar_xy = ends[scan.hit]
         if self.layer is not None:
-            a_all = p.yaw + scan.angles
-            ends = np.column_stack([p.x + scan.ranges * np.cos(a_all), p.y + scan.ranges * np.sin(a_all)])
             self.layer.update(p.x, p.y, ends, scan.hit)
         self._last_lidar_t = self.t
         self.add_time("lidar", time.perf_counter() - t2)

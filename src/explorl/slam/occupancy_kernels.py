@@ -13,6 +13,8 @@ import math
 import numba as nb
 import numpy as np
 
+from explorl.world.grid_walk import walk_start
+
 _COUNT_BITS = 16
 """a cell's per-scan state: the scan's stamp in the high 32 bits, hits and passes 16 bits each"""
 _STAMP_LIMIT = 1 << 31
@@ -66,22 +68,7 @@ def _scan(
         dy = math.sin(a)
         is_hit = hits[b]
         t_end = (ranges[b] + (hit_offset if is_hit else 0.0)) * inv_res
-        ix = math.floor(px)
-        iy = math.floor(py)
-        step_x = 1 if dx > 0 else -1
-        step_y = 1 if dy > 0 else -1
-        if dx != 0.0:
-            t_max_x = ((ix + 1.0 - px) if dx > 0 else (px - ix)) / abs(dx)
-            t_dx = 1.0 / abs(dx)
-        else:
-            t_max_x = 1e30
-            t_dx = 1e30
-        if dy != 0.0:
-            t_max_y = ((iy + 1.0 - py) if dy > 0 else (py - iy)) / abs(dy)
-            t_dy = 1.0 / abs(dy)
-        else:
-            t_max_y = 1e30
-            t_dy = 1e30
+        ix, iy, step_x, step_y, t_max_x, t_max_y, t_dx, t_dy = walk_start(px, py, dx, dy)
         if not (0 <= ix < w and 0 <= iy < h):
             continue
         if skip:
