@@ -6,6 +6,7 @@ from typer.testing import CliRunner
 from explorl.cli.main import app
 
 runner = CliRunner()
+BENCH_HOUSE_NEAREST = "bench explore --worlds aws_house --selectors nearest --seeds 0 --jobs 1".split()
 
 
 def test_every_command_has_help():
@@ -140,19 +141,8 @@ def test_no_obstacle_layer_reaches_the_episode_config_and_the_bench_label(tmp_pa
         runs[bool(flag)] = json.loads((out / "metrics.json").read_text())
     assert runs[False]["config"]["navigation"]["obstacle_layer"] is True
     assert runs[True]["config"]["navigation"]["obstacle_layer"] is False
-    args = [
-        "bench",
-        "explore",
-        "--worlds",
-        "aws_house",
-        "--selectors",
-        "nearest",
-        "--seeds",
-        "0",
-        "--jobs",
-        "1",
-    ]
-    r = runner.invoke(app, [*args, "--budget", "30", "--no-obstacle-layer", "--out", str(tmp_path / "b")])
+    args = [*BENCH_HOUSE_NEAREST, "--budget", "30", "--no-obstacle-layer", "--out", str(tmp_path / "b")]
+    r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
     assert "the latest lidar scan as the costmap's obstacles" in r.output
 
@@ -164,23 +154,7 @@ def test_explore_rejects_an_unknown_selector(tmp_path):
 
 
 def test_bench_explore_small(tmp_path):
-    r = runner.invoke(
-        app,
-        [
-            "bench",
-            "explore",
-            "--worlds",
-            "aws_house",
-            "--selectors",
-            "nearest",
-            "--seeds",
-            "0",
-            "--jobs",
-            "1",
-            "--out",
-            str(tmp_path / "b"),
-        ],
-    )
+    r = runner.invoke(app, [*BENCH_HOUSE_NEAREST, "--out", str(tmp_path / "b")])
     assert r.exit_code == 0, r.output
     lines = (tmp_path / "b" / "results.jsonl").read_text().splitlines()
     assert len(lines) == 1 and json.loads(lines[0])["selector"] == "nearest"
