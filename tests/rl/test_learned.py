@@ -173,3 +173,22 @@ def test_a_model_carries_its_decision_cycle(tmp_path) -> None:
         load_model(path)
     with pytest.raises(ExplorlError, match="decide_every_s"):
         LinearModel({}, decide_every_s=0.0)
+
+
+def test_tour_rest_is_the_greedy_tour_left_after_each_candidate_and_its_weight_plans_ahead() -> None:
+    from explorl.rl.features import SELECTOR_FEATURES, selector_features, tour_rest
+
+    # a corridor: A 1 m to the right with E 4 m beyond it, B 1.2 m to the left
+    line = [
+        _cand(1.0, 0.0, 20, [(0, 0), (1, 0)]),
+        _cand(-1.2, 0.0, 20, [(0, 0), (-1.2, 0)]),
+        _cand(5.0, 0.0, 20, [(0, 0), (5, 0)]),
+    ]
+    col = SELECTOR_FEATURES.index("tour_rest")
+    # from A the nearest is B (2.2), then E (6.2); from B: A then E; from E: A then B
+    np.testing.assert_allclose(selector_features(_ctx(line))[:, col], [8.4, 6.2, 6.2])
+    assert LearnedSelector(LinearModel({})).select(_ctx(line)).index == 0  # nearest: 1 + 2.2 + 6.2 m
+    assert LearnedSelector(LinearModel({"tour_rest": -1.0})).select(_ctx(line)).index == 1  # 1.2 + 6.2 m
+    # the path distances bound the distance between goals: 2 m apart in the open, 6 m apart by path
+    np.testing.assert_allclose(tour_rest(np.array([[2.0, 0.0], [2.0, 2.0]]), np.array([2.0, 8.0])), [6.0, 6.0])
+    assert tour_rest(np.array([[1.0, 1.0]]), np.array([1.5])).tolist() == [0.0]

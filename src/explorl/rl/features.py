@@ -96,9 +96,37 @@ def candidate_features(
     return out
 
 
-SELECTOR_FEATURES = (*FEATURES, "continuation")
-"""what the learned selector scores: :data:`FEATURES` and ``continuation`` (the env's observation
-stays :data:`FEATURES`)"""
+SELECTOR_FEATURES = (*FEATURES, "continuation", "tour_rest")
+"""what the learned selector scores: :data:`FEATURES`, ``continuation`` and ``tour_rest`` (the env's
+observation stays :data:`FEATURES`)"""
+
+
+def tour_rest(goals: np.ndarray, path_distance: np.ndarray) -> np.ndarray:
+    """For each candidate, the length [m] of the greedy nearest-neighbour tour that starts at its goal
+    and visits every other candidate's goal: what is left to drive after going there first.
+
+    The distance between two goals is the larger of two lower bounds of the path between them: the
+    straight line, and the difference of their path distances from the robot (the triangle
+    inequality). Ties go to the lower index. All tours run at once, ``O(n^3)`` vectorised.
+    """
+    n = len(goals)
+    out = np.zeros(n)
+    if n < 2:
+        return out
+    g = np.asarray(goals, float).reshape(n, 2)
+    d = np.asarray(path_distance, float)
+    dd = np.hypot(g[:, None, 0] - g[None, :, 0], g[:, None, 1] - g[None, :, 1])
+    dd = np.maximum(dd, np.abs(d[:, None] - d[None, :]))
+    rows = np.arange(n)
+    seen = np.eye(n, dtype=bool)  # seen[s, k]: the tour from s has been to k
+    cur = rows.copy()
+    for _ in range(n - 1):
+        step = np.where(seen, np.inf, dd[cur])
+        nxt = np.argmin(step, axis=1)
+        out += step[rows, nxt]
+        seen[rows, nxt] = True
+        cur = nxt
+    return out
 
 
 def selector_features(
@@ -107,14 +135,16 @@ def selector_features(
     """``[n_candidates, len(SELECTOR_FEATURES)]``: :func:`candidate_features` (without ExplORB's
     score) and ``continuation``: 1 for a candidate whose goal lies within ``visit_radius_m`` of the
     goal the robot is driving to (``ctx.last_goal``, set when a decision replaces a goal under way:
-    a fixed-rate re-decision), else 0."""
+    a fixed-rate re-decision), else 0; ``tour_rest`` (:func:`tour_rest`)."""
     base = candidate_features(ctx, goals, None, visit_radius_m)
-    cont = np.zeros((len(base), 1))
-    if ctx.last_goal is not None and len(base):
+    extra = np.zeros((len(base), 2))
+    if len(base):
         g = np.array([c.goal for c in ctx.candidates], float).reshape(-1, 2)
-        lg = np.asarray(ctx.last_goal, float)
-        cont[:, 0] = np.hypot(g[:, 0] - lg[0], g[:, 1] - lg[1]) <= visit_radius_m
-    return np.hstack([base, cont])
+        if ctx.last_goal is not None:
+            lg = np.asarray(ctx.last_goal, float)
+            extra[:, 0] = np.hypot(g[:, 0] - lg[0], g[:, 1] - lg[1]) <= visit_radius_m
+        extra[:, 1] = tour_rest(g, base[:, FEATURES.index("path_distance")])
+    return np.hstack([base, extra])
 
 
 ARRIVAL_TOLERANCE_RAD = 0.26
