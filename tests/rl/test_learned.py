@@ -190,5 +190,7 @@ def test_tour_rest_is_the_greedy_tour_left_after_each_candidate_and_its_weight_p
     assert LearnedSelector(LinearModel({})).select(_ctx(line)).index == 0  # nearest: 1 + 2.2 + 6.2 m
     assert LearnedSelector(LinearModel({"tour_rest": -1.0})).select(_ctx(line)).index == 1  # 1.2 + 6.2 m
     # the path distances bound the distance between goals: 2 m apart in the open, 6 m apart by path
-    np.testing.assert_allclose(tour_rest(np.array([[2.0, 0.0], [2.0, 2.0]]), np.array([2.0, 8.0])), [6.0, 6.0])
+    np.testing.assert_allclose(
+        tour_rest(np.array([[2.0, 0.0], [2.0, 2.0]]), np.array([2.0, 8.0])), [6.0, 6.0]
+    )
     assert tour_rest(np.array([[1.0, 1.0]]), np.array([1.5])).tolist() == [0.0]
