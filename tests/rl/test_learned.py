@@ -194,3 +194,26 @@ def test_tour_rest_is_the_greedy_tour_left_after_each_candidate_and_its_weight_p
         tour_rest(np.array([[2.0, 0.0], [2.0, 2.0]]), np.array([2.0, 8.0])), [6.0, 6.0]
     )
     assert tour_rest(np.array([[1.0, 1.0]]), np.array([1.5])).tolist() == [0.0]
+
+
+def test_tour_rest_matches_a_plain_greedy_tour_with_ties_to_the_lower_index() -> None:
+    from explorl.rl.features import tour_rest
+
+    def plain(g: np.ndarray, d: np.ndarray) -> list[float]:
+        n = len(g)
+        out = []
+        for s in range(n):
+            left, cur, total = [k for k in range(n) if k != s], s, 0.0
+            while left:
+                legs = [max(float(np.hypot(*(g[cur] - g[k]))), abs(d[cur] - d[k])) for k in left]
+                j = int(np.argmin(legs))  # the first of equal legs: the lower index
+                total += legs[j]
+                cur = left.pop(j)
+            out.append(total)
+        return out
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 2, 5, 12, 25):
+        g = np.round(rng.uniform(-4, 4, (n, 2)))  # whole metres: many equal legs
+        d = np.round(rng.uniform(0, 8, n))
+        np.testing.assert_allclose(tour_rest(g, d), plain(g, d), rtol=0, atol=1e-9)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+import numba as nb
 import numpy as np
 
 from explorl.core.types import wrap_angle
@@ -107,25 +108,44 @@ def tour_rest(goals: np.ndarray, path_distance: np.ndarray) -> np.ndarray:
 
     The distance between two goals is the larger of two lower bounds of the path between them: the
     straight line, and the difference of their path distances from the robot (the triangle
-    inequality). Ties go to the lower index. All tours run at once, ``O(n^3)`` vectorised.
+    inequality). Ties go to the lower index. ``O(n^3)`` in a numba loop (100 candidates: ~2 ms, 300:
+    ~35 ms; the vectorised numpy version took 5 and 86 ms).
     """
     n = len(goals)
-    out = np.zeros(n)
     if n < 2:
-        return out
+        return np.zeros(n)
     g = np.asarray(goals, float).reshape(n, 2)
     d = np.asarray(path_distance, float)
     dd = np.hypot(g[:, None, 0] - g[None, :, 0], g[:, None, 1] - g[None, :, 1])
-    dd = np.maximum(dd, np.abs(d[:, None] - d[None, :]))
-    rows = np.arange(n)
-    seen = np.eye(n, dtype=bool)  # seen[s, k]: the tour from s has been to k
-    cur = rows.copy()
-    for _ in range(n - 1):
-        step = np.where(seen, np.inf, dd[cur])
-        nxt = np.argmin(step, axis=1)
-        out += step[rows, nxt]
-        seen[rows, nxt] = True
-        cur = nxt
+    return _greedy_tours(np.ascontiguousarray(np.maximum(dd, np.abs(d[:, None] - d[None, :]))))
+
+
+@nb.njit(cache=True, nogil=True)
+def _greedy_tours(dd: np.ndarray) -> np.ndarray:
+    """The length of the greedy nearest-neighbour tour from every node over distances ``dd`` [n, n]
+    (ties, and a row of nothing but inf: the lower index)."""
+    n = dd.shape[0]
+    out = np.zeros(n)
+    left = np.empty(n, dtype=np.int64)
+    for s in range(n):
+        m = 0
+        for k in range(n):
+            if k != s:
+                left[m] = k
+                m += 1
+        cur = s
+        total = 0.0
+        while m > 0:  # the nodes not yet visited are left[:m], in no order
+            j = 0
+            for i in range(1, m):
+                a, b = dd[cur, left[i]], dd[cur, left[j]]
+                if a < b or (a == b and left[i] < left[j]):
+                    j = i
+            total += dd[cur, left[j]]
+            cur = left[j]
+            m -= 1
+            left[j] = left[m]
+        out[s] = total
     return out
 
 
