@@ -9,6 +9,15 @@ import numba as nb
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _axis_start(p: float, i: int, d: float) -> tuple[float, float]:
+    """Along one axis, for a ray at ``p`` in cell ``i`` moving ``d`` per unit length: the ray length to
+    the first cell border and between borders (1e30 when it does not move on that axis)."""
+    if d == 0.0:
+        return 1e30, 1e30
+    return ((i + 1.0 - p) if d > 0 else (p - i)) / abs(d), 1.0 / abs(d)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def walk_start(
     px: float, py: float, dx: float, dy: float
 ) -> tuple[int, int, int, int, float, float, float, float]:
@@ -17,18 +26,6 @@ def walk_start(
     (t_max_x, t_max_y) and between borders (t_dx, t_dy); 1e30 along an axis the ray does not move on."""
     ix = math.floor(px)
     iy = math.floor(py)
-    step_x = 1 if dx > 0 else -1
-    step_y = 1 if dy > 0 else -1
-    if dx != 0.0:
-        t_max_x = ((ix + 1.0 - px) if dx > 0 else (px - ix)) / abs(dx)
-        t_dx = 1.0 / abs(dx)
-    else:
-        t_max_x = 1e30
-        t_dx = 1e30
-    if dy != 0.0:
-        t_max_y = ((iy + 1.0 - py) if dy > 0 else (py - iy)) / abs(dy)
-        t_dy = 1.0 / abs(dy)
-    else:
-        t_max_y = 1e30
-        t_dy = 1e30
-    return ix, iy, step_x, step_y, t_max_x, t_max_y, t_dx, t_dy
+    t_max_x, t_dx = _axis_start(px, ix, dx)
+    t_max_y, t_dy = _axis_start(py, iy, dy)
+    return ix, iy, 1 if dx > 0 else -1, 1 if dy > 0 else -1, t_max_x, t_max_y, t_dx, t_dy
