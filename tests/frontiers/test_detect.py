@@ -78,6 +78,39 @@ def test_connected_components_split_separate_frontiers() -> None:
         assert d[int(c.centre[1] / 0.1), int(c.centre[0] / 0.1)] == CellState.UNKNOWN
 
 
+def test_connected_components_match_a_per_group_scan_on_a_cluttered_map() -> None:
+    """Many groups of every size: each has the cells, in raster order, and the centre (the cell nearest
+    the group's mean, the first on a tie) that a scan of the labels per group gives."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(3)
+    d = rng.choice(
+        np.array([CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]), size=(120, 150), p=[0.5, 0.3, 0.2]
+    )
+    g = _grid(d)
+    labels, n = ndimage.label(frontier_mask(g), structure=np.ones((3, 3), dtype=bool))
+    assert n > 150
+    iy, ix = np.nonzero(labels)
+    lab = labels[iy, ix] - 1
+    xs, ys = g.cell_to_world(ix, iy)
+    sizes = np.bincount(lab)
+    mx, my = np.bincount(lab, weights=xs) / sizes, np.bincount(lab, weights=ys) / sizes  # the same sums
+    expected = []
+    for k in range(n):
+        sel = np.nonzero(lab == k)[0]
+        x, y = xs[sel], ys[sel]
+        if len(x) < 3:
+            continue
+        j = int(np.argmin((x - mx[k]) ** 2 + (y - my[k]) ** 2))
+        expected.append((x[j], y[j], len(x), np.column_stack([x, y])))
+    got = connected_frontiers(g, min_cells=3)
+    assert len(got) == len(expected) > 50
+    for c, (cx, cy, size, members) in zip(got, expected, strict=True):
+        assert c.size == size
+        np.testing.assert_allclose(c.centre, [cx, cy], atol=1e-12)
+        np.testing.assert_array_equal(c.members, members)
+
+
 def test_information_gain_counts_unknown_area_in_a_disc() -> None:
     unknown = _grid(np.full((50, 50), CellState.UNKNOWN))
     free = _grid(np.full((50, 50), CellState.FREE))

@@ -120,11 +120,13 @@ def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
     mx = np.bincount(lab, weights=x, minlength=n) / sizes
     my = np.bincount(lab, weights=y, minlength=n) / sizes
     d2 = (x - mx[lab]) ** 2 + (y - my[lab]) ** 2
+    # every group's cells in one sort (stable: in raster order within a group, as np.nonzero gives them)
+    # instead of a scan of all cells per group, which grew with groups x cells on a big map
+    order = np.argsort(lab, kind="stable")
+    bounds = np.concatenate(([0], np.cumsum(sizes)))
     out = []
-    for k in range(n):
-        if sizes[k] < min_cells:
-            continue
-        sel = np.nonzero(lab == k)[0]
+    for k in np.nonzero(sizes >= min_cells)[0]:
+        sel = order[bounds[k] : bounds[k + 1]]
         j = sel[np.argmin(d2[sel])]
         out.append(Cluster(np.array([x[j], y[j]]), int(sizes[k]), np.column_stack([x[sel], y[sel]])))
     return out
