@@ -66,6 +66,23 @@ def test_mean_shift_merges_a_line_shorter_than_the_bandwidth() -> None:
     np.testing.assert_allclose(clusters[0].centre, [0.5, 0.0], atol=1e-9)
 
 
+def test_mean_shift_keeps_the_seeds_a_python_merge_keeps() -> None:
+    """Converged seeds merge most points first; a seed within the bandwidth of a kept one goes."""
+    from explorl.frontiers.detect import _merge_seeds
+
+    rng = np.random.default_rng(5)
+    seeds = rng.uniform(0, 20, size=(400, 2))
+    counts = rng.integers(0, 30, size=400)
+    order = np.argsort(-counts, kind="stable")
+    expected: list[int] = []
+    for i in order:
+        if counts[i] and all(((seeds[i] - seeds[j]) ** 2).sum() > 1.5**2 for j in expected):
+            expected.append(int(i))
+    got = _merge_seeds(seeds, order, counts, 1.5**2)
+    assert 30 < len(expected) < 300
+    assert got.tolist() == expected
+
+
 def test_connected_components_split_separate_frontiers() -> None:
     d = np.full((10, 20), CellState.UNKNOWN)
     d[:, 5] = CellState.FREE  # two free columns: frontiers on both sides of each

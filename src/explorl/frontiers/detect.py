@@ -81,6 +81,28 @@ def _shift_seeds(points: np.ndarray, seeds: np.ndarray, bw2: float, max_iter: in
     return counts
 
 
+@nb.njit(cache=True, nogil=True)
+def _merge_seeds(seeds: np.ndarray, order: np.ndarray, counts: np.ndarray, bw2: float) -> np.ndarray:
+    """Indices of the seeds kept, in ``order`` (most points first): a seed with points is kept unless
+    a kept one lies within the bandwidth (squared distance <= ``bw2``)."""
+    kept = np.empty(len(order), dtype=np.int64)
+    n = 0
+    for i in order:
+        if counts[i] == 0:
+            continue
+        far = True
+        for j in range(n):
+            dx = seeds[i, 0] - seeds[kept[j], 0]
+            dy = seeds[i, 1] - seeds[kept[j], 1]
+            if dx * dx + dy * dy <= bw2:
+                far = False
+                break
+        if far:
+            kept[n] = i
+            n += 1
+    return kept[:n]
+
+
 def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 50) -> list[Cluster]:
     """Flat-kernel mean-shift with bin seeding (scikit-learn's algorithm; numba).
 
@@ -94,14 +116,7 @@ def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 50) -> list
     seeds = np.ascontiguousarray(np.unique(np.round(pts / bandwidth), axis=0) * bandwidth, dtype=np.float64)
     bw2 = bandwidth * bandwidth
     counts = _shift_seeds(pts, seeds, bw2, max_iter, 1e-3 * bandwidth)
-    centres: list[np.ndarray] = []
-    for i in np.argsort(-counts, kind="stable"):
-        if counts[i] == 0:
-            continue
-        c = seeds[i]
-        if all(((c - o) ** 2).sum() > bw2 for o in centres):
-            centres.append(c)
-    cs = np.array(centres)
+    cs = seeds[_merge_seeds(seeds, np.argsort(-counts, kind="stable"), counts, bw2)]
     owner = np.argmin(((pts[:, None, :] - cs[None, :, :]) ** 2).sum(-1), axis=1)
     sizes = np.bincount(owner, minlength=len(cs))
     return [Cluster(cs[k].copy(), int(sizes[k]), pts[owner == k]) for k in range(len(cs)) if sizes[k] > 0]
