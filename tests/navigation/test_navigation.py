@@ -34,6 +34,34 @@ def test_costmap_values_follow_costmap_2d() -> None:
     assert all(v > 0 for v in ramp)
 
 
+@pytest.mark.parametrize("res", [0.05, 0.1])
+def test_costmap_distances_are_the_exact_edt_within_the_inflation(res: float) -> None:
+    """The costmap's obstacle distances (a disc stamped round each obstacle cell) equal scipy's exact
+    Euclidean distance transform wherever a cost or the planner's escape reads them, and every cost
+    equals the one computed from the whole EDT."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(7)
+    d = np.where(rng.random((90, 130)) < 2 * res**2, CellState.OCCUPIED, CellState.FREE).astype(np.int8)
+    d[40:45, :] = CellState.UNKNOWN
+    c = CostmapConfig()
+    cm = build_costmap(GridMap(d, res), config=c)
+    edt = ndimage.distance_transform_edt(d != CellState.OCCUPIED) * res
+    near = edt <= c.robot_radius_m + c.inflation_radius_m
+    assert near.mean() < 0.9 and (~near).any()
+    np.testing.assert_array_equal(cm.clearance_m[near], edt[near])
+    assert (cm.clearance_m[~near] > c.robot_radius_m + c.inflation_radius_m).all()
+    inscribed = c.robot_radius_m + c.footprint_padding_m
+    band = (edt > inscribed) & (edt <= c.robot_radius_m + c.inflation_radius_m)
+    expected = np.zeros(d.shape, dtype=np.uint8)
+    expected[band] = np.clip(252.0 * np.exp(-c.cost_scaling_factor * (edt[band] - inscribed)), 1, 252)
+    expected[edt <= inscribed] = INSCRIBED
+    expected[d == CellState.OCCUPIED] = LETHAL
+    np.testing.assert_array_equal(cm.cost, expected)
+    empty = build_costmap(GridMap(np.full((5, 5), CellState.FREE, dtype=np.int8), res))
+    assert np.isinf(empty.clearance_m).all() and not empty.cost.any()
+
+
 def test_lidar_points_are_obstacles() -> None:
     cm = build_costmap(GridMap(_room(), 0.1), np.array([[2.05, 2.05]]))
     assert cm.value_at(2.05, 2.05) == LETHAL

@@ -10,10 +10,11 @@ Unknown cells keep their unknown flag: the planner may cross them, as navfn does
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
-from scipy import ndimage
 
 from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
@@ -44,11 +45,38 @@ class Costmap:
     unknown: np.ndarray
     """bool [H, W]"""
     clearance_m: np.ndarray
-    """distance from each cell centre to the nearest obstacle cell centre [m]"""
+    """distance from each cell centre to the nearest obstacle cell centre [m], exact up to the inflation's
+    reach (all that the costs and the planner's escape read) and inf from a cell or so beyond it"""
 
     def value_at(self, x: float, y: float) -> int:
         cell = self.grid.cell_index(x, y)
         return LETHAL if cell is None else int(self.cost[cell[1], cell[0]])
+
+
+@nb.njit(cache=True, nogil=True)
+def _near_distance(obstacle: np.ndarray, cap: int) -> np.ndarray:
+    """Distance [cells] from each cell centre to the nearest ``obstacle`` cell centre where it is at most
+    ``cap`` cells, inf farther: each obstacle cell stamps the disc of radius ``cap`` around it. The same
+    values as scipy's exact EDT below the cap, in time proportional to the obstacles rather than the
+    map (the EDT's several whole-map passes were most of a costmap's cost)."""
+    h, w = obstacle.shape
+    cap2 = cap * cap
+    d2 = np.full((h, w), cap2 + 1, dtype=np.int64)
+    for y in range(h):
+        for x in range(w):
+            if not obstacle[y, x]:
+                continue
+            for dy in range(max(-cap, -y), min(cap, h - 1 - y) + 1):
+                for dx in range(max(-cap, -x), min(cap, w - 1 - x) + 1):
+                    q = dx * dx + dy * dy
+                    if q < d2[y + dy, x + dx]:
+                        d2[y + dy, x + dx] = q
+    out = np.empty((h, w), dtype=np.float64)
+    for y in range(h):
+        for x in range(w):
+            q = d2[y, x]
+            out[y, x] = math.sqrt(q) if q <= cap2 else np.inf
+    return out
 
 
 def build_costmap(
@@ -62,10 +90,8 @@ def build_costmap(
         ok = grid.in_bounds(ix, iy)
         obstacle = obstacle.copy()
         obstacle[iy[ok], ix[ok]] = True
-    if obstacle.any():
-        dist = ndimage.distance_transform_edt(~obstacle) * grid.resolution
-    else:
-        dist = np.full(grid.data.shape, np.inf)
+    reach = max(c.robot_radius_m + c.inflation_radius_m, c.robot_radius_m + c.footprint_padding_m)
+    dist = _near_distance(obstacle, math.floor(reach / grid.resolution) + 1) * grid.resolution
     cost = np.zeros(grid.data.shape, dtype=np.uint8)
     inscribed = c.robot_radius_m + c.footprint_padding_m
     band = (dist > inscribed) & (dist <= c.robot_radius_m + c.inflation_radius_m)
