@@ -232,7 +232,12 @@ def scale(
     selector: Annotated[str, typer.Option(help="selector")] = "nearest",
     seeds: Annotated[str, typer.Option(help="generator and episode seeds, e.g. 0-2")] = "0",
     budget: Annotated[
-        float, typer.Option(help="simulated seconds per episode (the same on every size)", min=1)
+        float,
+        typer.Option(
+            help="simulated seconds per episode (the same on every size; an episode that completes "
+            "stops earlier, so e.g. 20000 runs whole episodes, where the SLAM's graph grows)",
+            min=1,
+        ),
     ] = 900.0,
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
     jobs: JobsOpt = 0,
