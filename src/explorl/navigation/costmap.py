@@ -61,7 +61,7 @@ def _near_distance(obstacle: np.ndarray, cap: int) -> np.ndarray:
     map (the EDT's several whole-map passes were most of a costmap's cost)."""
     h, w = obstacle.shape
     cap2 = cap * cap
-    d2 = np.full((h, w), cap2 + 1, dtype=np.int64)
+    d2 = np.full((h, w), cap2 + 1, dtype=np.int32)
     for y in range(h):
         for x in range(w):
             if not obstacle[y, x]:
