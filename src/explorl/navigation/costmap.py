@@ -54,11 +54,12 @@ class Costmap:
 
 
 @nb.njit(cache=True, nogil=True)
-def _near_distance(obstacle: np.ndarray, cap: int) -> np.ndarray:
-    """Distance [cells] from each cell centre to the nearest ``obstacle`` cell centre where it is at most
+def _near_distance(obstacle: np.ndarray, cap: int, resolution: float) -> np.ndarray:
+    """Distance [m] from each cell centre to the nearest ``obstacle`` cell centre where it is at most
     ``cap`` cells, inf farther: each obstacle cell stamps the disc of radius ``cap`` around it. The same
-    values as scipy's exact EDT below the cap, in time proportional to the obstacles rather than the
-    map (the EDT's several whole-map passes were most of a costmap's cost)."""
+    values as scipy's exact EDT times ``resolution`` below the cap, in time proportional to the
+    obstacles rather than the map (the EDT's several whole-map passes were most of a costmap's cost;
+    :func:`~explorl.world.gridmap.distance_below` bounds the EDT's memory, not its time)."""
     h, w = obstacle.shape
     cap2 = cap * cap
     d2 = np.full((h, w), cap2 + 1, dtype=np.int32)
@@ -75,7 +76,7 @@ def _near_distance(obstacle: np.ndarray, cap: int) -> np.ndarray:
     for y in range(h):
         for x in range(w):
             q = d2[y, x]
-            out[y, x] = math.sqrt(q) if q <= cap2 else np.inf
+            out[y, x] = math.sqrt(q) * resolution if q <= cap2 else np.inf
     return out
 
 
@@ -90,10 +91,10 @@ def build_costmap(
         ok = grid.in_bounds(ix, iy)
         obstacle = obstacle.copy()
         obstacle[iy[ok], ix[ok]] = True
-    reach = max(c.robot_radius_m + c.inflation_radius_m, c.robot_radius_m + c.footprint_padding_m)
-    dist = _near_distance(obstacle, math.floor(reach / grid.resolution) + 1) * grid.resolution
-    cost = np.zeros(grid.data.shape, dtype=np.uint8)
     inscribed = c.robot_radius_m + c.footprint_padding_m
+    reach = max(c.robot_radius_m + c.inflation_radius_m, inscribed)
+    dist = _near_distance(obstacle, math.floor(reach / grid.resolution) + 1, grid.resolution)
+    cost = np.zeros(grid.data.shape, dtype=np.uint8)
     band = (dist > inscribed) & (dist <= c.robot_radius_m + c.inflation_radius_m)
     cost[band] = np.clip(252.0 * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed)), 1, 252).astype(
         np.uint8
