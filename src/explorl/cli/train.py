@@ -147,7 +147,9 @@ def train_online_command(
     candidates: Annotated[
         str, typer.Option(help="search: candidate set, mean_shift | components | union")
     ] = "components",
-    start: Annotated[str, typer.Option(help="search: auto | nearest | explore_lite")] = "auto",
+    start: Annotated[
+        str, typer.Option(help="search: auto | nearest | explore_lite | learned (from the packaged model)")
+    ] = "auto",
     perfect_slam: Annotated[
         bool, typer.Option("--perfect-slam/--slam", help="search: train with perfect localisation")
     ] = True,

@@ -97,9 +97,12 @@ def candidate_features(
     return out
 
 
-SELECTOR_FEATURES = (*FEATURES, "continuation", "tour_rest")
-"""what the learned selector scores: :data:`FEATURES`, ``continuation`` and ``tour_rest`` (the env's
-observation stays :data:`FEATURES`)"""
+SELECTOR_FEATURES = (*FEATURES, "continuation", "tour_rest", "pocket")
+"""what the learned selector scores: :data:`FEATURES`, ``continuation``, ``tour_rest`` and ``pocket``
+(the env's observation stays :data:`FEATURES`)"""
+
+POCKET_RADIUS_M = 3.0
+"""how far from a frontier's centroid :func:`pocket` counts the unknown region behind it"""
 
 
 def tour_rest(goals: np.ndarray, path_distance: np.ndarray) -> np.ndarray:
@@ -149,21 +152,76 @@ def _greedy_tours(dd: np.ndarray) -> np.ndarray:
     return out
 
 
+def pocket(ctx: DecisionContext, radius_m: float = POCKET_RADIUS_M) -> np.ndarray:
+    """For each candidate, the unknown area [m^2] within ``radius_m`` of its centroid that is connected
+    (4-neighbours, through unknown cells) to the unknown cells within two cells of the centroid: the
+    size of the unexplored pocket behind the frontier, as far as the radius reaches (a closet reads a
+    few m^2, an open wing the half disc, ~14 m^2 at 3 m). Walls and free cells already mapped bound
+    it; an unmapped wall does not, so it is an upper bound of the pocket's real size."""
+    g = ctx.grid
+    cen = np.array([c.centroid for c in ctx.candidates], float).reshape(-1, 2)
+    gx, gy = g.world_to_grid(cen[:, 0], cen[:, 1])
+    cells = np.column_stack([np.floor(gx), np.floor(gy)]).astype(np.int64)
+    rc = max(1, round(radius_m / g.resolution))
+    return _pocket_cells(np.ascontiguousarray(g.data), cells, rc) * g.resolution**2
+
+
+@nb.njit(cache=True, nogil=True)
+def _pocket_cells(data: np.ndarray, cells: np.ndarray, rc: int) -> np.ndarray:
+    """Unknown (-1) cells within ``rc`` cells of each of ``cells`` [n, 2] (ix, iy) reached by a 4-connected
+    flood fill through unknown cells from the unknown cells within two cells of it (a count per row)."""
+    h, w = data.shape
+    side = 2 * rc + 1
+    out = np.zeros(cells.shape[0])
+    seen = np.zeros((side, side), dtype=np.uint8)
+    qx = np.empty(side * side, dtype=np.int64)
+    qy = np.empty(side * side, dtype=np.int64)
+    for k in range(cells.shape[0]):
+        cx, cy = cells[k, 0], cells[k, 1]
+        seen[:] = 0
+        n = 0
+        for dy in range(-2, 3):
+            for dx in range(-2, 3):
+                x, y = cx + dx, cy + dy
+                if 0 <= x < w and 0 <= y < h and data[y, x] == -1:
+                    seen[dy + rc, dx + rc] = 1
+                    qx[n], qy[n] = x, y
+                    n += 1
+        i = 0
+        while i < n:
+            x, y = qx[i], qy[i]
+            i += 1
+            for j in range(4):
+                nx = x + (1 if j == 0 else -1 if j == 1 else 0)
+                ny = y + (1 if j == 2 else -1 if j == 3 else 0)
+                ex, ey = nx - cx, ny - cy
+                if ex * ex + ey * ey > rc * rc or not (0 <= nx < w and 0 <= ny < h):
+                    continue
+                if seen[ey + rc, ex + rc] or data[ny, nx] != -1:
+                    continue
+                seen[ey + rc, ex + rc] = 1
+                qx[n], qy[n] = nx, ny
+                n += 1
+        out[k] = n
+    return out
+
+
 def selector_features(
     ctx: DecisionContext, goals: Sequence[np.ndarray] = (), visit_radius_m: float = 1.0
 ) -> np.ndarray:
     """``[n_candidates, len(SELECTOR_FEATURES)]``: :func:`candidate_features` (without ExplORB's
     score) and ``continuation``: 1 for a candidate whose goal lies within ``visit_radius_m`` of the
     goal the robot is driving to (``ctx.last_goal``, set when a decision replaces a goal under way:
-    a fixed-rate re-decision), else 0; ``tour_rest`` (:func:`tour_rest`)."""
+    a fixed-rate re-decision), else 0; ``tour_rest`` (:func:`tour_rest`); ``pocket`` (:func:`pocket`)."""
     base = candidate_features(ctx, goals, None, visit_radius_m)
-    extra = np.zeros((len(base), 2))
+    extra = np.zeros((len(base), 3))
     if len(base):
         g = np.array([c.goal for c in ctx.candidates], float).reshape(-1, 2)
         if ctx.last_goal is not None:
             lg = np.asarray(ctx.last_goal, float)
             extra[:, 0] = np.hypot(g[:, 0] - lg[0], g[:, 1] - lg[1]) <= visit_radius_m
         extra[:, 1] = tour_rest(g, base[:, FEATURES.index("path_distance")])
+        extra[:, 2] = pocket(ctx)
     return np.hstack([base, extra])
 
 

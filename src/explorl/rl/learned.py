@@ -45,6 +45,7 @@ WEIGHT_STEPS = {
     "gain_rate": 2.0,
     "continuation": 2.0,
     "tour_rest": 1.0,
+    "pocket": 1.0,
 }
 """a step of one standard deviation per weight for the search [m of path per unit of the feature]"""
 START_WEIGHTS = {"nearest": {}, "explore_lite": {"size": 1.0 / 3.0}}

@@ -29,7 +29,14 @@ import numpy as np
 
 from explorl.core.errors import ConfigError
 from explorl.core.fileio import atomic_write_text
-from explorl.rl.learned import START_WEIGHTS, WEIGHT_STEPS, WEIGHTS, LinearModel
+from explorl.rl.learned import (
+    START_WEIGHTS,
+    WEIGHT_STEPS,
+    WEIGHTS,
+    LinearModel,
+    load_model,
+    packaged_model_path,
+)
 from explorl.sim.episode import EpisodeConfig
 
 TRAIN_WORLDS = ("bookstore", "house", "maze", "office")
@@ -52,7 +59,8 @@ class SearchConfig:
     uniformly in this range, each on its own (``GEN:SEED@WxH``); (1, 1): the default sizes"""
     candidates: str = "components"
     start: str = "auto"
-    """'nearest', 'explore_lite' or 'auto' (the better of the two on the first generation's worlds)"""
+    """'nearest', 'explore_lite', 'auto' (the better of the two on the first generation's worlds) or
+    'learned' (the packaged model's weights: a search that goes on from it, e.g. with a new feature)"""
     sigma0: float = 0.25
     """initial step size, in units of :data:`explorl.rl.learned.WEIGHT_STEPS`"""
     decide_every_s: float | None = 3.0
@@ -69,9 +77,9 @@ class SearchConfig:
 
         if self.generations < 1 or self.popsize < 2 or self.worlds_per_generation < 1:
             raise ConfigError("SearchConfig: generations and worlds_per_generation >= 1, popsize >= 2")
-        if self.start not in ("auto", *START_WEIGHTS):
+        if self.start not in ("auto", "learned", *START_WEIGHTS):
             known = ", ".join(START_WEIGHTS)
-            raise ConfigError(f"SearchConfig.start: {self.start!r}; choose from auto, {known}")
+            raise ConfigError(f"SearchConfig.start: {self.start!r}; choose from auto, learned, {known}")
         if self.candidates not in CANDIDATE_SETS:
             known = ", ".join(CANDIDATE_SETS)
             raise ConfigError(f"SearchConfig.candidates: {self.candidates!r} is not one of {known}")
@@ -108,6 +116,8 @@ class SearchResult:
     model: LinearModel
     start: str
     start_times: dict[str, float] = field(default_factory=dict)
+    start_weights: dict[str, float] = field(default_factory=dict)
+    """the weights of the rule it started from"""
     generations: list[Generation] = field(default_factory=list)
     seconds: float = 0.0
     episodes: int = 0
@@ -159,6 +169,16 @@ def draw_worlds(cfg: SearchConfig, rng: np.random.Generator) -> list[tuple[str, 
     return out
 
 
+def start_weights(start: str) -> dict[str, dict[str, float]]:
+    """The rules a search may start from, by name: both hand-written rules for ``auto``, the
+    packaged model's weights for ``learned``, else the one named."""
+    if start == "auto":
+        return dict(START_WEIGHTS)
+    if start == "learned":
+        return {"learned": dict(load_model(packaged_model_path()).weights)}
+    return {start: START_WEIGHTS[start]}
+
+
 def episodes_total(cfg: SearchConfig) -> int:
     """Episodes a whole search runs (for a progress bar)."""
     starts = len(START_WEIGHTS) if cfg.start == "auto" else 1
@@ -197,13 +217,14 @@ def search(
         return np.array([r[0] for r in res], float).reshape(len(weight_sets), len(worlds))
 
     worlds = draw_worlds(cfg, rng)
-    names = list(START_WEIGHTS) if cfg.start == "auto" else [cfg.start]
-    first = episodes([START_WEIGHTS[n] for n in names], worlds)
-    result.start_times = {n: float(t) for n, t in zip(names, first.mean(axis=1), strict=True)}
+    starts = start_weights(cfg.start)
+    first = episodes(list(starts.values()), worlds)
+    result.start_times = {n: float(t) for n, t in zip(starts, first.mean(axis=1), strict=True)}
     start = min(result.start_times, key=result.start_times.__getitem__)
     result.start = start
+    result.start_weights = dict(starts[start])
     es = cma.CMAEvolutionStrategy(
-        _x(START_WEIGHTS[start]),
+        _x(starts[start]),
         cfg.sigma0,
         {"popsize": cfg.popsize, "seed": cfg.seed + 1, "verbose": -9, "CMA_diagonal": False},
     )
@@ -213,7 +234,7 @@ def search(
         if g > 0:
             worlds = draw_worlds(cfg, rng)
         xs = es.ask()
-        sets = [_weights(np.asarray(x)) for x in xs] + [_weights(es.mean), START_WEIGHTS[start]]
+        sets = [_weights(np.asarray(x)) for x in xs] + [_weights(es.mean), starts[start]]
         t = episodes(sets, worlds)
         times = t.mean(axis=1)
         pop = times[: len(xs)]
@@ -247,6 +268,7 @@ def _model(cfg: SearchConfig, result: SearchResult, weights: dict[str, float]) -
         "trained_by": "explorl train-online --method search",
         "config": _plain(asdict(cfg)),
         "start": result.start,
+        "start_weights": result.start_weights,
         "start_times_s": result.start_times,
         "generations": len(result.generations),
         "episodes": result.episodes,
@@ -260,6 +282,7 @@ def _log(result: SearchResult) -> dict[str, Any]:
     return {
         "config": _plain(asdict(result.config)),
         "start": result.start,
+        "start_weights": result.start_weights,
         "start_times_s": result.start_times,
         "episodes": result.episodes,
         "decisions": result.decisions,

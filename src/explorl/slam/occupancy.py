@@ -83,8 +83,10 @@ class OccupancyGrid:
         if self._changes and self._changes[0][0] > since_version + 1:
             return None
         r0, r1 = self.height, 0
-        for version, y0, y1 in self._changes:
-            if version > since_version and y1 > y0:
+        for version, y0, y1 in reversed(self._changes):  # versions only grow: the newest first
+            if version <= since_version:
+                break
+            if y1 > y0:
                 r0, r1 = min(r0, y0), max(r1, y1)
         return (r0, r1) if r1 > r0 else (0, 0)
 
