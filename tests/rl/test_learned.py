@@ -217,3 +217,62 @@ def test_tour_rest_matches_a_plain_greedy_tour_with_ties_to_the_lower_index() ->
         g = np.round(rng.uniform(-4, 4, (n, 2)))  # whole metres: many equal legs
         d = np.round(rng.uniform(0, 8, n))
         np.testing.assert_allclose(tour_rest(g, d), plain(g, d), rtol=0, atol=1e-9)
+
+
+def _pocket_ctx(data: np.ndarray, centroids: list[tuple[float, float]]) -> DecisionContext:
+    grid = GridMap(data, 0.1)
+    cands = [_cand(x, y, 5, [(0.5, 0.5), (x, y)]) for x, y in centroids]
+    return DecisionContext(0.0, Pose2(0.5, 0.5, 0.0), cands, grid)
+
+
+def test_pocket_is_the_unknown_behind_a_frontier_connected_through_unknown_cells() -> None:
+    from explorl.rl.features import SELECTOR_FEATURES, pocket, selector_features
+
+    free, occ, unk = CellState.FREE, CellState.OCCUPIED, CellState.UNKNOWN
+    data = np.full((100, 100), free, dtype=np.int8)
+    data[:, 50:] = unk  # an open unknown half-plane from x = 5 m on
+    data[70:80, 20:30] = occ  # a closet: walls around 1 m x 1 m of unknown, open at its bottom
+    data[71:80, 21:29] = unk
+    data[70, 23:27] = unk  # its mouth (y = 7.0 m), where its frontier is
+    data[10:20, 10:20] = occ  # a mapped block with unknown inside, walled on every side
+    data[11:19, 11:19] = unk
+    ctx = _pocket_ctx(data, [(4.95, 5.0), (2.5, 6.95), (1.0, 0.5), (2.1, 1.5)])
+    p = pocket(ctx)
+    half_disc = np.pi * 3.0**2 / 2
+    assert p[0] == pytest.approx(half_disc, rel=0.05)  # the open wing: the half disc of 3 m
+    assert p[1] == pytest.approx(0.1**2 * (9 * 8 + 4), abs=1e-9)  # the closet and its mouth, no more
+    assert p[2] == 0.0  # no unknown cell within two cells of the centroid
+    assert p[3] == 0.0  # the walled unknown block starts three cells away: not a seed, not reached
+    f = selector_features(ctx)
+    np.testing.assert_allclose(f[:, SELECTOR_FEATURES.index("pocket")], p)
+
+
+def test_a_pocket_behind_a_wall_is_not_counted_across_it() -> None:
+    from explorl.rl.features import pocket
+
+    free, occ, unk = CellState.FREE, CellState.OCCUPIED, CellState.UNKNOWN
+    data = np.full((80, 80), unk, dtype=np.int8)
+    data[:, :30] = free
+    data[:, 40] = occ  # a mapped wall 1 m beyond the frontier at x = 3 m: the unknown beyond it is cut
+    near = pocket(_pocket_ctx(data, [(3.05, 4.0)]))[0]
+    data[:, 40] = unk
+    open_ = pocket(_pocket_ctx(data, [(3.05, 4.0)]))[0]
+    band = 0.1**2 * np.count_nonzero(
+        (np.hypot(*np.mgrid[0:80, 0:80][::-1] - np.array([30, 40])[:, None, None]) <= 30)
+        & (np.arange(80)[None, :] >= 30) & (np.arange(80)[None, :] < 40)
+    )  # fmt: skip
+    assert near == pytest.approx(band, abs=1e-9)
+    assert open_ > 2 * near
+
+
+def test_a_search_can_go_on_from_the_packaged_model() -> None:
+    from explorl.core.errors import ConfigError
+    from explorl.rl.search import SearchConfig, episodes_total, start_weights
+
+    packaged = load_model(packaged_model_path()).weights
+    assert start_weights("learned") == {"learned": packaged}
+    assert set(start_weights("auto")) == set(START_WEIGHTS)
+    cfg = SearchConfig(start="learned", generations=1, popsize=2, worlds_per_generation=3)
+    assert episodes_total(cfg) == 3 * (1 + 1 * 4)
+    with pytest.raises(ConfigError, match="learned"):
+        SearchConfig(start="best")
