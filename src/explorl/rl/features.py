@@ -163,7 +163,7 @@ def pocket(ctx: DecisionContext, radius_m: float = POCKET_RADIUS_M) -> np.ndarra
     gx, gy = g.world_to_grid(cen[:, 0], cen[:, 1])
     cells = np.column_stack([np.floor(gx), np.floor(gy)]).astype(np.int64)
     rc = max(1, round(radius_m / g.resolution))
-    return _pocket_cells(np.ascontiguousarray(g.data), cells, rc) * g.resolution**2
+    return _pocket_cells(g.data, cells, rc) * g.resolution**2  # any layout: a window is not copied
 
 
 @nb.njit(cache=True, nogil=True)
