@@ -312,6 +312,7 @@ def test_train_online_search_writes_a_model_that_explores(tmp_path):
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
     assert "decisions/s" in r.output and "policy search from" in r.output
+    assert "search gen 1/1  model vs start" in r.output  # not a terminal: a line per generation
     for name in ("model.json", "model.json.sha256", "search.json", "search.png"):
         assert (out / name).stat().st_size > 50, name
     ep = tmp_path / "ep"

@@ -263,7 +263,13 @@ def _train_search(cfg: Any, folder: Path) -> None:
 
         def on_generation(g: Generation) -> None:
             gain = 100.0 * (g.start_s - g.mean_model_s) / g.start_s
-            bar.update(task, status=f"gen {g.index + 1}/{cfg.generations}  model vs start {gain:+.1f} %")
+            status = f"gen {g.index + 1}/{cfg.generations}  model vs start {gain:+.1f} %"
+            bar.update(task, status=status)
+            if not console.is_terminal:  # a log file (nohup, CI): one line per generation instead
+                console.print(
+                    f"search {status}: model {g.mean_model_s:.0f} s, start {g.start_s:.0f} s, "
+                    f"population {g.population_mean_s:.0f} s ({g.seconds:.0f} s wall)"
+                )
             rows.append(
                 [g.index + 1, f"{g.population_mean_s:.0f}", f"{g.best_s:.0f}", f"{g.mean_model_s:.0f}",
                  f"{g.start_s:.0f}", f"{gain:+.1f} %"]
