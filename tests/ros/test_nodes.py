@@ -223,6 +223,41 @@ def test_bad_input_is_logged_and_the_node_stays_alive(ros_master: Ros) -> None:
     assert json.loads(summary.read_text())["bad_messages"] == 1
 
 
+SIGNAL_DURING_XMLRPC = """
+import os, signal, sys, time
+from explorl.ros.env import add_ros_path, init_node
+add_ros_path()
+import rospy, rospy.core
+init_node("explorl_signal_test", [])
+rospy.get_param("/use_sim_time")  # the master's proxy is cached (rospy.logerr takes it the same way)
+proxies = list(rospy.core._xmlrpc_cache.values())
+for proxy in proxies:
+    proxy._lock.acquire()  # the main thread inside an XML-RPC call, as in rospy.logerr
+os.kill(os.getpid(), signal.SIGINT)
+time.sleep(0.5)
+print("handler returned", flush=True)
+for proxy in proxies:
+    proxy._lock.release()
+deadline = time.monotonic() + 10
+while not rospy.is_shutdown() and time.monotonic() < deadline:
+    time.sleep(0.05)
+print("shut down" if rospy.is_shutdown() else "still up", flush=True)
+"""
+
+
+def test_a_signal_during_an_xmlrpc_call_shuts_the_node_down(ros_master: Ros) -> None:
+    """rospy's own SIGINT handler unregisters from the master inside the handler; landing while the
+    main thread held the master proxy's lock (every rospy.logerr takes it), it waited for itself and
+    the node never exited (a CI run: 15 s, killed). :func:`explorl.ros.env.init_node` shuts down from
+    a thread, so the handler returns and the node still ends."""
+    p = subprocess.run(
+        [sys.executable, "-c", SIGNAL_DURING_XMLRPC],
+        env=ros_master.env, capture_output=True, text=True, timeout=30, start_new_session=True,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.split("\n")[:2] == ["handler returned", "shut down"], (p.stdout, p.stderr[-2000:])
+
+
 def test_launch_files_parse_and_name_both_nodes(ros_master: Ros) -> None:
     for launch, nodes in (
         ("explore_sim.launch", ["/explorl_sim", "/explorl_explore"]),

@@ -70,3 +70,28 @@ def require_master() -> None:
         raise ExplorlError(
             f"ROS_MASTER_URI={uri}: no ROS master answers ({exc}); start roscore first"
         ) from None
+
+
+def init_node(name: str, argv: list[str]) -> None:
+    """``rospy.init_node`` with SIGINT/SIGTERM shutting the node down from a thread of its own.
+
+    rospy's own handler runs its shutdown (which unregisters from the master over XML-RPC) inside the
+    signal handler, that is in the main thread between two bytecodes. When the signal lands while the
+    main thread is itself inside an XML-RPC call (every ``rospy.logerr`` asks the master for a cached
+    parameter), the handler waits for the proxy's lock the main thread holds: the node never exits.
+    Here the handler only starts a thread that runs the same shutdown; the main thread carries on,
+    releases the lock, and sees ``rospy.is_shutdown()`` at its next check."""
+    import signal
+    import threading
+
+    import rospy
+
+    rospy.init_node(name, argv=argv, disable_signals=True)
+
+    def on_signal(sig: int, _frame: object) -> None:
+        threading.Thread(
+            target=rospy.signal_shutdown, args=(f"signal-{sig}",), name="explorl-shutdown"
+        ).start()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from explorl.ros.env import require_master, require_ros
+from explorl.ros.env import init_node, require_master, require_ros
 
 
 def _marker_array(specs: list[Any], frame: str, stamp: Any) -> Any:
@@ -69,7 +69,7 @@ def run_explore_node(argv: list[str]) -> int:
     from explorl.ros.explorer import ExploreParams, Explorer, ScanObstacles
 
     require_master()
-    rospy.init_node("explorl_explore", argv=argv)
+    init_node("explorl_explore", argv)
     defaults = ExploreParams()
     raw = {f.name: rospy.get_param("~" + f.name, getattr(defaults, f.name)) for f in fields(ExploreParams)}
     try:

@@ -12,7 +12,7 @@ import threading
 import time
 from typing import Any
 
-from explorl.ros.env import require_master, require_ros
+from explorl.ros.env import init_node, require_master, require_ros
 from explorl.ros.pose_graph import TOPIC as GRAPH_TOPIC
 
 SIM_DEFAULTS: dict[str, Any] = {
@@ -115,7 +115,7 @@ def run_sim_node(argv: list[str]) -> int:
     from explorl.sim.sim_robot import SimRobot
 
     require_master()
-    rospy.init_node("explorl_sim", argv=argv, disable_signals=False)
+    init_node("explorl_sim", argv)
     p = _params(SIM_DEFAULTS)
     cfg = EpisodeConfig(world=p["world"], seed=p["seed"], perfect_slam=p["perfect_slam"])
     try:
