@@ -150,6 +150,13 @@ def train_online_command(
     start: Annotated[
         str, typer.Option(help="search: auto | nearest | explore_lite | learned (from the packaged model)")
     ] = "auto",
+    unknown_counts: Annotated[
+        str,
+        typer.Option(
+            help="search: gain and novelty count every unknown cell of the disc (disc) or only the cells "
+            "connected to the frontier (connected), stored in the model"
+        ),
+    ] = "disc",
     perfect_slam: Annotated[
         bool, typer.Option("--perfect-slam/--slam", help="search: train with perfect localisation")
     ] = True,
@@ -206,6 +213,7 @@ def train_online_command(
                 world_seeds=(lo, hi),
                 size_range=(s_lo, s_hi),
                 candidates=candidates,
+                unknown_counts=unknown_counts,
                 start=start,
                 perfect_slam=perfect_slam,
                 decide_every_s=None if decide_every == 0 else decide_every,

@@ -16,6 +16,7 @@ import numpy as np
 
 from explorl.core.types import wrap_angle
 from explorl.decision.base import Candidate, DecisionContext
+from explorl.decision.candidates import FrontierConfig
 
 FEATURES = (
     "path_distance",
@@ -206,14 +207,51 @@ def _pocket_cells(data: np.ndarray, cells: np.ndarray, rc: int) -> np.ndarray:
     return out
 
 
+UNKNOWN_COUNTS = ("disc", "connected")
+"""how the learned selector counts ``gain`` and ``novelty``: every unknown cell of the disc (the
+candidate's own fields, ExplORB's count) or only the unknown cells connected to the frontier
+(:func:`connected_counts`)"""
+GAIN_RADIUS_M = FrontierConfig.gain_radius_m
+NOVELTY_RADIUS_M = FrontierConfig.novelty_radius_m
+"""the discs of ``gain`` and ``novelty`` (the candidates' defaults: 1 m and 0.5 m)"""
+
+
+def connected_counts(ctx: DecisionContext, feats: np.ndarray) -> None:
+    """Recount ``gain``, ``novelty`` and ``gain_rate`` of a :data:`FEATURES` matrix in place with
+    :func:`pocket`'s flood fill: ``gain`` the unknown area within 1 m connected to the frontier,
+    ``novelty`` the same within 0.5 m as a fraction of that disc, ``gain_rate`` gain per metre of path.
+
+    A disc counts every unknown cell, also those behind a wall or beyond a closed door; on a SLAM map
+    a wall drawn twice a few centimetres apart leaves unknown slivers inside it, and the disc counts
+    read gain where there is none. With SLAM on, weights found on the disc counts lost their value
+    (``novelty`` 3.6 % -> -0.4 %, ``gain_rate`` 5.1 % -> 0.2 %, docs/learned.md); connected counts
+    are bounded by the walls the map holds, as ``pocket`` is, which kept its value."""
+    if not len(feats):
+        return
+    gain = pocket(ctx, GAIN_RADIUS_M)
+    disc = math.pi * NOVELTY_RADIUS_M**2
+    feats[:, FEATURES.index("gain")] = gain
+    feats[:, FEATURES.index("novelty")] = np.minimum(pocket(ctx, NOVELTY_RADIUS_M) / disc, 1.0)
+    feats[:, FEATURES.index("gain_rate")] = gain / (feats[:, FEATURES.index("path_distance")] + 1.0)
+
+
 def selector_features(
-    ctx: DecisionContext, goals: Sequence[np.ndarray] = (), visit_radius_m: float = 1.0
+    ctx: DecisionContext,
+    goals: Sequence[np.ndarray] = (),
+    visit_radius_m: float = 1.0,
+    unknown_counts: str = "disc",
 ) -> np.ndarray:
     """``[n_candidates, len(SELECTOR_FEATURES)]``: :func:`candidate_features` (without ExplORB's
-    score) and ``continuation``: 1 for a candidate whose goal lies within ``visit_radius_m`` of the
-    goal the robot is driving to (``ctx.last_goal``, set when a decision replaces a goal under way:
-    a fixed-rate re-decision), else 0; ``tour_rest`` (:func:`tour_rest`); ``pocket`` (:func:`pocket`)."""
+    score; ``gain``, ``novelty`` and ``gain_rate`` recounted by :func:`connected_counts` when
+    ``unknown_counts`` is ``'connected'``) and ``continuation``: 1 for a candidate whose goal lies
+    within ``visit_radius_m`` of the goal the robot is driving to (``ctx.last_goal``, set when a
+    decision replaces a goal under way: a fixed-rate re-decision), else 0; ``tour_rest``
+    (:func:`tour_rest`); ``pocket`` (:func:`pocket`)."""
     base = candidate_features(ctx, goals, None, visit_radius_m)
+    if unknown_counts == "connected":
+        connected_counts(ctx, base)
+    elif unknown_counts != "disc":
+        raise ValueError(f"unknown_counts: {unknown_counts!r} is not one of {', '.join(UNKNOWN_COUNTS)}")
     extra = np.zeros((len(base), 3))
     if len(base):
         g = np.array([c.goal for c in ctx.candidates], float).reshape(-1, 2)

@@ -27,7 +27,7 @@ import numpy as np
 from explorl.core.errors import ExplorlError
 from explorl.core.fileio import read_verified, write_with_checksum
 from explorl.decision.base import Candidate, Choice, DecisionContext
-from explorl.rl.features import SELECTOR_FEATURES, selector_features
+from explorl.rl.features import SELECTOR_FEATURES, UNKNOWN_COUNTS, selector_features
 
 WEIGHTS = tuple(f for f in SELECTOR_FEATURES if f not in ("path_distance", "explore_lite_cost", "dopt"))
 """the features a model weighs (path distance has the fixed weight -1, the unit of the score;
@@ -65,6 +65,10 @@ class LinearModel:
     blocking goals); an episode uses it unless its own ``decide_every_s`` is given"""
     meta: dict[str, Any] = field(default_factory=dict)
     """how it was made: data, command, budget, seed, figures (the model card's facts)"""
+    unknown_counts: str = "disc"
+    """how ``gain``, ``novelty`` and ``gain_rate`` count unknown cells (:data:`UNKNOWN_COUNTS`): the
+    whole disc, or only the cells connected to the frontier (``connected``); a file without the field
+    is ``disc``"""
 
     def __post_init__(self) -> None:
         from explorl.core.errors import ConfigError
@@ -78,6 +82,9 @@ class LinearModel:
         d = self.decide_every_s
         if d is not None and not (np.isfinite(d) and d > 0):
             raise ConfigError(f"decide_every_s: must be a positive number of seconds or null, got {d!r}")
+        if self.unknown_counts not in UNKNOWN_COUNTS:
+            known = ", ".join(UNKNOWN_COUNTS)
+            raise ConfigError(f"unknown_counts: {self.unknown_counts!r} is not one of {known}")
 
     @property
     def vector(self) -> np.ndarray:
@@ -100,6 +107,7 @@ class LinearModel:
             "score": "-path_distance + sum(weights[f] * f)",
             "weights": {w: round(self.weights.get(w, 0.0), 6) for w in WEIGHTS},
             "candidates": self.candidates,
+            "unknown_counts": self.unknown_counts,
             "visit_radius_m": self.visit_radius_m,
             "decide_every_s": self.decide_every_s,
             "meta": self.meta,
@@ -131,6 +139,7 @@ def load_model(path: str | Path) -> LinearModel:
             visit_radius_m=float(d.get("visit_radius_m", 1.0)),
             decide_every_s=_period(path, d.get("decide_every_s")),
             meta=dict(d.get("meta") or {}),
+            unknown_counts=str(d.get("unknown_counts", "disc")),
         )
     except ExplorlError as exc:
         raise ExplorlError(f"{path}: {exc}") from None
@@ -164,7 +173,7 @@ class LearnedSelector:
     def select(self, ctx: DecisionContext) -> Choice:
         if not ctx.candidates:
             return Choice(None)
-        feats = selector_features(ctx, self.goals, self.model.visit_radius_m)
+        feats = selector_features(ctx, self.goals, self.model.visit_radius_m, self.model.unknown_counts)
         s = self.model.scores(feats)
         best = int(np.argmax(s))
         if not feats[best, SELECTOR_FEATURES.index("continuation")]:

@@ -29,6 +29,7 @@ import numpy as np
 
 from explorl.core.errors import ConfigError
 from explorl.core.fileio import atomic_write_text
+from explorl.rl.features import UNKNOWN_COUNTS
 from explorl.rl.learned import (
     START_WEIGHTS,
     WEIGHT_STEPS,
@@ -58,6 +59,8 @@ class SearchConfig:
     """a generated world's width and height are its generator's default times a factor drawn
     uniformly in this range, each on its own (``GEN:SEED@WxH``); (1, 1): the default sizes"""
     candidates: str = "components"
+    unknown_counts: str = "disc"
+    """how the model counts gain and novelty (:data:`explorl.rl.features.UNKNOWN_COUNTS`)"""
     start: str = "auto"
     """'nearest', 'explore_lite', 'auto' (the better of the two on the first generation's worlds) or
     'learned' (the packaged model's weights: a search that goes on from it, e.g. with a new feature)"""
@@ -83,6 +86,9 @@ class SearchConfig:
         if self.candidates not in CANDIDATE_SETS:
             known = ", ".join(CANDIDATE_SETS)
             raise ConfigError(f"SearchConfig.candidates: {self.candidates!r} is not one of {known}")
+        if self.unknown_counts not in UNKNOWN_COUNTS:
+            known = ", ".join(UNKNOWN_COUNTS)
+            raise ConfigError(f"SearchConfig.unknown_counts: {self.unknown_counts!r} is not one of {known}")
         d = self.decide_every_s
         if d is not None and not (np.isfinite(d) and d > 0):
             raise ConfigError(f"SearchConfig.decide_every_s: a positive period [s] or None, got {d!r}")
@@ -128,14 +134,14 @@ class SearchResult:
         return self.decisions / self.seconds if self.seconds > 0 else 0.0
 
 
-def episode_job(job: tuple[EpisodeConfig, dict[str, float], str]) -> tuple[float, bool, float, int]:
+def episode_job(job: tuple[EpisodeConfig, dict[str, float], str, str]) -> tuple[float, bool, float, int]:
     """One episode of a weight vector (top-level, for the process pool): exploration time, completed,
     coverage_free, decisions."""
     from explorl.rl.learned import LearnedSelector
     from explorl.sim.episode import run_episode
 
-    cfg, weights, candidates = job
-    sel = LearnedSelector(LinearModel(weights, candidates))
+    cfg, weights, candidates, counts = job
+    sel = LearnedSelector(LinearModel(weights, candidates, unknown_counts=counts))
     m = run_episode(cfg, selector=sel).metrics
     return m.exploration_time, m.completed, m.coverage_free, m.decisions
 
@@ -207,10 +213,14 @@ def search(
         decide_every_s=cfg.decide_every_s,
     )
     t0 = time.perf_counter()
-    result = SearchResult(cfg, LinearModel({}, cfg.candidates), cfg.start)
+    result = SearchResult(cfg, LinearModel({}, cfg.candidates, unknown_counts=cfg.unknown_counts), cfg.start)
 
     def episodes(weight_sets: list[dict[str, float]], worlds: list[tuple[str, int]]) -> np.ndarray:
-        jobs = [(replace(base, world=w, seed=s), ws, cfg.candidates) for ws in weight_sets for w, s in worlds]
+        jobs = [
+            (replace(base, world=w, seed=s), ws, cfg.candidates, cfg.unknown_counts)
+            for ws in weight_sets
+            for w, s in worlds
+        ]
         res = map_pinned(episode_job, jobs, cfg.jobs, on_episode)
         result.episodes += len(res)
         result.decisions += sum(int(r[3]) for r in res)
@@ -275,7 +285,13 @@ def _model(cfg: SearchConfig, result: SearchResult, weights: dict[str, float]) -
         "decisions": result.decisions,
         "seconds": round(result.seconds, 1),
     }
-    return LinearModel(weights, cfg.candidates, decide_every_s=cfg.decide_every_s, meta=meta)
+    return LinearModel(
+        weights,
+        cfg.candidates,
+        decide_every_s=cfg.decide_every_s,
+        meta=meta,
+        unknown_counts=cfg.unknown_counts,
+    )
 
 
 def _log(result: SearchResult) -> dict[str, Any]:
