@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -276,3 +277,60 @@ def test_a_search_can_go_on_from_the_packaged_model() -> None:
     assert episodes_total(cfg) == 3 * (1 + 1 * 4)
     with pytest.raises(ConfigError, match="learned"):
         SearchConfig(start="best")
+
+
+def test_connected_counts_leave_out_the_unknown_behind_a_wall_the_disc_counts() -> None:
+    """A SLAM map draws a wall twice a few cells apart and leaves unknown cells between the two: the
+    disc of ``gain`` counts them, the connected counts stop at the first wall (and equal ``pocket``'s
+    flood fill at 1 m and 0.5 m)."""
+    from explorl.frontiers.detect import information_gain, novelty
+    from explorl.rl.features import SELECTOR_FEATURES, pocket, selector_features
+
+    free, occ, unk = CellState.FREE, CellState.OCCUPIED, CellState.UNKNOWN
+    data = np.full((80, 80), free, dtype=np.int8)
+    data[:, 30:34] = unk  # the frontier's own unknown band, x = 3.0-3.4 m
+    data[:, 34] = occ
+    data[:, 35:37] = unk  # a sliver inside a double wall
+    data[:, 37] = occ
+    grid = GridMap(data, 0.1)
+    at = np.array([[3.05, 4.05]])
+    c = Candidate(
+        at[0], np.array([2.9, 4.05]), float(information_gain(grid, at, 1.0)[0]),
+        float(novelty(grid, at, 0.5)[0]), 5, np.array([[0.5, 4.05], [2.9, 4.05]]), 2.4,
+    )  # fmt: skip
+    ctx = DecisionContext(0.0, Pose2(0.5, 4.05, 0.0), [c], grid)
+    col = {n: SELECTOR_FEATURES.index(n) for n in ("gain", "novelty", "gain_rate", "path_distance")}
+    disc = selector_features(ctx)[0]
+    conn = selector_features(ctx, unknown_counts="connected")[0]
+    assert disc[col["gain"]] == c.gain and disc[col["novelty"]] == c.novelty
+    ys, xs = np.mgrid[0:80, 0:80]
+    within = np.hypot(xs + 0.5 - 30.5, ys + 0.5 - 40.5) <= 10.0
+    band = 0.01 * np.count_nonzero(within & (xs >= 30) & (xs < 34))
+    assert conn[col["gain"]] == pytest.approx(band, abs=1e-9) == pytest.approx(pocket(ctx, 1.0)[0])
+    assert disc[col["gain"]] > conn[col["gain"]] + 0.2  # the sliver: ~0.3 m^2 the disc reads as gain
+    assert conn[col["novelty"]] == pytest.approx(min(pocket(ctx, 0.5)[0] / (np.pi * 0.25), 1.0))
+    assert conn[col["gain_rate"]] == pytest.approx(band / (2.4 + 1.0))
+    others = [
+        i for i in range(len(SELECTOR_FEATURES)) if i not in (col["gain"], col["novelty"], col["gain_rate"])
+    ]
+    np.testing.assert_array_equal(conn[others], disc[others])
+    with pytest.raises(ValueError, match="unknown_counts"):
+        selector_features(ctx, unknown_counts="ring")
+    for counts, f in (("disc", disc), ("connected", conn)):  # the selector scores what its model says
+        scores = LearnedSelector(LinearModel({"gain": 10.0}, unknown_counts=counts)).select(ctx).scores
+        assert scores == pytest.approx([10.0 * f[col["gain"]] - 2.4])
+
+
+def test_unknown_counts_is_a_model_field_kept_by_the_file(tmp_path: Path) -> None:
+    from explorl.core.errors import ConfigError
+    from explorl.rl.search import SearchConfig
+
+    m = LinearModel({"gain": 1.0}, unknown_counts="connected")
+    m.save(tmp_path / "m.json")
+    assert load_model(tmp_path / "m.json").unknown_counts == "connected"
+    assert load_model(packaged_model_path()).unknown_counts == "disc"  # a file without the field
+    assert LearnedSelector(m).model.unknown_counts == "connected"
+    with pytest.raises(ConfigError, match="unknown_counts: 'ring'"):
+        LinearModel({}, unknown_counts="ring")
+    with pytest.raises(ConfigError, match=r"SearchConfig\.unknown_counts"):
+        SearchConfig(unknown_counts="ring")
