@@ -221,11 +221,11 @@ def connected_counts(ctx: DecisionContext, feats: np.ndarray) -> None:
     :func:`pocket`'s flood fill: ``gain`` the unknown area within 1 m connected to the frontier,
     ``novelty`` the same within 0.5 m as a fraction of that disc, ``gain_rate`` gain per metre of path.
 
-    A disc counts every unknown cell, also those behind a wall or beyond a closed door; on a SLAM map
-    a wall drawn twice a few centimetres apart leaves unknown slivers inside it, and the disc counts
-    read gain where there is none. With SLAM on, weights found on the disc counts lost their value
-    (``novelty`` 3.6 % -> -0.4 %, ``gain_rate`` 5.1 % -> 0.2 %, docs/learned.md); connected counts
-    are bounded by the walls the map holds, as ``pocket`` is, which kept its value."""
+    A disc counts every unknown cell, also those behind a mapped wall. On the SLAM map twice as many
+    candidates have >= 0.1 m^2 of such cells in their 1 m disc as on the true map (15.7 against 7.6 %,
+    docs/learned.md), and weights found on the disc counts lost their value with SLAM on (``novelty``
+    3.6 % -> -0.4 %, ``gain_rate`` 5.1 % -> 0.2 %); connected counts stop at the walls the map holds,
+    as ``pocket`` does, which kept its value."""
     if not len(feats):
         return
     gain = pocket(ctx, GAIN_RADIUS_M)
