@@ -334,3 +334,11 @@ def test_unknown_counts_is_a_model_field_kept_by_the_file(tmp_path: Path) -> Non
         LinearModel({}, unknown_counts="ring")
     with pytest.raises(ConfigError, match=r"SearchConfig\.unknown_counts"):
         SearchConfig(unknown_counts="ring")
+    from explorl.rl.search import start_weights
+
+    start = f"learned:{tmp_path / 'm.json'}"
+    (name, weights), *_ = start_weights(start).items()
+    assert name == start and weights["gain"] == 1.0 and sum(map(abs, weights.values())) == 1.0
+    SearchConfig(start=start, unknown_counts="connected")
+    with pytest.raises(ExplorlError, match=r"nowhere\.json"):
+        SearchConfig(start=f"learned:{tmp_path / 'nowhere.json'}")

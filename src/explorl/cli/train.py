@@ -148,7 +148,10 @@ def train_online_command(
         str, typer.Option(help="search: candidate set, mean_shift | components | union")
     ] = "components",
     start: Annotated[
-        str, typer.Option(help="search: auto | nearest | explore_lite | learned (from the packaged model)")
+        str,
+        typer.Option(
+            help="search: auto | nearest | explore_lite | learned (the packaged model) | learned:MODEL.json"
+        ),
     ] = "auto",
     unknown_counts: Annotated[
         str,

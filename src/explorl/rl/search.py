@@ -62,8 +62,9 @@ class SearchConfig:
     unknown_counts: str = "disc"
     """how the model counts gain and novelty (:data:`explorl.rl.features.UNKNOWN_COUNTS`)"""
     start: str = "auto"
-    """'nearest', 'explore_lite', 'auto' (the better of the two on the first generation's worlds) or
-    'learned' (the packaged model's weights: a search that goes on from it, e.g. with a new feature)"""
+    """'nearest', 'explore_lite', 'auto' (the better of the two on the first generation's worlds),
+    'learned' (the packaged model's weights: a search that goes on from it, e.g. with a new feature) or
+    'learned:MODEL.json' (another model's weights; its own ``unknown_counts`` is not carried over)"""
     sigma0: float = 0.25
     """initial step size, in units of :data:`explorl.rl.learned.WEIGHT_STEPS`"""
     decide_every_s: float | None = 3.0
@@ -80,9 +81,13 @@ class SearchConfig:
 
         if self.generations < 1 or self.popsize < 2 or self.worlds_per_generation < 1:
             raise ConfigError("SearchConfig: generations and worlds_per_generation >= 1, popsize >= 2")
-        if self.start not in ("auto", "learned", *START_WEIGHTS):
+        if self.start.startswith("learned:"):
+            load_model(self.start.removeprefix("learned:"))  # a one-line error naming the file
+        elif self.start not in ("auto", "learned", *START_WEIGHTS):
             known = ", ".join(START_WEIGHTS)
-            raise ConfigError(f"SearchConfig.start: {self.start!r}; choose from auto, learned, {known}")
+            raise ConfigError(
+                f"SearchConfig.start: {self.start!r}; choose from auto, learned, learned:MODEL.json, {known}"
+            )
         if self.candidates not in CANDIDATE_SETS:
             known = ", ".join(CANDIDATE_SETS)
             raise ConfigError(f"SearchConfig.candidates: {self.candidates!r} is not one of {known}")
@@ -182,6 +187,8 @@ def start_weights(start: str) -> dict[str, dict[str, float]]:
         return dict(START_WEIGHTS)
     if start == "learned":
         return {"learned": dict(load_model(packaged_model_path()).weights)}
+    if start.startswith("learned:"):
+        return {start: dict(load_model(start.removeprefix("learned:")).weights)}
     return {start: START_WEIGHTS[start]}
 
 
