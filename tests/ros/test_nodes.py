@@ -236,6 +236,10 @@ for proxy in proxies:
 os.kill(os.getpid(), signal.SIGINT)
 time.sleep(0.5)
 print("handler returned", flush=True)
+if sys.argv[1:] == ["again"]:  # the shutdown cannot finish (the lock is never released): a second signal
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(10)
+    print("still running", flush=True)
 for proxy in proxies:
     proxy._lock.release()
 deadline = time.monotonic() + 10
@@ -256,6 +260,18 @@ def test_a_signal_during_an_xmlrpc_call_shuts_the_node_down(ros_master: Ros) -> 
     )  # fmt: skip
     assert p.returncode == 0, p.stderr[-2000:]
     assert p.stdout.split("\n")[:2] == ["handler returned", "shut down"], (p.stdout, p.stderr[-2000:])
+
+
+def test_a_second_signal_ends_a_node_whose_shutdown_hangs(ros_master: Ros) -> None:
+    """The shutdown thread waits on a lock nobody releases (a master that no longer answers): a second
+    SIGINT ends the process at once with 128 + 2, as a second Ctrl-C should."""
+    p = subprocess.run(
+        [sys.executable, "-c", SIGNAL_DURING_XMLRPC, "again"],
+        env=ros_master.env, capture_output=True, text=True, timeout=30, start_new_session=True,
+    )  # fmt: skip
+    assert p.returncode == 130, (p.returncode, p.stdout, p.stderr[-2000:])
+    assert p.stdout.split("\n")[:2] == ["handler returned", ""], p.stdout
+    assert "signal 2 during the shutdown; exiting now" in p.stderr
 
 
 def test_launch_files_parse_and_name_both_nodes(ros_master: Ros) -> None:

@@ -80,18 +80,26 @@ def init_node(name: str, argv: list[str]) -> None:
     main thread is itself inside an XML-RPC call (every ``rospy.logerr`` asks the master for a cached
     parameter), the handler waits for the proxy's lock the main thread holds: the node never exits.
     Here the handler only starts a thread that runs the same shutdown; the main thread carries on,
-    releases the lock, and sees ``rospy.is_shutdown()`` at its next check."""
+    releases the lock, and sees ``rospy.is_shutdown()`` at its next check. A second signal while that
+    shutdown is still under way (a master that no longer answers) ends the process at once, with exit
+    code 128 + the signal's number."""
     import signal
     import threading
 
     import rospy
 
     rospy.init_node(name, argv=argv, disable_signals=True)
+    shutdown: list[threading.Thread] = []
 
     def on_signal(sig: int, _frame: object) -> None:
-        threading.Thread(
-            target=rospy.signal_shutdown, args=(f"signal-{sig}",), name="explorl-shutdown"
-        ).start()
+        if shutdown and shutdown[0].is_alive():
+            sys.stderr.write(f"{name}: signal {sig} during the shutdown; exiting now\n")
+            sys.stderr.flush()
+            os._exit(128 + sig)
+        if not shutdown:
+            t = threading.Thread(target=rospy.signal_shutdown, args=(f"signal-{sig}",), name="shutdown")
+            shutdown.append(t)
+            t.start()
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
