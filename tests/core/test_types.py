@@ -22,6 +22,13 @@ def test_pose_compose_inverse_round_trip(x1, y1, a1, x2, y2, a2):
     assert wrap_angle(back.yaw - b.yaw) == pytest.approx(0.0, abs=1e-9)
 
 
+@given(coords, coords, angles, coords, coords, angles)
+def test_between_is_inverse_then_compose_to_the_bit(x1, y1, a1, x2, y2, a2):
+    # between is written out for speed; episodes stay bit-identical only if it rounds as the two steps do
+    a, b = Pose2(x1, y1, a1), Pose2(x2, y2, a2)
+    assert a.between(b) == a.inverse().compose(b)
+
+
 @given(angles)
 def test_wrap_angle_range(a):
     w = wrap_angle(a)

@@ -54,8 +54,19 @@ class Pose2:
         return Pose2(-c * self.x - s * self.y, s * self.x - c * self.y, wrap_angle(-self.yaw))
 
     def between(self, other: Pose2) -> Pose2:
-        """The relative pose of ``other`` in this pose's frame (self^-1 * other)."""
-        return self.inverse().compose(other)
+        """The relative pose of ``other`` in this pose's frame (self^-1 * other).
+
+        ``self.inverse().compose(other)`` written out, the same operations in the same order (so the
+        same bits), without the intermediate pose: it runs several times every simulation step."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        ix, iy = -c * self.x - s * self.y, s * self.x - c * self.y
+        iyaw = (-self.yaw + math.pi) % (2.0 * math.pi) - math.pi
+        c, s = math.cos(iyaw), math.sin(iyaw)
+        return Pose2(
+            ix + c * other.x - s * other.y,
+            iy + s * other.x + c * other.y,
+            (iyaw + other.yaw + math.pi) % (2.0 * math.pi) - math.pi,
+        )
 
     def distance_to(self, other: Pose2) -> float:
         return math.hypot(other.x - self.x, other.y - self.y)

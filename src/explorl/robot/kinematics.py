@@ -76,9 +76,11 @@ class DiffDriveRobot:
     def step(self, v_cmd: float, w_cmd: float, dt: float) -> RobotState:
         v, w = self.limit_command(v_cmd, w_cmd, dt)
         new_pose = integrate_unicycle(self.state.pose, v, w, dt)
-        # check the end pose and the midpoint (a step is <= 0.02 m at the default limits)
-        mid = integrate_unicycle(self.state.pose, v, w, dt / 2)
-        if v != 0.0 and not (self.is_free(new_pose) and self.is_free(mid)):
+        # check the end pose and the midpoint (a step is <= 0.02 m at the default limits); the midpoint
+        # only when the end pose is free
+        if v != 0.0 and not (
+            self.is_free(new_pose) and self.is_free(integrate_unicycle(self.state.pose, v, w, dt / 2))
+        ):
             # blocked: turning in place is still allowed, translation stops
             self.state.collided = True
             turned = integrate_unicycle(self.state.pose, 0.0, w, dt)

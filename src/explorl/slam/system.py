@@ -74,6 +74,8 @@ class Slam:
         """the pose graph's edges, recorded at each keyframe and computed on request"""
         # keyframes
         self._kf_est = Growing((3,))
+        self._kf_last: Pose2 | None = None
+        """the newest keyframe's estimate as a pose (``_kf_est``'s last row; set where that row changes)"""
         self._kf_t: list[float] = []
         self._kf_odom: list[Pose2] = []
         self._kf_ids: list[np.ndarray] = []
@@ -263,7 +265,8 @@ class Slam:
         ):
             # between tracked frames: odometry prediction only
             last = self.n_keyframes - 1
-            self.pose = Pose2.from_array(self._kf_est.view[last]).compose(self._kf_odom[last].between(odom))
+            assert self._kf_last is not None
+            self.pose = self._kf_last.compose(self._kf_odom[last].between(odom))
             self._maybe_scan(t, feed, False)
             return False
         self._last_track_t = t
@@ -279,7 +282,8 @@ class Slam:
             return False
 
         last = self.n_keyframes - 1
-        self.pose = Pose2.from_array(self._kf_est.view[last]).compose(self._kf_odom[last].between(odom))
+        assert self._kf_last is not None
+        self.pose = self._kf_last.compose(self._kf_odom[last].between(odom))
         ids = obs.ids
         self._grow(int(ids.max()) + 1 if len(ids) else 0)
         matched = int(np.count_nonzero(self._mapped[ids]))
@@ -313,7 +317,8 @@ class Slam:
     def _motion_since_kf(self, pose: Pose2) -> bool:
         if self.n_keyframes == 0:
             return True
-        ref = Pose2.from_array(self._kf_est.view[-1])
+        ref = self._kf_last
+        assert ref is not None
         c = self.config
         return (
             ref.distance_to(pose) >= c.keyframe_distance_m
@@ -402,7 +407,7 @@ class Slam:
         self._path_since_kf = 0.0
         self._turn_since_kf = 0.0
         self._force_kf = False
-        self.pose = Pose2.from_array(self._kf_est.view[k])
+        self.pose = self._kf_last = Pose2.from_array(self._kf_est.view[k])
 
         t_cov = time.perf_counter()
         self._add_covisibility_edges(k, ids)
@@ -424,6 +429,7 @@ class Slam:
         prev = self._kf_est.view.copy()
         poses, points = self.backend.estimate()
         self._kf_est.replace(poses)
+        self._kf_last = Pose2.from_array(poses[-1])
         self._lm_xy[np.nonzero(self._mapped)[0]] = points
         self._refreshed_at = k = self.n_keyframes
         old = k - c.loop_min_age
@@ -436,7 +442,7 @@ class Slam:
                 )
                 self.rebuild_map()
         assert self._last_odom is not None
-        self.pose = Pose2.from_array(poses[-1]).compose(self._kf_odom[-1].between(self._last_odom))
+        self.pose = self._kf_last.compose(self._kf_odom[-1].between(self._last_odom))
 
     def _refined(self, guess: Pose2, odom: Pose2, obs: LandmarkObservation, known: np.ndarray) -> Pose2:
         """Motion-only refinement of the odometry prediction, accepted only if it fits and is plausible.
