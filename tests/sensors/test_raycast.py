@@ -95,6 +95,30 @@ def test_scan_noise_only_on_hits(box_grid):
     assert (scan.ranges <= 1.6).all()
 
 
+@pytest.mark.parametrize("sensor_cls", [Lidar, DepthCamera])
+def test_noisy_scans_are_numpys_element_wise_model_bit_for_bit(small_world, sensor_cls):
+    # the scan's noise is applied in one compiled loop; episodes stay bit-identical only if it gives
+    # numpy's element-wise result: r = exact, hit = r < max, where(hit, clip(r + s * n, 0, max), r).
+    # A noise of 1 m makes the clip at 0 and at the range limit happen.
+    grid, solid = small_world.truth, small_world.truth.solid_mask()
+    for noise in (0.01, 1.0):
+        cfg = (LidarConfig if sensor_cls is Lidar else DepthCameraConfig)(range_noise_m=noise)
+        sensor = sensor_cls(grid, solid, cfg)
+        clipped = 0
+        for k, pose in enumerate(_free_poses(small_world, 20, 7)):
+            scan = sensor.scan(pose, make_rng(k, "noise"))
+            r = sensor.ranges_exact(pose)
+            hit = r < sensor.max_range_m
+            noisy = r + noise * make_rng(k, "noise").standard_normal(len(r))
+            want = np.where(hit, np.clip(noisy, 0.0, sensor.max_range_m), r)
+            np.testing.assert_array_equal(scan.hit, hit)
+            assert scan.ranges.tobytes() == want.tobytes()
+            clipped += int(np.count_nonzero(hit & ((noisy < 0.0) | (noisy > sensor.max_range_m))))
+        assert noise < 1.0 or clipped > 0
+    noiseless = sensor.scan(pose)
+    assert noiseless.ranges.tobytes() == sensor.ranges_exact(pose).tobytes()
+
+
 def test_landmark_camera_matches_bruteforce(small_world):
     cfg = LandmarkCameraConfig()
     cam = LandmarkCamera(small_world.truth, small_world.solid, small_world.landmarks.xy, cfg)

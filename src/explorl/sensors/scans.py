@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from explorl.core.config import DepthCameraConfig, LidarConfig
 from explorl.core.types import Pose2
@@ -58,11 +59,14 @@ class RangeSensor:
         return self._buf * self.grid.resolution
 
     def scan(self, pose: Pose2, rng: np.random.Generator | None = None) -> Scan:
-        ranges = self.ranges_exact(pose)
-        hit = ranges < self.max_range_m
-        if rng is not None and self.noise_m > 0:
-            noisy = ranges + self.noise_m * rng.standard_normal(len(ranges))
-            ranges = np.where(hit, np.clip(noisy, 0.0, self.max_range_m), ranges)
+        gx, gy, heading = self._grid_pose(pose)
+        cast_fan(self.solid, gx, gy, heading, self.angles, self._max_t, self._buf)
+        n = len(self.angles)
+        noisy = rng is not None and self.noise_m > 0
+        normals = rng.standard_normal(n) if rng is not None and noisy else _NO_NOISE
+        ranges, hit = np.empty(n, dtype=np.float64), np.empty(n, dtype=np.bool_)
+        res = self.grid.resolution
+        _scan_ranges(self._buf, res, self.max_range_m, self.noise_m, normals, noisy, ranges, hit)
         return Scan(pose, self.angles, ranges, hit, self.max_range_m)
 
     def ranges_batch(self, poses: np.ndarray) -> np.ndarray:
@@ -72,6 +76,35 @@ class RangeSensor:
         out = np.empty((len(poses), len(self.angles)), dtype=np.float64)
         cast_fans(self.solid, gposes, self.angles, self._max_t, out)
         return out * self.grid.resolution
+
+
+_NO_NOISE = np.zeros(0, dtype=np.float64)
+
+
+@njit(cache=True, nogil=True)
+def _scan_ranges(
+    cells: np.ndarray,
+    resolution: float,
+    max_range: float,
+    noise_m: float,
+    normals: np.ndarray,
+    noisy: bool,
+    ranges: np.ndarray,
+    hit: np.ndarray,
+) -> None:
+    """Ranges [m] and hit flags of one fan from its cell-unit ranges: a hit is a beam that ended short
+    of ``max_range``; with ``noisy``, a hit's range gets ``noise_m`` x its standard normal draw, clipped
+    to [0, max_range] (a miss keeps ``max_range``). The same operations as numpy's element-wise
+    ``r = cells * res; hit = r < max; where(hit, clip(r + noise * n, 0, max), r)``, so the same bits, in
+    one call instead of six array operations."""
+    for i in range(cells.shape[0]):
+        r = cells[i] * resolution
+        h = r < max_range
+        hit[i] = h
+        if noisy and h:
+            v = r + noise_m * normals[i]
+            r = min(max(v, 0.0), max_range)
+        ranges[i] = r
 
 
 class DepthCamera(RangeSensor):
