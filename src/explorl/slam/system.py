@@ -489,7 +489,8 @@ class Slam:
             self._scan_hits = Growing((len(scan.angles),), dtype=np.bool_)
         assert self._scan_ranges is not None and self._scan_hits is not None
         k = self.n_keyframes - 1
-        rel = Pose2.from_array(self._kf_est.view[k]).between(self.pose)
+        assert self._kf_last is not None
+        rel = self._kf_last.between(self.pose)
         self._scan_kf.append(k)
         self._scan_rel.append(rel.as_array())
         self._scan_ranges.append(scan.ranges)
