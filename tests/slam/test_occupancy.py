@@ -170,9 +170,10 @@ def test_a_slam_rebuilt_in_parts_holds_the_map_of_every_scan_at_its_estimate(
     slam = res.slam
     slam.refresh()
     slam.rebuild_map()
-    assert slam._angles is not None and slam._scan_ranges is not None and slam._scan_hits is not None
+    scans = slam.scans
+    assert scans.angles is not None and scans.ranges is not None and scans.hits is not None
     fresh = OccupancyGrid(_bounds(slam.occupancy), slam.occupancy.config)
-    fresh.integrate(slam.scan_poses(), slam._angles, slam._scan_ranges.view, slam._scan_hits.view)
+    fresh.integrate(slam.scan_poses(), scans.angles, scans.ranges.view, scans.hits.view)
     np.testing.assert_array_equal(slam.occupancy.logodds, fresh.logodds)
     assert slam.occupancy.known_box == fresh.known_box
 

@@ -19,15 +19,16 @@ import numpy as np
 
 from explorl.core.config import LandmarkCameraConfig, OdometryNoiseConfig, SlamConfig
 from explorl.core.errors import ConfigError
-from explorl.core.types import Pose2, compose_poses, wrap_angle
+from explorl.core.types import Pose2, wrap_angle
 from explorl.robot.odometry import motion_covariance
 from explorl.sensors.camera import LandmarkObservation
 from explorl.slam.covisibility import CovisibilityGraph, Edge, EdgeRecorder
+from explorl.slam.keyframe_scans import KeyframeScans
 from explorl.slam.occupancy import OccupancyGrid
 from explorl.slam.state import Growing, SensorFeed, SlamEvent, TrackingState
 
 __all__ = ["SensorFeed", "Slam", "SlamEvent", "TrackingState"]
-from explorl.slam.tracking import plausible_correction, refine_pose, whitened_rms
+from explorl.slam.tracking import gated_refinement
 from explorl.world.gridmap import GridMap
 
 
@@ -99,15 +100,8 @@ class Slam:
         self._weak_since = math.inf
         self.matched = 0
         """mapped landmarks detected at the last step"""
-        # stored scans for map rebuilds: keyframe index, pose relative to it, ranges, hits
-        self._angles: np.ndarray | None = None
-        self._scan_kf: list[int] = []
-        self._scan_rel = Growing((3,))
-        self._scan_at = Growing((3,))
-        """the pose each stored scan is in the map at, and the cells it visits there (for rebuilds)"""
-        self._scan_box = Growing((4,), dtype=np.int64)
-        self._scan_ranges: Growing | None = None
-        self._scan_hits: Growing | None = None
+        self.scans = KeyframeScans()
+        """the depth scans the map is rebuilt from"""
         # timing
         self.step_seconds = 0.0
         self.step_split = {"camera": 0.0, "isam2": 0.0, "read-backs": 0.0, "rebuilds": 0.0}
@@ -451,24 +445,16 @@ class Slam:
         is implausible under the odometry covariance since the last keyframe (chi-square gate, 3 dof,
         99.9 %); a rejected refinement leaves the prediction, which the factor graph then corrects.
         """
-        c = self.config
-        cam = self.camera
-        lms = self._lm_xy[obs.ids[known]]
-        args = (
-            obs.ranges[known],
-            obs.bearings[known],
-            cam.bearing_noise_rad,
-            cam.range_noise_m,
-            cam.range_noise_per_m,
-        )
-        refined = refine_pose(guess.as_array(), lms, *args, huber_k=c.robust_k)
-        if whitened_rms(refined, lms, *args) > c.refine_max_rms:
-            self.refinements_rejected += 1
-            return guess
+        c, cam = self.config, self.camera
         rel = self._kf_odom[-1].between(odom)
         cov = motion_covariance(rel, self._path_since_kf, self._turn_since_kf, self.odometry_noise)
         cov += np.diag(np.square(c.refine_gate_slack))
-        if not plausible_correction(refined - guess.as_array(), cov):
+        sigmas = (cam.bearing_noise_rad, cam.range_noise_m, cam.range_noise_per_m)
+        lms, ranges, bearings = self._lm_xy[obs.ids[known]], obs.ranges[known], obs.bearings[known]
+        refined = gated_refinement(
+            guess.as_array(), lms, ranges, bearings, sigmas, c.robust_k, c.refine_max_rms, cov
+        )
+        if refined is None:
             self.refinements_rejected += 1
             return guess
         return Pose2.from_array(refined)
@@ -482,44 +468,23 @@ class Slam:
         if not keyframe and t - self._last_scan_t < self.config.occupancy.interval_s - 1e-9:
             return
         t0 = time.perf_counter()
-        scan = feed.depth_scan()
-        if self._angles is None:
-            self._angles = np.ascontiguousarray(scan.angles, dtype=np.float64)
-            self._scan_ranges = Growing((len(scan.angles),))
-            self._scan_hits = Growing((len(scan.angles),), dtype=np.bool_)
-        assert self._scan_ranges is not None and self._scan_hits is not None
-        k = self.n_keyframes - 1
         assert self._kf_last is not None
-        rel = self._kf_last.between(self.pose)
-        self._scan_kf.append(k)
-        self._scan_rel.append(rel.as_array())
-        self._scan_ranges.append(scan.ranges)
-        self._scan_hits.append(scan.hit)
-        at = self.pose.as_array()
-        self._scan_at.append(at)
-        self._scan_box.append(self.occupancy.integrate(at[None, :], self._angles, scan.ranges, scan.hit)[0])
+        rel = self._kf_last.between(self.pose).as_array()
+        self.scans.add(self.occupancy, self.n_keyframes - 1, rel, self.pose.as_array(), feed.depth_scan())
         self._last_scan_t = t
         self.mapping_seconds += time.perf_counter() - t0
 
     def scan_poses(self) -> np.ndarray:
         """[S, 3] current estimates of the poses of all stored scans (map frame)."""
-        kf = np.asarray(self._scan_kf, dtype=np.int64)
-        return compose_poses(self._kf_est.view[kf], self._scan_rel.view)
+        return self.scans.poses(self._kf_est.view)
 
     def rebuild_map(self, whole: bool = False) -> float:
         """The map of every stored scan at its keyframe's current estimate; returns the time [s]. Only
         the part the scans that moved meet is re-integrated (:meth:`OccupancyGrid.rebuild`, the same
         map), unless ``whole``."""
-        if self._scan_ranges is None or self._scan_hits is None or self._angles is None:
-            return 0.0
         t0 = time.perf_counter()
-        poses, ranges, hits = self.scan_poses(), self._scan_ranges.view, self._scan_hits.view
-        if whole:
-            self.occupancy.reset()
-            self._scan_box.replace(self.occupancy.integrate(poses, self._angles, ranges, hits))
-            self._scan_at.replace(poses)
-        else:
-            self.occupancy.rebuild(poses, self._angles, ranges, hits, self._scan_at.view, self._scan_box.view)
+        if not self.scans.rebuild(self.occupancy, self._kf_est.view, whole):
+            return 0.0
         dt = time.perf_counter() - t0
         self.rebuild_seconds.append(dt)
         self._rebuild_total_s += dt
@@ -527,7 +492,7 @@ class Slam:
 
     @property
     def n_scans(self) -> int:
-        return len(self._scan_kf)
+        return len(self.scans)
 
     @property
     def optimisation_seconds(self) -> list[float]:

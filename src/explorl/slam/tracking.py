@@ -117,3 +117,25 @@ def plausible_correction(d: np.ndarray, cov: np.ndarray) -> bool:
     d = np.array(d, dtype=np.float64)
     d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
     return float(d @ np.linalg.solve(cov, d)) <= CHI2_3DOF_999
+
+
+def gated_refinement(
+    guess: np.ndarray,
+    landmarks: np.ndarray,
+    ranges: np.ndarray,
+    bearings: np.ndarray,
+    sigmas: tuple[float, float, float],
+    huber_k: float,
+    max_rms: float,
+    gate_cov: np.ndarray,
+) -> np.ndarray | None:
+    """:func:`refine_pose` of ``guess``, or None when rejected: when the whitened residuals stay above
+    ``max_rms`` (a wrong local minimum) or the correction is implausible under ``gate_cov``
+    (:func:`plausible_correction`). ``sigmas``: bearing [rad], range [m] and range per metre noise."""
+    args = (ranges, bearings, *sigmas)
+    refined = refine_pose(guess, landmarks, *args, huber_k=huber_k)
+    if whitened_rms(refined, landmarks, *args) > max_rms:
+        return None
+    if not plausible_correction(refined - guess, gate_cov):
+        return None
+    return refined
