@@ -193,11 +193,15 @@ def explore(
 
             if decisions:
                 with_rows = run_many(
-                    configs, jobs=jobs or None, on_done=lambda r: done(r[0]), fn=run_one_with_records
+                    configs,
+                    jobs=jobs or None,
+                    on_done=lambda r: done(r[0]),
+                    fn=run_one_with_records,
+                    warmup=True,
                 )
                 results = [r[0] for r in with_rows]
             else:
-                results = run_many(configs, jobs=jobs or None, on_done=done)
+                results = run_many(configs, jobs=jobs or None, on_done=done, warmup=True)
         for m, (w, _, cs, cy, _) in zip(results, runs, strict=True):
             m["world_spec"], m["world"] = m["world"], w
             m["selector"] = run_label(m["selector"], cs, cy)

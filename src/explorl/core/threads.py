@@ -56,14 +56,19 @@ def map_pinned(
     jobs: int | None = None,
     on_done: Callable[[Any], None] | None = None,
     fresh_workers: bool = False,
+    warmup: tuple[Callable[..., Any], tuple[Any, ...]] | None = None,
 ) -> list[Any]:
     """``fn`` (a top-level function) on every item in a process pool of ``jobs`` (default: one per
     core), one BLAS / numba thread per worker; results in the order of ``items``, ``on_done`` called
     on each as it finishes. ``jobs`` <= 1 runs in this process, unless ``fresh_workers``: a new
-    process per item (what a peak-memory figure needs)."""
+    process per item (what a peak-memory figure needs). ``warmup`` = (top-level function, its
+    arguments) runs once in every worker (in this process when ``jobs`` <= 1) before its first item,
+    so one-off costs (loading compiled kernels) stay out of what the items time."""
     jobs = jobs or os.cpu_count() or 1
     out: list[Any] = [None] * len(items)
     if jobs <= 1 and not fresh_workers:
+        if warmup is not None and len(items):
+            warmup[0](*warmup[1])
         for i, c in enumerate(items):
             out[i] = fn(c)
             if on_done:
@@ -75,7 +80,14 @@ def map_pinned(
     with single_threaded_workers():
         per_child = 1 if fresh_workers else None
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, max_tasks_per_child=per_child) as pool:
+        init, init_args = warmup if warmup is not None else (None, ())
+        with ProcessPoolExecutor(
+            max_workers=jobs,
+            mp_context=ctx,
+            max_tasks_per_child=per_child,
+            initializer=init,
+            initargs=init_args,
+        ) as pool:
             try:
                 futs = {pool.submit(fn, c): i for i, c in enumerate(items)}
                 for f in as_completed(futs):
