@@ -98,3 +98,23 @@ def test_the_report_warns_on_small_sets_and_shows_censored_completion(tmp_path: 
     eps = _episodes({"a": list(rng.uniform(500, 520, 12)), "b": list(rng.uniform(505, 525, 12))})
     md, _, _ = write_report(big, eps, tmp_path / "b")
     assert "Warning" not in md.read_text()
+
+
+def test_the_summary_shows_the_mean_time_turning_in_place_or_a_dash_for_older_runs() -> None:
+    from explorl.experiments.stats import HEADER, summarise
+
+    def run(sel: str, k: int, turning: float | None) -> dict:
+        m = {
+            "world": "w", "selector": sel, "seed": k, "exploration_time": 500.0, "completed": True,
+            "coverage_free": 0.99, "path_length": 80.0, "t95": 400.0, "wall_time": 2.0,
+        }  # fmt: skip
+        if turning is not None:
+            m["turning_in_place_s"] = turning
+        return m
+
+    rows = {s.selector: s for s in summarise([run("a", 0, 40.0), run("a", 1, 60.0), run("b", 0, None)])}
+    assert rows["a"].turning_mean_s == pytest.approx(50.0)
+    assert rows["b"].turning_mean_s is None
+    col = HEADER.index("turning [s]")
+    assert rows["a"].row()[col] == "50" and rows["b"].row()[col] == "-"
+    assert len(rows["a"].row()) == len(HEADER)

@@ -52,6 +52,8 @@ def test_small_world_is_explored_and_the_episode_stops_by_itself(small_run) -> N
     curve = np.array(m.coverage_curve["coverage"])
     assert curve[-1] == pytest.approx(m.coverage_free, abs=1e-4)
     assert np.all(np.diff(curve) > -0.01)  # known space does not shrink (rebuilds may wobble a little)
+    # it turned on the spot (the look-around before the map starts alone is ~10 s) but mostly drove
+    assert 5.0 < m.turning_in_place_s < 0.6 * m.exploration_time
 
 
 def test_the_robot_really_visited_the_second_room(small_run) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -78,3 +79,20 @@ def test_a_mark_the_map_holds_free_is_taken_for_stale() -> None:
     kx, ky = grid.world_to_cell(*kept.T)
     assert len(kept) and np.all(grid.data[ky, kx] != CellState.FREE)
     assert len(plant.obstacles()) == len(plant.lidar_xy) + len(kept)
+
+
+def test_turns_in_place_are_counted_and_turns_while_driving_are_not() -> None:
+    world = halls_and_corridor()
+    plant = Plant(EpisodeConfig(world=world.name, selector="nearest", seed=0, perfect_slam=True), world)
+    for _ in range(10):
+        plant.step(0.0, 0.5)  # turning on the spot (w ramps up from 0: every step turns)
+    assert plant.turn_in_place_steps == 10
+    for _ in range(20):
+        plant.step(0.0, 0.0)  # the turn ramps down, then the robot stands
+    standing = plant.turn_in_place_steps
+    r = plant.config.robot
+    ramp = math.ceil(r.max_angular_speed_rps / (r.max_angular_accel_rps2 * plant.config.sim.dt_s)) - 1
+    assert standing == 10 + ramp and ramp == 7 and plant.state.w == 0.0
+    for _ in range(20):
+        plant.step(0.2, 0.3)  # an arc: translating, not counted
+    assert plant.turn_in_place_steps == standing

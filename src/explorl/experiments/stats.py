@@ -36,6 +36,8 @@ class SelectorSummary:
     path_mean_m: float
     t95_mean_s: float | None
     wall_per_600s: float
+    turning_mean_s: float | None = None
+    """mean time turning in place (``turning_in_place_s``; None when a run lacks it)"""
 
     def row(self) -> tuple[str, ...]:
         return (
@@ -45,6 +47,7 @@ class SelectorSummary:
             f"{self.time_mean_s:.0f} ± {self.time_ci_s:.0f}",
             f"{100 * self.coverage_mean:.1f}",
             f"{self.path_mean_m:.0f}",
+            "-" if self.turning_mean_s is None else f"{self.turning_mean_s:.0f}",
             "-" if self.t95_mean_s is None else f"{self.t95_mean_s:.0f}",
             f"{self.wall_per_600s:.2f}",
         )
@@ -57,6 +60,7 @@ HEADER = [
     "time [s] (95% CI)",
     "coverage_free %",
     "path [m]",
+    "turning [s]",
     "t95 [s]",
     "wall/600 s",
 ]
@@ -71,6 +75,7 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
         tm, tci = mean_ci(m["exploration_time"] for m in ms)
         t95 = [m["t95"] for m in ms if m["t95"] is not None]
         wall = sum(m["wall_time"] for m in ms) / max(sum(m["exploration_time"] for m in ms), 1e-9) * 600
+        turning = [m.get("turning_in_place_s") for m in ms]
         out.append(
             SelectorSummary(
                 world,
@@ -83,6 +88,7 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
                 float(np.mean([m["path_length"] for m in ms])),
                 float(np.mean(t95)) if len(t95) == len(ms) else None,
                 wall,
+                None if any(v is None for v in turning) else float(np.mean(turning)),
             )
         )
     return out

@@ -80,6 +80,10 @@ class EpisodeMetrics:
     """``coverage_free`` of the final map with its frame put where that fit puts it, for a run that
     stopped by itself short of the threshold (else None): a diagnosis, not the rule, which aligns by the
     start pose; near 1 when the map is complete and only its frame is turned"""
+    turning_in_place_s: float | None = None
+    """simulated time the robot turned without translating [s]: the follower's turns toward a path
+    more than 0.6 rad off its heading, the arrival and look-around turns, turns while blocked (None in
+    files written before it was counted)"""
     config: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self, with_config: bool = True) -> dict[str, Any]:

@@ -186,6 +186,7 @@ def summarise(
         ate_fitted=fit.ate_m if fit is not None else None,
         map_rotation_deg=math.degrees(fit.rotation_rad) if fit is not None else None,
         coverage_free_fitted=fitted_free,
+        turning_in_place_s=round(plant.turn_in_place_steps * cfg.sim.dt_s, 6),
         loop_closures=slam.loop_closures,
         tracking_lost=sum(e.kind == "lost" for e in slam.events),
         keyframes=slam.n_keyframes,

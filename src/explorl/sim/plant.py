@@ -45,6 +45,8 @@ class Plant:
         self.slam.start(self.odom.pose, world.spawn)
         self.t = 0.0
         self.k = 0
+        self.turn_in_place_steps = 0
+        """steps in which the robot turned without translating"""
         self.state: RobotState = self.robot.state
         self.lidar_xy = np.zeros((0, 2))
         self.last_scan: Scan | None = None
@@ -124,6 +126,8 @@ class Plant:
         """Drive with (v, w) for one step; True when the lidar was read (every ``lidar_interval_s``)."""
         t0 = time.perf_counter()
         self.state = self.robot.step(v, w, self.config.sim.dt_s)
+        if self.state.v == 0.0 and self.state.w != 0.0:
+            self.turn_in_place_steps += 1
         o = self.odom.update(self.state.pose)
         self.k += 1
         self.t = self.k * self.config.sim.dt_s
