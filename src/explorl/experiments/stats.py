@@ -75,7 +75,7 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
         tm, tci = mean_ci(m["exploration_time"] for m in ms)
         t95 = [m["t95"] for m in ms if m["t95"] is not None]
         wall = sum(m["wall_time"] for m in ms) / max(sum(m["exploration_time"] for m in ms), 1e-9) * 600
-        turning = [m.get("turning_in_place_s") for m in ms]
+        turning = [float(m["turning_in_place_s"]) for m in ms if m.get("turning_in_place_s") is not None]
         out.append(
             SelectorSummary(
                 world,
@@ -88,7 +88,7 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
                 float(np.mean([m["path_length"] for m in ms])),
                 float(np.mean(t95)) if len(t95) == len(ms) else None,
                 wall,
-                None if any(v is None for v in turning) else float(np.mean(turning)),
+                float(np.mean(turning)) if len(turning) == len(ms) else None,
             )
         )
     return out
