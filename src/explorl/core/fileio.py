@@ -72,11 +72,13 @@ def write_with_checksum(path: str | Path, payload: bytes) -> str:
 
 def _models_hint(path: Path) -> str:
     """'; models found: ...' with up to three models of the same kind under ./explorl-runs (the default
-    workspace), so a path copied from the docs points to what ``make demo`` or ``explorl train`` wrote."""
+    workspace), so a path copied from the docs points to what ``make demo`` or ``explorl train`` wrote.
+    A model is a file of the same suffix with its checksum beside it (:func:`write_with_checksum`), so
+    the JSON files of results and summaries are not offered as models."""
     found = sorted(Path("explorl-runs").glob(f"**/*{path.suffix}")) if path.suffix else []
-    found = [f for f in found if f.is_file()][:3]
+    found = [f for f in found if f.is_file() and Path(str(f) + ".sha256").is_file()][:3]
     if not found:
-        return "; train one with `explorl train` or run `make demo`"
+        return "; train one with `explorl train` or `explorl train-online`, or run `make demo`"
     return "; models found: " + ", ".join(str(f) for f in found)
 
 
