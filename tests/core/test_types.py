@@ -51,3 +51,20 @@ def test_named_streams_are_stable_and_independent():
 def test_map_format_error_names_file_and_field(tmp_path):
     err = MapFormatError(tmp_path / "map.yaml", "resolution", "must be > 0")
     assert str(err) == f"{tmp_path / 'map.yaml'}: resolution: must be > 0"
+
+
+def test_pose2_with_its_own_init_is_still_a_frozen_value() -> None:
+    import dataclasses
+    import pickle
+
+    import pytest
+
+    p = Pose2(1.0, 2.0, 0.5)
+    assert p == Pose2(x=1.0, y=2.0, yaw=0.5) and hash(p) == hash(Pose2(1.0, 2.0, 0.5))
+    assert (p.x, p.y, p.yaw) == (1.0, 2.0, 0.5) and repr(p) == "Pose2(x=1.0, y=2.0, yaw=0.5)"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.x = 3.0  # type: ignore[misc]
+    assert pickle.loads(pickle.dumps(p)) == p
+    assert dataclasses.replace(p, yaw=0.0) == Pose2(1.0, 2.0, 0.0)
+    assert dataclasses.asdict(p) == {"x": 1.0, "y": 2.0, "yaw": 0.5}
+    assert not hasattr(p, "__dict__")

@@ -25,13 +25,21 @@ def wrap_angle(angle_rad: float) -> float:
     return (angle_rad + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, init=False)
 class Pose2:
     """A planar pose: position [m] and heading [rad]."""
 
     x: float
     y: float
     yaw: float
+
+    def __init__(self, x: float, y: float, yaw: float) -> None:
+        # the slots set through their descriptors: what the frozen dataclass's generated __init__
+        # does through object.__setattr__, at 0.25 instead of 0.4-0.57 us (poses are made ~15 times a
+        # simulation step); the instance stays frozen
+        _SET_X(self, x)
+        _SET_Y(self, y)
+        _SET_YAW(self, yaw)
 
     def as_array(self) -> np.ndarray:
         return np.array([self.x, self.y, self.yaw], dtype=np.float64)
@@ -70,6 +78,9 @@ class Pose2:
 
     def distance_to(self, other: Pose2) -> float:
         return math.hypot(other.x - self.x, other.y - self.y)
+
+
+_SET_X, _SET_Y, _SET_YAW = (getattr(Pose2, f).__set__ for f in ("x", "y", "yaw"))
 
 
 def compose_poses(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -52,8 +52,11 @@ class Odometry:
         s_rot1 = math.sqrt(c.rot_per_rot**2 * abs(rot1) + c.rot_per_trans**2 * at / 2)
         s_trans = math.sqrt(c.trans_per_trans**2 * at + c.trans_per_rot**2 * (abs(rot1) + abs(rot2)))
         s_rot2 = math.sqrt(c.rot_per_rot**2 * abs(rot2) + c.rot_per_trans**2 * at / 2)
-        n = self.rng.standard_normal(3)
-        return rot1 + s_rot1 * n[0], trans + s_trans * n[1], rot2 + s_rot2 * n[2]
+        # Python floats, not numpy scalars: the same draws and the same IEEE operations (so the same
+        # bits), but the odometry pose, and the SLAM pose composed from it, would otherwise carry
+        # numpy.float64 into every pose operation of the step, each ~3x slower on numpy scalars
+        n0, n1, n2 = self.rng.standard_normal(3).tolist()
+        return rot1 + s_rot1 * n0, trans + s_trans * n1, rot2 + s_rot2 * n2
 
     def update(self, true_pose: Pose2) -> Pose2:
         """Advance with the true motion since the last call; returns the odometry pose."""
