@@ -40,6 +40,12 @@ class PathFollower:
         seg = np.hypot(*np.diff(self.path, axis=0).T) if len(self.path) > 1 else np.zeros(0)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])
         self._index = 0
+        # the path's points and goal as Python floats for the per-step arithmetic (numpy scalars
+        # would make each operation several times slower; the values and results are the same)
+        self._xy: list[list[float]] = self.path.tolist()
+        last = self._xy[-1] if self._xy else [math.nan, math.nan]
+        self._gx: float = last[0]
+        self._gy: float = last[1]
 
     @property
     def goal(self) -> np.ndarray:
@@ -54,21 +60,20 @@ class PathFollower:
         return float(self._s[-1] - self._s[self._index])
 
     def reached(self, pose: Pose2) -> bool:
-        g = self.goal
-        return math.hypot(g[0] - pose.x, g[1] - pose.y) <= self.config.goal_tolerance_m
+        return math.hypot(self._gx - pose.x, self._gy - pose.y) <= self.config.goal_tolerance_m
 
     def command(self, pose: Pose2) -> tuple[float, float]:
         """(v, w) for the current pose estimate."""
         c = self.config
         # advance the progress index to the closest path point within the next 2 m; carrot ahead of it
         self._index, j = _progress_and_carrot(self.path, self._s, self._index, pose.x, pose.y, c.lookahead_m)
-        tx, ty = self.path[j]
+        tx, ty = self._xy[j]
         err = wrap_angle(math.atan2(ty - pose.y, tx - pose.x) - pose.yaw)
         w_max = self.robot.max_angular_speed_rps
         w = max(-w_max, min(w_max, c.heading_gain * err))
         if abs(err) > c.turn_in_place_rad:
             return 0.0, w
-        dist_goal = math.hypot(self.goal[0] - pose.x, self.goal[1] - pose.y)
+        dist_goal = math.hypot(self._gx - pose.x, self._gy - pose.y)
         v = self.robot.max_linear_speed_mps * min(1.0, 0.3 + dist_goal / c.slow_down_m) * math.cos(err)
         return max(0.0, v), w
 
