@@ -186,10 +186,11 @@ def explore(
         runs, configs = run_grid(world_names, sel_names, cand_sets, cycle_list, ks, base_cfg)
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
         with sim_progress("[bold]episodes", counts=True) as progress:
-            task = progress.add_task("", total=len(configs), status="")
+            # each worker first runs a short episode of every selector (experiments.pool.warm_up)
+            task = progress.add_task("", total=len(configs), status="warming up the workers")
 
             def done(m: dict) -> None:
-                progress.advance(task)
+                progress.update(task, advance=1, status="")
 
             if decisions:
                 with_rows = run_many(

@@ -21,10 +21,10 @@ WARMUP_BUDGET_S = 20.0
 
 def warm_up(configs: Sequence[EpisodeConfig]) -> None:
     """A short episode of every (selector, candidate set, cycle, SLAM mode) among ``configs`` (in the
-    first world it runs in), results dropped: a
-    process's first episode otherwise also pays for loading the compiled kernels it is the first to
-    call (0.4-0.7 s on aws_house, a sixth of an episode's wall time or more), and that lands on whichever
-    selector runs first. Episodes are seeded on their own, so nothing they compute changes."""
+    first world it runs in), results dropped. Without it a process's first episode also pays for
+    loading the compiled kernels it is the first to call (0.4-0.7 s on aws_house, a sixth of an
+    episode's wall time or more), and that lands on whichever selector runs first. Episodes are seeded
+    on their own, so nothing they compute changes."""
     for cfg in warmup_configs(configs):
         run_episode(cfg)
 
