@@ -266,7 +266,11 @@ def _metric_rows(m: EpisodeMetrics, threshold: float, gif: bool, folder: Path) -
             ),
         ),
         ("start", f"({m.start[0]:.2f}, {m.start[1]:.2f}, {m.start[2]:.2f}), {m.start_source}"),
-        ("path length", f"{m.path_length:.1f} m"),
+        (
+            "path length",
+            f"{m.path_length:.1f} m"
+            + ("" if m.turning_in_place_s is None else f"; {m.turning_in_place_s:.0f} s turning in place"),
+        ),
         (
             "decisions",
             f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, "
