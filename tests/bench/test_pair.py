@@ -1,0 +1,37 @@
+"""``explorl bench pair``: two versions' episodes at once, the start order swapped each round."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from explorl.bench.pair import geometric_mean_speedup, pair_rounds, source_root, this_root
+from explorl.core.errors import ExplorlError
+
+
+def test_the_other_version_is_a_checkout_or_its_src_folder(tmp_path: Path) -> None:
+    root = this_root()
+    assert source_root(root) == root
+    assert source_root(root.parent) == root  # the checkout: its src
+    with pytest.raises(ExplorlError, match=r"--other .*: no explorl package there"):
+        source_root(tmp_path)
+
+
+def test_rounds_against_this_very_tree_run_the_same_episodes_in_both_processes() -> None:
+    rounds = pair_rounds(this_root(), "aws_house", "nearest", [0, 1], 2, budget_s=20.0)
+    assert [r.other_first for r in rounds] == [False, True]
+    for r in rounds:
+        assert r.this_sim_s == r.other_sim_s == 40.0  # two 20 s episodes each, the same code
+        assert r.this_wall_s > 0 and r.other_wall_s > 0
+        assert r.speedup == pytest.approx(r.other_wall_s / r.this_wall_s)
+    g = geometric_mean_speedup(rounds)
+    assert min(r.speedup for r in rounds) <= g <= max(r.speedup for r in rounds)
+
+
+def test_a_failing_version_is_named_in_one_line(tmp_path: Path) -> None:
+    broken = tmp_path / "src" / "explorl"
+    broken.mkdir(parents=True)
+    (broken / "__init__.py").write_text("raise RuntimeError('broken checkout')\n")
+    with pytest.raises(ExplorlError, match=r"the episodes of .*src failed: RuntimeError: broken checkout"):
+        pair_rounds(tmp_path, "aws_house", "nearest", [0], 1, budget_s=5.0)
