@@ -73,9 +73,8 @@ def source_root(path: str | Path) -> Path:
 
 
 def this_root() -> Path:
-    import explorl
-
-    return Path(explorl.__file__).resolve().parents[1]
+    """The folder holding this installation's ``explorl`` package."""
+    return Path(__file__).resolve().parents[2]
 
 
 def _start(root: Path, args: str) -> subprocess.Popen[str]:
