@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 
+import pytest
+
+from explorl.core.errors import ExplorlError
 from explorl.core.threads import map_pinned
 from explorl.experiments.pool import WARMUP_BUDGET_S, run_many, warmup_configs
 from explorl.sim.episode import EpisodeConfig
@@ -66,3 +69,12 @@ def test_warmed_up_episodes_give_the_same_results() -> None:
             for key in timing:
                 m.pop(key, None)
         assert a == b
+
+
+def test_a_failing_warm_up_episode_leaves_the_error_to_the_episode_itself() -> None:
+    from explorl.experiments.pool import warm_up
+
+    bad = EpisodeConfig(world="aws_house", selector="learned:/nonexistent/model.json", budget_s=40.0)
+    warm_up([bad])  # no error here: the pool would break, and the message with it
+    with pytest.raises(ExplorlError, match=r"nonexistent/model\.json"):
+        run_many([bad], jobs=1, warmup=True)

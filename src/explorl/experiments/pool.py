@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from contextlib import suppress
 from dataclasses import replace
 from typing import Any
 
@@ -26,7 +27,10 @@ def warm_up(configs: Sequence[EpisodeConfig]) -> None:
     episode's wall time or more), and that lands on whichever selector runs first. Episodes are seeded
     on their own, so nothing they compute changes."""
     for cfg in warmup_configs(configs):
-        run_episode(cfg)
+        # an episode that fails fails again when it runs for real, with its own one-line error; here
+        # it would break the whole pool (a worker's initializer that raises)
+        with suppress(Exception):
+            run_episode(cfg)
 
 
 def warmup_configs(configs: Sequence[EpisodeConfig]) -> list[EpisodeConfig]:
