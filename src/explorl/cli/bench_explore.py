@@ -159,8 +159,6 @@ def explore(
             paired_name,
             run_grid,
             run_label,
-            run_many,
-            run_one_with_records,
             short_rows,
             summarise,
         )
@@ -185,24 +183,7 @@ def explore(
         )
         runs, configs = run_grid(world_names, sel_names, cand_sets, cycle_list, ks, base_cfg)
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
-        with sim_progress("[bold]episodes", counts=True) as progress:
-            # each worker first runs a short episode of every selector (experiments.pool.warm_up)
-            task = progress.add_task("", total=len(configs), status="warming up the workers")
-
-            def done(m: dict) -> None:
-                progress.update(task, advance=1, status="")
-
-            if decisions:
-                with_rows = run_many(
-                    configs,
-                    jobs=jobs or None,
-                    on_done=lambda r: done(r[0]),
-                    fn=run_one_with_records,
-                    warmup=True,
-                )
-                results = [r[0] for r in with_rows]
-            else:
-                results = run_many(configs, jobs=jobs or None, on_done=done, warmup=True)
+        results, with_rows = _run_episodes(configs, jobs, decisions)
         for m, (w, _, cs, cy, _) in zip(results, runs, strict=True):
             m["world_spec"], m["world"] = m["world"], w
             m["selector"] = run_label(m["selector"], cs, cy)
@@ -236,6 +217,25 @@ def explore(
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+
+
+def _run_episodes(configs: list, jobs: int, decisions: bool) -> tuple[list[dict], list[tuple]]:
+    """Every episode's metrics (and, with ``decisions``, its decision rows too) under a progress bar;
+    each worker first runs a short episode of every selector (``experiments.pool.warm_up``)."""
+    from explorl.bench.explore import run_many, run_one_with_records
+
+    with sim_progress("[bold]episodes", counts=True) as progress:
+        task = progress.add_task("", total=len(configs), status="warming up the workers")
+
+        def done(m: dict) -> None:
+            progress.update(task, advance=1, status="")
+
+        if decisions:
+            with_rows = run_many(
+                configs, jobs=jobs or None, on_done=lambda r: done(r[0]), fn=run_one_with_records, warmup=True
+            )
+            return [r[0] for r in with_rows], with_rows
+        return run_many(configs, jobs=jobs or None, on_done=done, warmup=True), []
 
 
 def _distance_score(results: list[dict], with_rows: list[tuple]) -> list:
