@@ -50,7 +50,15 @@ def test_bench_profile_and_scale_from_the_command_line(tmp_path: Path) -> None:
     )
     assert r.exit_code == 0, r.output
     assert "dijkstra from the robot" in r.output and "iSAM2 updates" in r.output
-    assert json.loads((tmp_path / "p.json").read_text())["benchmark"] == "profile"
+    blocking = json.loads((tmp_path / "p.json").read_text())
+    assert blocking["benchmark"] == "profile"
+    # the cycle the learned comparisons run in: re-deciding every 3 s decides more often
+    args = ["bench", "profile", "--world", "maze:2", "--budget", "60", "--decide-every", "3"]
+    r = runner.invoke(app, [*args, "--json", str(tmp_path / "p3.json")])
+    assert r.exit_code == 0, r.output
+    assert json.loads((tmp_path / "p3.json").read_text())["decisions"] > blocking["decisions"]
+    r = runner.invoke(app, ["bench", "profile", "--world", "maze:2", "--decide-every", "0"])
+    assert r.exit_code != 0 and "decide_every" in r.output
     args = [
         "bench",
         "scale",

@@ -83,6 +83,13 @@ def profile(
     candidates: Annotated[
         str, typer.Option(help="candidate set: own, mean_shift, components, union")
     ] = "own",
+    decide_every: Annotated[
+        float | None,
+        typer.Option(
+            help="re-decide at this period [s] while driving, when the map grew (default: the "
+            "selector's own: blocking goals, a learned model's training cycle; inf: blocking)"
+        ),
+    ] = None,
     budget: BudgetOpt = None,
     json_out: JsonOpt = None,
 ) -> None:
@@ -104,6 +111,7 @@ def profile(
             perfect_slam=perfect_slam,
             budget_s=budget,
             candidates=parse_candidates(candidates)[0],
+            decide_every_s=decide_every,
         )
         from dataclasses import replace
 
