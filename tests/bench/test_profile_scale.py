@@ -56,7 +56,9 @@ def test_bench_profile_and_scale_from_the_command_line(tmp_path: Path) -> None:
     args = ["bench", "profile", "--world", "maze:2", "--budget", "60", "--decide-every", "3"]
     r = runner.invoke(app, [*args, "--json", str(tmp_path / "p3.json")])
     assert r.exit_code == 0, r.output
-    assert json.loads((tmp_path / "p3.json").read_text())["decisions"] > blocking["decisions"]
+    every3 = json.loads((tmp_path / "p3.json").read_text())
+    assert "nearest [every 3 s]" in r.output and every3["label"] == "nearest [every 3 s]"
+    assert every3["decisions"] > blocking["decisions"] and blocking["label"] == "nearest"
     r = runner.invoke(app, ["bench", "profile", "--world", "maze:2", "--decide-every", "0"])
     assert r.exit_code != 0 and "decide_every" in r.output
     args = [

@@ -98,6 +98,7 @@ def profile(
     read, costmap, Dijkstra, frontiers, clustering, candidate paths, selection), following, evaluation.
     The stages add up to the wall time; one core, threads pinned."""
     with user_errors():
+        from explorl.bench.explore import run_label
         from explorl.bench.profile import PROFILE_HEADER, profile_episode
         from explorl.cli.common import console, parse_candidates
         from explorl.cycle.registry import make_selector
@@ -119,14 +120,15 @@ def profile(
             run_episode(replace(cfg, budget_s=30.0))
         with console.status(f"profiling one episode of {selector} on {world}"):
             p = profile_episode(cfg)
+        label = run_label(p.selector, cfg.candidates, decide_every)
         title = (
-            f"{p.world}, {p.selector}, seed {seed}: {p.simulated_s:.0f} s simulated in {p.wall_s:.2f} s "
+            f"{p.world}, {label}, seed {seed}: {p.simulated_s:.0f} s simulated in {p.wall_s:.2f} s "
             f"({p.real_time_factor:.0f}x real time); {p.decisions} decisions, median "
             f"{p.decision_ms_median:.1f} ms, p95 {p.decision_ms_p95:.1f} ms"
         )
         print_table(title, PROFILE_HEADER, p.table())
         if json_out is not None:
-            write_json(json_out, {"benchmark": "profile", **asdict(p)})
+            write_json(json_out, {"benchmark": "profile", "label": label, **asdict(p)})
 
 
 @app.command("pair")
