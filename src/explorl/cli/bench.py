@@ -12,6 +12,7 @@ from explorl.cli.bench_explore import explore
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
     BudgetOpt,
+    DecideEveryOpt,
     JobsOpt,
     JsonOpt,
     SeedOpt,
@@ -83,13 +84,7 @@ def profile(
     candidates: Annotated[
         str, typer.Option(help="candidate set: own, mean_shift, components, union")
     ] = "own",
-    decide_every: Annotated[
-        float | None,
-        typer.Option(
-            help="re-decide at this period [s] while driving, when the map grew (default: the "
-            "selector's own: blocking goals, a learned model's training cycle; inf: blocking)"
-        ),
-    ] = None,
+    decide_every: DecideEveryOpt = None,
     budget: BudgetOpt = None,
     json_out: JsonOpt = None,
 ) -> None:

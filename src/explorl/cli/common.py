@@ -52,6 +52,14 @@ BudgetOpt = Annotated[
         "reachable free space, at least 600)",
     ),
 ]
+DecideEveryOpt = Annotated[
+    float | None,
+    typer.Option(
+        "--decide-every",
+        help="re-decide at this period [s] while driving, when the map grew (default: the "
+        "selector's own: blocking goals, a learned model's training cycle; inf: blocking)",
+    ),
+]
 
 
 def parse_seeds(spec: str) -> list[int]:

@@ -14,6 +14,7 @@ import typer
 from explorl.cli.common import (
     DEFAULT_WORKSPACE,
     BudgetOpt,
+    DecideEveryOpt,
     SeedOpt,
     StartOpt,
     WorkspaceOpt,
@@ -53,13 +54,7 @@ def explore_command(
     budget: BudgetOpt = None,
     start: StartOpt = "",
     perfect_slam: Annotated[bool, typer.Option("--perfect-slam", help="perfect localisation")] = False,
-    decide_every: Annotated[
-        float | None,
-        typer.Option(
-            help="re-decide at this period [s] while driving, when the map grew (default: the "
-            "selector's own: blocking goals, a learned model's training cycle; inf: blocking)"
-        ),
-    ] = None,
+    decide_every: DecideEveryOpt = None,
     end_when_seen: Annotated[
         bool, typer.Option("--end-when-seen", help="end a goal as soon as its frontier has been mapped")
     ] = False,
