@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from explorl.core.config import OccupancyConfig, SlamConfig
-from explorl.core.types import CellState, Pose2
-from explorl.sensors.scans import DepthCamera
+from explorl.core.types import CellState, Pose2, compose_poses
+from explorl.sensors.scans import DepthCamera, Scan
 from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.slam_drive import run_slam_drive
+from explorl.slam.keyframe_scans import KeyframeScans, beam_displacement
 from explorl.slam.metrics import map_accuracy, truth_on_grid
 from explorl.slam.occupancy import OccupancyGrid
 from explorl.world.gridmap import GridMap
@@ -150,12 +151,14 @@ def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(whi
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("tolerance", [0.0, OccupancyConfig().rebuild_tolerance_m])
 def test_a_slam_rebuilt_in_parts_holds_the_map_of_every_scan_at_its_estimate(
-    monkeypatch: pytest.MonkeyPatch,
+    monkeypatch: pytest.MonkeyPatch, tolerance: float
 ) -> None:
     """The SLAM's bookkeeping of where each scan is in the map: an episode on a generated house big
     enough that its loop closures move only a part of the map (so rebuilds re-integrate a part), and
-    one more rebuild at its end, give the map of all its scans integrated afresh at their estimates."""
+    one more rebuild at its end, give the map of all its scans integrated afresh where the map has
+    them: at their estimates (tolerance 0), or each within the tolerance of its estimate."""
     parts: list[tuple[int, int]] = []
     rebuild = OccupancyGrid.rebuild
 
@@ -165,17 +168,89 @@ def test_a_slam_rebuilt_in_parts_holds_the_map_of_every_scan_at_its_estimate(
         return n
 
     monkeypatch.setattr(OccupancyGrid, "rebuild", spy)
-    res = run_episode(EpisodeConfig(world="house:1@30x20", selector="nearest", seed=0, budget_s=1300.0))
+    slam_cfg = SlamConfig(occupancy=OccupancyConfig(rebuild_tolerance_m=tolerance))
+    cfg = EpisodeConfig(world="house:1@30x20", selector="nearest", seed=0, budget_s=1300.0, slam=slam_cfg)
+    res = run_episode(cfg)
     assert any(0 < n < k for n, k in parts), parts
     slam = res.slam
     slam.refresh()
     slam.rebuild_map()
     scans = slam.scans
     assert scans.angles is not None and scans.ranges is not None and scans.hits is not None
+    estimates = slam.scan_poses()
+    shift = beam_displacement(scans.at.view, estimates, scans.ranges.view)
+    assert shift.max() <= tolerance
+    if tolerance > 0:  # some scans stayed where they were: the tolerance did something
+        assert np.count_nonzero((shift > 0) & (shift <= tolerance)) > 0
     fresh = OccupancyGrid(_bounds(slam.occupancy), slam.occupancy.config)
-    fresh.integrate(slam.scan_poses(), scans.angles, scans.ranges.view, scans.hits.view)
+    fresh.integrate(scans.at.view, scans.angles, scans.ranges.view, scans.hits.view)
     np.testing.assert_array_equal(slam.occupancy.logodds, fresh.logodds)
     assert slam.occupancy.known_box == fresh.known_box
+
+
+def test_a_rebuild_leaves_scans_that_moved_within_the_tolerance_where_they_are() -> None:
+    """KeyframeScans.rebuild with a tolerance: scans whose beams moved by at most it stay put, the
+    others go to their keyframe's estimate, and the map is that of every scan where it now is."""
+    poses, angles, ranges, hits = _scans(120, 5)
+    keyframes = poses[::4].copy()  # every scan is 4 keyframes' worth: scan i hangs on keyframe i // 4
+    cfg = OccupancyConfig(rebuild_tolerance_m=0.05)
+    occ = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+    store = KeyframeScans()
+    for i in range(len(poses)):
+        k = i // 4
+        rel = Pose2.from_array(keyframes[k]).between(Pose2.from_array(poses[i])).as_array()
+        at = compose_poses(keyframes[k : k + 1], rel[None])[0]  # where the store's poses() puts it
+        store.add(occ, k, rel, at, Scan(Pose2.from_array(at), angles, ranges[i], hits[i], 4.0))
+    assert store.ranges is not None and store.hits is not None
+    rng = np.random.default_rng(6)
+    moved = keyframes.copy()
+    moved[:, :2] += rng.normal(0.0, 0.03, (len(keyframes), 2))
+    moved[:, 2] += rng.normal(0.0, 0.01, len(keyframes))
+    before = store.at.view.copy()
+    estimates = store.poses(moved)
+    shift = beam_displacement(before, estimates, store.ranges.view)
+    assert 0 < np.count_nonzero(shift <= 0.05) < len(shift)  # the draw moved some within it, some not
+
+    assert store.rebuild(occ, moved, tolerance_m=0.05)
+    at = store.at.view
+    stay = shift <= 0.05
+    np.testing.assert_array_equal(at[stay], before[stay])
+    np.testing.assert_array_equal(at[~stay], estimates[~stay])
+    assert beam_displacement(at, estimates, store.ranges.view).max() <= 0.05
+    fresh = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+    fresh.integrate(at, angles, store.ranges.view, store.hits.view)
+    np.testing.assert_array_equal(occ.logodds, fresh.logodds)
+    # tolerance 0 (and a whole rebuild): every scan at its estimate
+    assert store.rebuild(occ, moved, tolerance_m=0.0)
+    np.testing.assert_array_equal(store.at.view, estimates)
+    exact = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+    exact.integrate(estimates, angles, store.ranges.view, store.hits.view)
+    np.testing.assert_array_equal(occ.logodds, exact.logodds)
+
+
+def test_beam_displacement_bounds_how_far_every_point_of_a_beam_moves() -> None:
+    rng = np.random.default_rng(7)
+    n, b = 500, 16
+    a = np.column_stack([rng.uniform(-5, 5, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    d = np.column_stack([rng.normal(0, 0.05, (n, 2)), rng.normal(0, 0.05, n)])
+    d[::7, 2] += 2 * np.pi  # a turn across the wrap counts as the small turn it is
+    c = a + d
+    angles = rng.uniform(-0.8, 0.8, b)
+    ranges = rng.uniform(0.2, 4.0, (n, b))
+    bound = beam_displacement(a, c, ranges)
+    for frac in (0.0, 0.5, 1.0):  # the sensor, a point half-way along each beam, the beam's end
+        r = frac * ranges
+        pa = a[:, None, :2] + r[..., None] * np.stack(
+            [np.cos(a[:, None, 2] + angles), np.sin(a[:, None, 2] + angles)], axis=-1
+        )
+        pc = c[:, None, :2] + r[..., None] * np.stack(
+            [np.cos(c[:, None, 2] + angles), np.sin(c[:, None, 2] + angles)], axis=-1
+        )
+        assert np.all(np.hypot(*(pc - pa).transpose(2, 0, 1)).max(axis=1) <= bound + 1e-12)
+    # and it is tight for a pure translation
+    t = a.copy()
+    t[:, 0] += 0.04
+    np.testing.assert_allclose(beam_displacement(a, t, ranges), 0.04)
 
 
 def _bounds(grid: OccupancyGrid) -> tuple[float, float, float, float]:

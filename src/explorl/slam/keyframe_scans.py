@@ -3,7 +3,8 @@
 Each scan is stored with its keyframe and its pose relative to that keyframe, so its map-frame pose
 follows the keyframe's estimate. ``at`` and ``box`` keep where each scan was last integrated and the
 cells it visited there, so a rebuild re-integrates only what the moved scans meet
-(:meth:`~explorl.slam.occupancy.OccupancyGrid.rebuild`).
+(:meth:`~explorl.slam.occupancy.OccupancyGrid.rebuild`), and only scans that moved by more than
+``OccupancyConfig.rebuild_tolerance_m`` count as moved.
 """
 
 from __future__ import annotations
@@ -51,9 +52,14 @@ class KeyframeScans:
         kf = np.asarray(self.kf, dtype=np.int64)
         return compose_poses(keyframes[kf], self.rel.view)
 
-    def rebuild(self, occupancy: OccupancyGrid, keyframes: np.ndarray, whole: bool = False) -> bool:
+    def rebuild(
+        self, occupancy: OccupancyGrid, keyframes: np.ndarray, whole: bool = False, tolerance_m: float = 0.0
+    ) -> bool:
         """``occupancy`` as the map of every scan at its keyframe's estimate; only the part the scans
-        that moved meet is re-integrated (the same map), unless ``whole``. False when no scan is stored."""
+        that moved meet is re-integrated (the same map), unless ``whole``. With ``tolerance_m``, a scan
+        stays where the map has it while :func:`beam_displacement` to its estimate is at most that: the
+        map of the scans at those poses, each within the tolerance of its estimate (``whole`` ignores
+        it). False when no scan is stored."""
         if self.ranges is None or self.hits is None or self.angles is None:
             return False
         poses, ranges, hits = self.poses(keyframes), self.ranges.view, self.hits.view
@@ -61,6 +67,19 @@ class KeyframeScans:
             occupancy.reset()
             self.box.replace(occupancy.integrate(poses, self.angles, ranges, hits))
             self.at.replace(poses)
-        else:
-            occupancy.rebuild(poses, self.angles, ranges, hits, self.at.view, self.box.view)
+            return True
+        at = self.at.view
+        if tolerance_m > 0:
+            stay = beam_displacement(at, poses, ranges) <= tolerance_m
+            poses[stay] = at[stay]
+        occupancy.rebuild(poses, self.angles, ranges, hits, at, self.box.view)
         return True
+
+
+def beam_displacement(a: np.ndarray, b: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+    """[S] a bound on how far any point of a scan's beams moves between its poses ``a`` and ``b``
+    [S, 3]: |dxy| + its farthest range x |dyaw| (a point at distance r from the sensor moves by at most
+    r |dyaw| when the pose turns, ``ranges`` [S, B] the beams' ranges)."""
+    dyaw = np.abs(np.remainder(b[:, 2] - a[:, 2] + np.pi, 2 * np.pi) - np.pi)
+    reach = ranges.max(axis=1) if ranges.shape[1] else np.zeros(len(a))
+    return np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]) + reach * dyaw

@@ -479,11 +479,13 @@ class Slam:
         return self.scans.poses(self._kf_est.view)
 
     def rebuild_map(self, whole: bool = False) -> float:
-        """The map of every stored scan at its keyframe's current estimate; returns the time [s]. Only
-        the part the scans that moved meet is re-integrated (:meth:`OccupancyGrid.rebuild`, the same
-        map), unless ``whole``."""
+        """The map of every stored scan at its keyframe's current estimate, each within
+        ``OccupancyConfig.rebuild_tolerance_m`` of it (exactly at it with ``whole``); returns the time
+        [s]. Only the part the scans that moved meet is re-integrated (:meth:`OccupancyGrid.rebuild`),
+        unless ``whole``."""
         t0 = time.perf_counter()
-        if not self.scans.rebuild(self.occupancy, self._kf_est.view, whole):
+        tolerance = self.config.occupancy.rebuild_tolerance_m
+        if not self.scans.rebuild(self.occupancy, self._kf_est.view, whole, tolerance):
             return 0.0
         dt = time.perf_counter() - t0
         self.rebuild_seconds.append(dt)
