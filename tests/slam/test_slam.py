@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from explorl.core.config import (
+    OccupancyConfig,
     OdometryNoiseConfig,
     RobotConfig,
     SensorsConfig,
@@ -298,3 +299,9 @@ def test_whitened_rms_tells_a_right_pose_from_a_wrong_one() -> None:
     bad = whitened_rms(true + np.array([0.3, 0.0, 0.05]), lms, ranges, bearings, 0.01, 0.02, 0.01)
     assert 0.6 < good < 1.4
     assert bad > 5.0
+
+
+@pytest.mark.parametrize("tolerance", [-0.01, float("nan")])
+def test_a_bad_rebuild_tolerance_is_refused_by_name(tolerance: float) -> None:
+    with pytest.raises(ConfigError, match=r"OccupancyConfig\.rebuild_tolerance_m"):
+        OccupancyConfig(rebuild_tolerance_m=tolerance)

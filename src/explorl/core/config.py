@@ -198,8 +198,10 @@ class OccupancyConfig:
     rebuild_tolerance_m: float = 0.05
     """a rebuild after a loop closure leaves a stored scan where the map has it while every point of
     its beams lies within this of where the current estimate puts it (|dxy| + its farthest range x
-    |dyaw|): half a cell by default, so the map is within half a cell of the exact map of the current
-    estimates; 0 re-integrates every scan that moved at all (the exact map) [m]"""
+    |dyaw|; the hit cell, looked up ``hit_offset_m`` past the range, moves by at most that x |dyaw|
+    more, under 0.3 mm at 0.05 m): half a cell by default, so the map is within half a cell of the
+    exact map of the current estimates; 0 re-integrates every scan that moved at all (the exact map)
+    [m]"""
 
     def __post_init__(self) -> None:
         _check_positive(self, "resolution_m", "log_odds_hit", "log_odds_max", "interval_s")
@@ -207,8 +209,11 @@ class OccupancyConfig:
             raise ConfigError("OccupancyConfig: log_odds_miss and log_odds_min must be negative")
         if not self.free_below < self.occupied_above:
             raise ConfigError("OccupancyConfig: need free_below < occupied_above")
-        if self.margin_m < 0 or self.hit_offset_m < 0 or self.rebuild_tolerance_m < 0:
-            raise ConfigError("OccupancyConfig: margin_m, hit_offset_m and rebuild_tolerance_m must be >= 0")
+        if self.margin_m < 0 or self.hit_offset_m < 0:
+            raise ConfigError("OccupancyConfig: margin_m and hit_offset_m must be >= 0")
+        if not self.rebuild_tolerance_m >= 0:  # NaN too
+            got = self.rebuild_tolerance_m
+            raise ConfigError(f"OccupancyConfig.rebuild_tolerance_m: must be >= 0, got {got}")
 
 
 @dataclass(frozen=True)

@@ -79,7 +79,8 @@ class KeyframeScans:
 def beam_displacement(a: np.ndarray, b: np.ndarray, ranges: np.ndarray) -> np.ndarray:
     """[S] a bound on how far any point of a scan's beams moves between its poses ``a`` and ``b``
     [S, 3]: |dxy| + its farthest range x |dyaw| (a point at distance r from the sensor moves by at most
-    r |dyaw| when the pose turns, ``ranges`` [S, B] the beams' ranges)."""
+    r |dyaw| when the pose turns, ``ranges`` [S, B] the beams' ranges). The occupancy vote looks a hit
+    cell up ``hit_offset_m`` past the range, which moves by that x |dyaw| more."""
     dyaw = np.abs(np.remainder(b[:, 2] - a[:, 2] + np.pi, 2 * np.pi) - np.pi)
     reach = ranges.max(axis=1) if ranges.shape[1] else np.zeros(len(a))
     return np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]) + reach * dyaw
