@@ -192,7 +192,7 @@ def test_a_rebuild_leaves_scans_that_moved_within_the_tolerance_where_they_are()
     """KeyframeScans.rebuild with a tolerance: scans whose beams moved by at most it stay put, the
     others go to their keyframe's estimate, and the map is that of every scan where it now is."""
     poses, angles, ranges, hits = _scans(120, 5)
-    keyframes = poses[::4].copy()  # every scan is 4 keyframes' worth: scan i hangs on keyframe i // 4
+    keyframes = poses[::4].copy()  # four scans a keyframe: scan i hangs on keyframe i // 4
     cfg = OccupancyConfig(rebuild_tolerance_m=0.05)
     occ = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
     store = KeyframeScans()
