@@ -479,13 +479,12 @@ class Slam:
         return self.scans.poses(self._kf_est.view)
 
     def rebuild_map(self, whole: bool = False) -> float:
-        """The map of every stored scan at its keyframe's current estimate, each within
-        ``OccupancyConfig.rebuild_tolerance_m`` of it (exactly at it with ``whole``); returns the time
-        [s]. Only the part the scans that moved meet is re-integrated (:meth:`OccupancyGrid.rebuild`),
-        unless ``whole``."""
+        """The map of every stored scan within ``OccupancyConfig.rebuild_tolerance_m`` of its current
+        estimate (exactly at it, and the whole map re-integrated, with ``whole``; else only the part
+        the moved scans meet, :meth:`OccupancyGrid.rebuild`); returns the time [s]."""
         t0 = time.perf_counter()
-        tolerance = self.config.occupancy.rebuild_tolerance_m
-        if not self.scans.rebuild(self.occupancy, self._kf_est.view, whole, tolerance):
+        tol = self.config.occupancy.rebuild_tolerance_m
+        if not self.scans.rebuild(self.occupancy, self._kf_est.view, whole, tol):
             return 0.0
         dt = time.perf_counter() - t0
         self.rebuild_seconds.append(dt)
