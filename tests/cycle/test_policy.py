@@ -85,6 +85,32 @@ def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() ->
     assert p2.finished and p2.stop_reason == "no_frontiers"
 
 
+def test_a_sweep_redecided_while_driving_keeps_its_goal_and_its_count() -> None:
+    """office:1051, seed 51, every 3 s: the corridor to the rest of the office lay in a region
+    blacklisted at the start, and the 3 s re-decisions of its one sweep goal counted as the region's
+    second sweep and then found it used up, so the run stopped at 27 % coverage."""
+    grid = _room_with_unknown_strip()
+    cfg = PolicyConfig(blacklist_after=2, sweep_retries=1, stop_after_empty=1)
+    policy = ExplorationPolicy(cfg)
+    pose, far = Pose2(0.0, 0.0, 0.0), Pose2(3.0, 0.0, 0.0)
+    for what in (Outcome.NO_PROGRESS, Outcome.REACHED):  # two visits, the frontier still there
+        _decide(policy, grid, pose, 0.0)
+        policy.outcome(what, far, 30.0)
+    assert len(policy.blacklist) == 1
+    cand, kind = _decide(policy, grid, pose, 40.0)  # the one sweep this region has
+    assert cand is not None and kind == "sweep" and not policy.kept
+    assert policy.stats.sweeps == 1 and policy.blacklist[0].sweeps == 1
+    for k in range(3):  # re-decisions while it drives there keep the goal and use no sweep
+        again, kind = _decide(policy, grid, Pose2(0.5 * (k + 1), 0.0, 0.0), 43.0 + 3 * k)
+        assert again is not None and kind == "sweep" and policy.kept
+        assert np.allclose(policy.under_way, cand.goal)
+    assert policy.stats.sweeps == 1 and policy.blacklist[0].sweeps == 1 and not policy.finished
+    policy.outcome(Outcome.NO_PATH, far, 60.0)  # the sweep itself failed: now the region is used up
+    assert policy.under_way is None and not policy.kept
+    cand, kind = _decide(policy, grid, pose, 61.0)
+    assert cand is None and policy.finished and policy.stop_reason == "frontiers_exhausted"
+
+
 def test_retry_excludes_the_failed_goal_only_for_the_next_decision() -> None:
     grid = _room_with_unknown_strip()
     policy = ExplorationPolicy(PolicyConfig(stop_after_empty=3))

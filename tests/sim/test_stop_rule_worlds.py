@@ -3,6 +3,8 @@
 - A bent corridor with a side alcove: a frontier left inside a blacklisted disc (without the final
   sweep the run stops at ~57 %), and a frontier cluster whose mean lies in mapped space (dropped for
   gain, the run stopped at 59 %).
+- A sweep goal re-decided while driving (every 3 s) is driven to, not given up (a generated office
+  stopped at 27 %).
 - A door: one the map's cells leave room for is passed; one narrower than the robot is not, and the
   run says how much space lies beyond it.
 """
@@ -52,6 +54,17 @@ def test_a_blacklisted_frontier_is_swept_with_the_obstacle_layer_too() -> None:
     old = _run(world, "nearest", 0, policy=PolicyConfig(sweep_retries=0))
     assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
     assert old.coverage_free <= m.coverage_free
+
+
+def test_a_sweep_redecided_every_3_s_is_driven_to_its_end() -> None:
+    """office:1051, seed 51 (a held-out world of the learning goal): two goals next to the start
+    blacklist the disc the corridor to the rest of the office starts in. Re-deciding every 3 s, each
+    re-decision of the sweep goal used to count as another sweep of that region and, once they were
+    used up, gave the goal up: the run stopped at 27 % after 88 s."""
+    world = load_world("office:1051", seed=51)  # the episode seed places the landmarks
+    m = _run(world, "nearest", 51, candidates="components", decide_every_s=3.0)
+    assert m.completed and m.stop_reason == "no_frontiers", m.to_dict(with_config=False)
+    assert m.sweeps >= 1
 
 
 def test_a_frontier_cluster_whose_mean_lies_in_mapped_space_is_still_explored() -> None:

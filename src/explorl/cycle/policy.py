@@ -9,7 +9,9 @@ One object for every front end: the simulator episode, the Gymnasium env (both t
   were reached without their frontier going away blacklist that disc.
 - **Final sweep**: when no candidate is left outside the blacklist but reachable ones remain inside
   it, those are offered again (a decision marked ``sweep``); each blacklisted region is swept at most
-  ``sweep_retries`` times (a failure there inherits the count), so the sweep ends.
+  ``sweep_retries`` times (a failure there inherits the count), so the sweep ends. A re-decision
+  while driving that keeps the goal under way (:attr:`ExplorationPolicy.kept`) is not a new sweep:
+  the goal stays on offer and its region's count stays.
 - **Stop rule**: ``stop_after_empty`` decision cycles in a row without a candidate end the run:
   ``no_frontiers`` when no reachable frontier remained at all, ``frontiers_exhausted`` when the only
   reachable ones lay in regions whose sweeps were used up (reported, never counted as explored).
@@ -178,6 +180,11 @@ class ExplorationPolicy:
         """reachable candidates left in regions whose sweeps are used up (last empty decision)"""
         self.goal: Candidate | None = None
         self.sent_from: Pose2 | None = None
+        self.under_way: np.ndarray | None = None
+        """the goal point the front end drives to: the last committed goal that was sent (not kept)"""
+        self.kept = False
+        """the last commit chose the goal under way (:meth:`keeps_goal`): the front end keeps following
+        it, as it is, instead of sending the new one"""
         self._open: tuple[int, float, float] | None = None
         self._last: tuple[float, float] | None = None
         """(time, known area) of the last decision (the re-decision gate)"""
@@ -249,7 +256,10 @@ class ExplorationPolicy:
         # the retry exclusion is spent on this decision; only blacklisted regions are swept
         black = [c for c in cset.blacklisted if any(b.covers(c.goal) for b in self.blacklist)]
         if not cset.candidates and black:
-            left = [c for c in black if self._sweeps_of(c.goal) < self.config.sweep_retries]
+            # the goal under way stays on offer: a re-decision that keeps it is not a new sweep
+            left = [
+                c for c in black if self._sweeps_of(c.goal) < self.config.sweep_retries or self._keeps(c.goal)
+            ]
             self.exhausted = len(black) - len(left)
             if left:
                 cset.candidates, self._sweeping = left, True
@@ -330,6 +340,7 @@ class ExplorationPolicy:
             kind = "fallback"
             self.stats.fallbacks += 1
         if choice.index is None:
+            self.kept = False
             self.empty_cycles += 1
             self.stats.empty += 1
             if self.finished:
@@ -340,7 +351,10 @@ class ExplorationPolicy:
             return None
         self.empty_cycles = 0
         cand = cset.candidates[choice.index]
-        if self._sweeping:
+        self.kept = self._keeps(cand.goal)
+        if not self.kept:
+            self.under_way = np.array(cand.goal, dtype=float)
+        if self._sweeping and not self.kept:
             self.stats.sweeps += 1
             for b in self.blacklist:
                 if b.covers(cand.goal):
@@ -391,6 +405,10 @@ class ExplorationPolicy:
         d = np.asarray(new, float) - np.asarray(current, float)
         return math.hypot(float(d[0]), float(d[1])) <= self.config.same_goal_m
 
+    def _keeps(self, goal: np.ndarray) -> bool:
+        """Whether ``goal`` would keep the goal under way (a re-decision while driving)."""
+        return self.goal is not None and self.keeps_goal(self.under_way, goal)
+
     def goal_seen(self, grid: GridMap) -> bool:
         """Whether the goal under way would no longer pass the candidate filter's gain test (its
         frontier was mapped), when ``end_when_seen`` is set."""
@@ -412,7 +430,7 @@ class ExplorationPolicy:
         """The goal ended: ``what`` with the robot at ``pose``. Updates retry, blacklist and records."""
         self.close(what, t, known_area_m2)
         cand = self.goal
-        self.goal = None
+        self.goal, self.under_way, self.kept = None, None, False
         self.stats.seen += what is Outcome.SEEN and cand is not None
         if cand is None or what in (Outcome.CANCELLED, Outcome.REPLACED, Outcome.UNFINISHED, Outcome.SEEN):
             return

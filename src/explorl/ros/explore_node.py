@@ -294,7 +294,7 @@ def _follow(
                 client.cancel_goal()
                 explorer.drop_goal(pose, now)
                 return ""
-            if not explorer.keeps_goal(sent, new):
+            if not explorer.kept:
                 client.send_goal(_goal_message(params, new, pose))
                 t_sent, sent = now, new.goal
             d = new

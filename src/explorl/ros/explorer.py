@@ -233,9 +233,10 @@ class Explorer:
         """The goal under way was cancelled because a re-decision found no candidate."""
         self.policy.outcome(Outcome.REPLACED, pose, t)
 
-    def keeps_goal(self, under_way: np.ndarray, new: Decision) -> bool:
-        """Whether a re-decision chose the goal under way (then it is not sent again)."""
-        return self.policy.keeps_goal(under_way, new.goal)
+    @property
+    def kept(self) -> bool:
+        """Whether the last decision chose the goal under way (then it is not sent again)."""
+        return self.policy.kept
 
     def decide(
         self,

@@ -199,7 +199,7 @@ def episode_steps(
                     if due and policy.finished:
                         stop_reason = policy.stop_reason
                         break
-                elif not (periodic and policy.keeps_goal(executor.goal, cand.goal)):
+                elif not policy.kept:  # a re-decision that chose the goal under way keeps it
                     executor.start(
                         cand.path, pose, t, cand.centroid, policy.goal_costmap, policy.goal_map_only
                     )
