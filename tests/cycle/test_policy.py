@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from explorl.core.config import RobotConfig
+from explorl.core.errors import ConfigError
 from explorl.core.types import CellState, Pose2
 from explorl.cycle.executor import GoalExecutor, NavigationConfig, Outcome
 from explorl.cycle.policy import ExplorationPolicy, PolicyConfig
@@ -142,6 +143,25 @@ def test_the_executor_reports_no_progress_and_reached() -> None:
     for k in range(7):
         out = ex.check(20.5 + 0.5 * k, Pose2(0, 0, 0), grid, none, None, True)
     assert out is Outcome.STUCK
+
+
+def test_a_replan_whose_goal_was_mapped_inscribed_keeps_going_to_a_cell_beside_it() -> None:
+    """Most ``no_path`` aborts of the 3 s cycle (7.6 a run, seeds 0-19) were goals whose own cell a wall
+    or lidar return mapped beside it made inscribed; with the goal tolerance they were 0.6."""
+    grid = GridMap.filled(50, 50, 0.1, (-2.5, -2.5, 0.0), CellState.FREE)
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    wall = np.array([[2.1, 0.0]])  # a lidar return 0.1 m past the goal: the goal is inscribed now
+    for tol, expect in ((0.5, None), (0.0, Outcome.NO_PATH)):
+        ex = GoalExecutor(
+            NavigationConfig(goal_tolerance_m=tol), RobotConfig(), FollowerConfig(), CostmapConfig()
+        )
+        ex.start(path, Pose2(0, 0, 0), 0.0)
+        assert ex.check(20.0, Pose2(0, 0, 0), grid, np.zeros((0, 2)), wall, False) is expect
+        if expect is None:
+            assert ex.goal is not None and 0 < np.hypot(*(ex.goal - path[-1])) <= 0.5
+            assert np.hypot(*(ex.goal - wall[0])) > 0.2  # outside the inscribed radius + padding
+    with pytest.raises(ConfigError, match="goal_tolerance_m"):
+        NavigationConfig(goal_tolerance_m=float("nan"))
 
 
 def test_on_arrival_the_robot_turns_to_face_the_frontier_before_the_goal_counts() -> None:

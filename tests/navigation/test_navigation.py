@@ -94,6 +94,28 @@ def test_the_planner_goes_through_the_door_and_fails_when_it_is_shut() -> None:
     assert Planner(build_costmap(GridMap(d, 0.1))).plan((1.0, 2.0), (5.0, 2.0)) is None
 
 
+def test_a_goal_whose_cell_became_inscribed_moves_to_the_nearest_reachable_cell() -> None:
+    """A wall cell mapped 0.1 m from the goal a robot was sent to (navfn's ``default_tolerance``): the
+    goal moves to the nearest free-to-stand cell within the tolerance, ties by path, then cell index."""
+    d = _room()
+    d[20, 40] = CellState.OCCUPIED
+    cm = build_costmap(GridMap(d, 0.1))
+    start, goal = (1.05, 2.05), (4.15, 2.05)  # the goal's cell (41, 20) is now inscribed
+    assert cm.value_at(*goal) == INSCRIBED
+    assert Planner(cm).plan(start, goal) is None
+    assert Planner(cm).plan_near(start, goal, 0.0) is None
+    assert Planner(cm).plan_near(start, goal, 0.1) is None  # no admissible cell within one cell
+    path = Planner(cm).plan_near(start, goal, 0.5)
+    assert path is not None and np.allclose(path[0], start)
+    # the admissible cells nearest the goal's cell are (42, 19) and (42, 21), 1.4 cells from it and
+    # 2.2 from the wall cell; the two paths are as long, and (42, 19) has the lower index
+    assert np.allclose(path[-1], (4.25, 1.95))
+    assert cm.value_at(*path[-1]) < INSCRIBED
+    # a goal that is free but cut off is still no path: the tolerance is for the goal's own cell
+    d[:, 30] = CellState.OCCUPIED
+    assert Planner(build_costmap(GridMap(d, 0.1))).plan_near(start, (4.55, 2.05), 0.5) is None
+
+
 def test_a_door_narrower_than_the_robot_is_closed_to_the_planner() -> None:
     d = _room()
     d[:, 30] = CellState.OCCUPIED

@@ -17,6 +17,7 @@ from enum import StrEnum
 import numpy as np
 
 from explorl.core.config import RobotConfig
+from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2
 from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.follower import FollowerConfig, PathFollower
@@ -76,6 +77,11 @@ class NavigationConfig:
     """on arrival the robot turns to face what it came to see (the frontier's centroid) to within this
     (the original's move_base yaw tolerance) [rad]; a goal reached from afar or with the frontier
     behind the camera would otherwise count as visited with the frontier unseen"""
+    goal_tolerance_m: float = 0.5
+    """when a replan finds no path because the goal's own cell became inscribed or lethal (a wall or a
+    lidar return mapped next to the frontier it was sent to), the goal moves to the nearest reachable
+    cell within this of it (navfn's ``default_tolerance``); 0: such a goal is given up (``no_path``,
+    explorl before 2026-12-23) [m]"""
     escape_m: float = 0.3
     """the planner may cross inscribed cells this close to the robot, outward only [m]"""
     clearing_escape_m: float = 0.6
@@ -87,6 +93,11 @@ class NavigationConfig:
     """the recovery drives to the keyframe within this distance that observed the most landmarks [m]"""
     recovery_timeout_s: float = 30.0
     """the recovery's drive to the keyframe ends after this long [s]"""
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.goal_tolerance_m) and self.goal_tolerance_m >= 0):
+            got = self.goal_tolerance_m
+            raise ConfigError(f"NavigationConfig.goal_tolerance_m: must be a number >= 0, got {got}")
 
 
 class GoalExecutor:
@@ -176,13 +187,14 @@ class GoalExecutor:
         assert goal is not None
         layer = None if self._map_only else obstacles
         c = self._goal_costmap
-        margin = window_margin_m(c, 0.0)
+        tol = self.nav.goal_tolerance_m
+        margin = window_margin_m(c, tol)
         pts = [np.array([[pose.x, pose.y], [float(goal[0]), float(goal[1])]])]
         if layer is not None and len(layer):
             pts.append(layer)
         grid = known_window(grid, margin, np.vstack(pts))  # the same path as on the whole map
         planner = Planner(build_costmap(grid, layer, c), escape_m=self.nav.escape_m)
-        return planner.plan((pose.x, pose.y), (float(goal[0]), float(goal[1])))
+        return planner.plan_near((pose.x, pose.y), (float(goal[0]), float(goal[1])), tol)
 
     def check(
         self,

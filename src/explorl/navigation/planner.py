@@ -272,6 +272,37 @@ class Planner:
         self._start = s
         return self._trace(gcell)
 
+    def plan_near(
+        self, start: tuple[float, float], goal: tuple[float, float], tolerance_m: float
+    ) -> np.ndarray | None:
+        """:meth:`plan`, and when that finds no path because ``goal``'s own cell became inscribed or
+        lethal, a path to the reachable cell within ``tolerance_m`` of it that lies nearest to it (ties:
+        the shorter path, then the lower cell index), as navfn's ``default_tolerance`` does; None when
+        there is none."""
+        path = self.plan(start, goal)
+        if path is not None or tolerance_m <= 0 or self.costmap.value_at(*goal) < INSCRIBED:
+            return path
+        g = self.costmap.grid
+        cell = g.cell_index(*goal)
+        if cell is None:
+            return None
+        r = math.floor(tolerance_m / g.resolution)
+        x0, y0 = max(cell[0] - r, 0), max(cell[1] - r, 0)
+        x1, y1 = min(cell[0] + r + 1, g.width), min(cell[1] + r + 1, g.height)
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        d2 = (xx - cell[0]) ** 2 + (yy - cell[1]) ** 2
+        ok = (self.costmap.cost[y0:y1, x0:x1] < INSCRIBED) & (d2 <= r * r)
+        if not ok.any():
+            return None
+        self.from_robot(*start)
+        dist = self.dist[y0:y1, x0:x1]
+        ok &= np.isfinite(dist)
+        if not ok.any():
+            return None
+        idx = (yy * g.width + xx)[ok]
+        best = np.lexsort((idx, dist[ok], d2[ok]))[0]
+        return self._trace(int(idx[best]))
+
     def _trace(self, goal: int) -> np.ndarray:
         arr = _trace_cells(self.parent.ravel(), goal)
         g = self.costmap.grid
