@@ -35,7 +35,9 @@ def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() ->
     that ended a real-map run at half its coverage; with the obstacle layer the same seed goes
     around it, so the case is kept in the costmap it was found in."""
     world = halls_and_corridor()
-    latest = NavigationConfig(obstacle_layer=False)
+    # built before the replan's goal tolerance: the goal given up there (no_path) is what blacklists
+    # the corridor; with the tolerance the robot goes on to a cell beside it and needs no sweep
+    latest = NavigationConfig(obstacle_layer=False, goal_tolerance_m=0.0)
     m = _run(world, "nearest", 1, navigation=latest)
     assert m.completed and m.coverage_free >= 0.95, m.to_dict(with_config=False)
     assert m.sweeps >= 1  # the far hall was reached through a region swept again
@@ -43,15 +45,18 @@ def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() ->
     old = _run(world, "nearest", 1, navigation=latest, policy=PolicyConfig(sweep_retries=0))
     assert not old.completed and old.coverage_free < 0.8
     assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
+    now = _run(world, "nearest", 1, navigation=NavigationConfig(obstacle_layer=False))
+    assert now.completed and now.aborts < m.aborts, (now.aborts, m.aborts)
 
 
 def test_a_blacklisted_frontier_is_swept_with_the_obstacle_layer_too() -> None:
     """With the layer the corridor's far half is reached without it; the sweep still ends the run
-    with no frontier left where the old rule leaves one behind."""
+    with no frontier left where the old rule leaves one behind (goal tolerance 0, as above)."""
     world = halls_and_corridor()
-    m = _run(world, "nearest", 0)
+    nav = NavigationConfig(goal_tolerance_m=0.0)
+    m = _run(world, "nearest", 0, navigation=nav)
     assert m.completed and m.sweeps >= 1 and m.stop_reason == "no_frontiers", m.to_dict(with_config=False)
-    old = _run(world, "nearest", 0, policy=PolicyConfig(sweep_retries=0))
+    old = _run(world, "nearest", 0, navigation=nav, policy=PolicyConfig(sweep_retries=0))
     assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
     assert old.coverage_free <= m.coverage_free
 
