@@ -146,8 +146,9 @@ def test_the_executor_reports_no_progress_and_reached() -> None:
 
 
 def test_a_replan_whose_goal_was_mapped_inscribed_keeps_going_to_a_cell_beside_it() -> None:
-    """Most ``no_path`` aborts of the 3 s cycle (7.6 a run, seeds 0-19) were goals whose own cell a wall
-    or lidar return mapped beside it made inscribed; with the goal tolerance they were 0.6."""
+    """``nearest`` every 3 s on the goal's three sets, seeds 0-19, aborted 7.6 goals a run, most of them
+    (26 of 33 in three runs looked at) because a wall or lidar return mapped beside the goal made its
+    own cell inscribed; with the goal tolerance it aborted 0.6 a run."""
     grid = GridMap.filled(50, 50, 0.1, (-2.5, -2.5, 0.0), CellState.FREE)
     path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
     wall = np.array([[2.1, 0.0]])  # a lidar return 0.1 m past the goal: the goal is inscribed now
