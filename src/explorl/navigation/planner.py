@@ -294,7 +294,9 @@ class Planner:
         ok = (self.costmap.cost[y0:y1, x0:x1] < INSCRIBED) & (d2 <= r * r)
         if not ok.any():
             return None
-        self.from_robot(*start)
+        # one Dijkstra, stopped once every admissible cell within the tolerance is settled
+        cx, cy = g.cell_to_world(xx[ok], yy[ok])
+        self.from_robot(*start, np.column_stack([cx, cy]))
         dist = self.dist[y0:y1, x0:x1]
         ok &= np.isfinite(dist)
         if not ok.any():
