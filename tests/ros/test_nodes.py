@@ -147,6 +147,9 @@ def test_a_small_world_is_explored_to_completion_over_ros(ros_master: Ros, small
     assert s["goals_sent"] >= 2 and s["reached"] >= 1, s
     assert s["markers_published"] >= s["decisions"] >= 2
     assert "exploration complete" in log
+    # the empty decision before the stop (of two) turned the robot in place through move_base, as
+    # the simulator's empty cycle does
+    assert s["look_arounds"] >= 1 and s["empty"] >= 2, s
     # an independent subscriber saw the markers: frontier points, centroids, the goal
     assert 'ns: "frontiers"' in markers and 'ns: "centroids"' in markers and 'ns: "goal"' in markers
 

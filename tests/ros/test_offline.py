@@ -147,6 +147,10 @@ def test_params_from_the_parameter_server_are_checked() -> None:
         ExploreParams.from_mapping({"goal_timeout_s": "soon"})
     with pytest.raises(ConfigError, match="pose_source"):
         ExploreParams(pose_source="gps")
+    with pytest.raises(ConfigError, match="empty_turn_rad: must be >= 0 and below pi"):
+        ExploreParams(empty_turn_rad=4.0)
+    with pytest.raises(ConfigError, match="empty_turn_rad"):
+        ExploreParams(empty_turn_rad=float("nan"))
 
 
 def _drive(robot: SimRobot, explorer: Explorer, budget_s: float) -> None:

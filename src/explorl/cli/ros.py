@@ -22,7 +22,7 @@ def explore_command(ctx: typer.Context) -> None:
     Parameters are private ROS parameters, set on the command line as _NAME:=VALUE (selector,
     map_topic, pose_source, odom_topic, global_frame, robot_frame, move_base, decide_period_s,
     goal_timeout_s, server_timeout_s, retry_radius_m, blacklist_after, blacklist_radius_m,
-    stop_after_empty, empty_wait_s, seed, summary); see docs/ros.md."""
+    stop_after_empty, empty_wait_s, empty_turn_rad, seed, summary; and more); see docs/ros.md."""
     with user_errors():
         from explorl.ros.explore_node import run_explore_node
 

@@ -80,7 +80,8 @@ def run_explore_node(argv: list[str]) -> int:
         return 2
     state: dict[str, Any] = {
         "grid": None, "map_t": -math.inf, "odom_pose": None, "scan": None, "scan_t": -math.inf,
-        "markers": 0, "goal_end_t": None, "obstacles": ScanObstacles(params.obstacle_layer),
+        "markers": 0, "look_arounds": 0, "goal_end_t": None,
+        "obstacles": ScanObstacles(params.obstacle_layer),
     }  # fmt: skip
 
     def on_map(msg: Any) -> None:
@@ -165,6 +166,7 @@ def run_explore_node(argv: list[str]) -> int:
             grid = state["grid"]
             out = explorer.stats.as_dict() | {
                 "markers_published": state["markers"],
+                "look_arounds": state["look_arounds"],
                 "graph_decisions": explorer.graph_decisions,
                 "t": rospy.get_time(),
                 "map_free_m2": None if grid is None else round(grid.free_area_m2(), 3),
@@ -231,7 +233,11 @@ def _explore_loop(
                 )
                 summary()
                 return 0
-            rospy.sleep(rospy.Duration(params.empty_wait_s))
+            if params.empty_turn_rad > 0:
+                state["look_arounds"] += _look_around(params, client, pose)
+                state["goal_end_t"] = rospy.get_time()  # the next decision waits for a map after it
+            else:
+                rospy.sleep(rospy.Duration(params.empty_wait_s))
             continue
         client.send_goal(_goal_message(params, d, pose))
         result = _follow(params, explorer, state, client, robot_pose, markers, d)
@@ -332,16 +338,36 @@ def _publish_markers(params: Any, state: dict[str, Any], markers: Any, d: Any) -
 
 def _goal_message(params: Any, d: Any, pose: Any) -> Any:
     """move_base's goal: the candidate's reachable goal, facing its frontier."""
+    return _pose_goal(params, float(d.goal[0]), float(d.goal[1]), d.look_yaw(pose))
+
+
+def _pose_goal(params: Any, x: float, y: float, yaw: float) -> Any:
     import rospy
     from move_base_msgs.msg import MoveBaseGoal
 
     goal = MoveBaseGoal()
     goal.target_pose.header.frame_id = params.global_frame
     goal.target_pose.header.stamp = rospy.Time.now()
-    goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = float(d.goal[0]), float(d.goal[1])
-    yaw = d.look_yaw(pose)
+    goal.target_pose.pose.position.x, goal.target_pose.pose.position.y = x, y
     goal.target_pose.pose.orientation.z, goal.target_pose.pose.orientation.w = (
         math.sin(yaw / 2),
         math.cos(yaw / 2),
     )
     return goal
+
+
+def _look_around(params: Any, client: Any, pose: Any) -> int:
+    """The empty cycle's turn in place: a move_base goal at the robot's position, ``empty_turn_rad``
+    counter-clockwise; 1 when move_base reports it done, else 0 (logged; the run goes on)."""
+    import rospy
+    from actionlib_msgs.msg import GoalStatus
+
+    client.send_goal(_pose_goal(params, pose.x, pose.y, pose.yaw + params.empty_turn_rad))
+    if not client.wait_for_result(rospy.Duration(params.goal_timeout_s)):
+        client.cancel_goal()
+        rospy.logwarn(f"look-around: no result after {params.goal_timeout_s:g} s; cancelled")
+        return 0
+    if client.get_state() != GoalStatus.SUCCEEDED:
+        rospy.logwarn(f"look-around: move_base did not turn: {client.get_goal_status_text()}")
+        return 0
+    return 1

@@ -72,6 +72,11 @@ class ExploreParams:
     not send the robot to a frontier it has already seen (0: decide on the map at hand)"""
     empty_wait_s: float = 2.0
     """pause after a decision without candidates (the map may still grow)"""
+    empty_turn_rad: float = 1.2
+    """after a decision without candidates that does not end the run, turn in place by this much
+    (counter-clockwise, a move_base goal at the robot's position), as the simulator's empty cycle
+    does (4 s at 0.3 rad/s), so a camera with a narrow field of view sees round the robot before it
+    stops; then decide again on a map made after the turn. 0: wait ``empty_wait_s`` instead"""
     graph_topic: str = "/explorl/pose_graph"
     """ExplORB's pose graph (std_msgs/Float64MultiArray, :mod:`explorl.ros.pose_graph`), read when the
     selector needs it ('' for none: ExplORB then takes the nearest candidate)"""
@@ -95,6 +100,11 @@ class ExploreParams:
             raise ConfigError(f"map_wait_s: must be a number >= 0, got {self.map_wait_s!r}")
         if self.stop_after_empty < 1 or self.blacklist_after < 1:
             raise ConfigError("stop_after_empty and blacklist_after must be >= 1")
+        if not (math.isfinite(self.empty_turn_rad) and 0 <= self.empty_turn_rad < math.pi):
+            raise ConfigError(
+                f"empty_turn_rad: must be >= 0 and below pi (move_base turns the short way), "
+                f"got {self.empty_turn_rad!r}"
+            )
 
     @staticmethod
     def from_mapping(values: dict[str, Any]) -> ExploreParams:
