@@ -207,6 +207,31 @@ def test_bad_detector_is_refused() -> None:
         EpisodeConfig(detectors=("lidar",))
 
 
+def test_a_bad_empty_turn_is_refused() -> None:
+    from explorl.core.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="empty_turn: must be a number of seconds >= 0"):
+        EpisodeConfig(empty_turn_s=-1.0)
+    with pytest.raises(ConfigError, match="empty_turn"):
+        EpisodeConfig(empty_turn_s=math.nan)
+
+
+def test_the_run_stops_at_its_third_empty_decision_after_two_look_around_turns(small_run) -> None:
+    """The same episode with 2 s longer empty turns: the same until the first empty cycle, and it
+    stops exactly 4 s later (two turns, not three: the third empty decision ends the run)."""
+    world, base = small_run
+    res = run_episode(
+        EpisodeConfig(world="two_rooms", selector="nearest", budget_s=400.0, empty_turn_s=6.0), world=world
+    )
+    assert base.metrics.stop_reason == res.metrics.stop_reason == "no_frontiers"
+    empties = [d.t for d in base.decisions if d.chosen is None]
+    assert len(empties) == 3 and base.decisions[-1].chosen is None
+    assert res.metrics.exploration_time == pytest.approx(base.metrics.exploration_time + 4.0, abs=0.11)
+    assert [d.t for d in res.decisions if d.chosen is not None] == [
+        d.t for d in base.decisions if d.chosen is not None
+    ]
+
+
 def test_explorb_explores_the_small_world_and_records_utilities() -> None:
     world = two_rooms()
     res = run_episode(EpisodeConfig(world="two_rooms", selector="explorb", budget_s=400.0), world=world)

@@ -121,6 +121,13 @@ def explore(
             "2026-12-18; every run)",
         ),
     ] = False,
+    empty_turn: Annotated[
+        float,
+        typer.Option(
+            help="seconds an empty decision cycle turns in place (0.3 rad/s) before deciding again; the "
+            "run stops at the third empty decision in a row, after two such turns (every run)"
+        ),
+    ] = 4.0,
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
@@ -180,6 +187,7 @@ def explore(
             detectors=tuple(d.strip() for d in detectors.split(",") if d.strip()),
             policy=PolicyConfig(end_when_seen=end_when_seen),
             navigation=NavigationConfig(obstacle_layer=not no_obstacle_layer),
+            empty_turn_s=empty_turn,
         )
         runs, configs = run_grid(world_names, sel_names, cand_sets, cycle_list, ks, base_cfg)
         folder = out if out is not None else Path(workspace) / "bench" / "explore"
@@ -194,6 +202,7 @@ def explore(
         summary = summarise(results)
         seen = ", goals end when their frontier is seen" if end_when_seen else ""
         seen += ", the latest lidar scan as the costmap's obstacles" if no_obstacle_layer else ""
+        seen += f", empty cycles turn {empty_turn:g} s" if empty_turn != EpisodeConfig.empty_turn_s else ""
         print_table(
             f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'}{seen})",
             HEADER,

@@ -55,7 +55,9 @@ class EpisodeConfig:
     coverage_threshold: float = 0.95
     """an episode is completed when it stops by itself within the budget with this ``coverage_free``"""
     empty_turn_s: float = 4.0
-    """an empty decision cycle turns in place this long before deciding again [s]"""
+    """an empty decision cycle turns in place this long (at 0.3 rad/s) before deciding again [s]; the
+    run stops at the ``PolicyConfig.stop_after_empty``-th empty decision in a row, so with the
+    defaults it turns twice (2.4 rad) before it stops"""
     decide_every_s: float | None = None
     """re-decide at this period even while driving [s] (explore_lite's planner runs at 0.33 Hz: 3 s),
     when the map grew since the last decision (``PolicyConfig.redecide_growth_m2``); a re-decision
@@ -97,6 +99,8 @@ class EpisodeConfig:
             object.__setattr__(self, "costmap", replace(self.costmap, robot_radius_m=self.robot.radius_m))
         if self.budget_s is not None and not (math.isfinite(self.budget_s) and self.budget_s > 0):
             raise ConfigError(f"budget: must be a positive number of seconds, got {self.budget_s!r}")
+        if not (math.isfinite(self.empty_turn_s) and self.empty_turn_s >= 0):
+            raise ConfigError(f"empty_turn: must be a number of seconds >= 0, got {self.empty_turn_s!r}")
         if self.decide_every_s is not None and not self.decide_every_s > 0:
             raise ConfigError(
                 f"decide_every: must be a positive number of seconds (inf: blocking goals), "
