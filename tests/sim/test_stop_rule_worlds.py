@@ -1,4 +1,5 @@
-"""The stop rule and doorways on worlds built to reproduce what ended real-map runs early (SLAM on).
+"""The stop rule and doorways on worlds built to reproduce what ended real-map runs early (SLAM on,
+unless a test says otherwise).
 
 - A bent corridor with a side alcove: a frontier left inside a blacklisted disc (without the final
   sweep the run stops at ~57 %), and a frontier cluster whose mean lies in mapped space (dropped for
@@ -7,6 +8,8 @@
   stopped at 27 %).
 - A door: one the map's cells leave room for is passed; one narrower than the robot is not, and the
   run says how much space lies beyond it.
+- A generated maze whose last frontiers lie behind the robot: the default look-around before the
+  stop (two 4 s turns) leaves them unseen; turns that cover the circle find them.
 """
 
 from __future__ import annotations
@@ -100,3 +103,15 @@ def test_a_door_narrower_than_the_robot_is_reported_beyond_the_radius() -> None:
     # the second room (~4 m x 4 m less its walls' band) is what the radius cannot reach
     assert 0.35 * m.reachable_area_m2 <= m.beyond_radius_m2 <= 0.55 * m.reachable_area_m2
     assert m.coverage_free < 0.7
+
+
+def test_a_look_around_that_covers_the_circle_finds_what_the_default_one_leaves_behind() -> None:
+    """maze:4, episode seed 4, perfect localisation (the README's perfect-localisation quality
+    table): the robot stands at the foot of an unexplored column whose frontiers are all filtered
+    out, and the two 4 s empty turns (2.4 rad with a 90° camera) stop the run at 85 %;
+    two 7.85 s turns (the circle less the camera's field of view) map the column and complete."""
+    world = load_world("maze:4", seed=4)
+    default = _run(world, "nearest", 4, perfect_slam=True)
+    assert default.stop_reason == "no_frontiers" and default.coverage_free < 0.9, default.coverage_free
+    circle = _run(world, "nearest", 4, perfect_slam=True, empty_turn_s=7.85)
+    assert circle.completed and circle.coverage_free >= 0.99, circle.coverage_free
