@@ -365,7 +365,8 @@ def _look_around(params: Any, client: Any, pose: Any) -> int:
     client.send_goal(_pose_goal(params, pose.x, pose.y, pose.yaw + params.empty_turn_rad))
     if not client.wait_for_result(rospy.Duration(params.goal_timeout_s)):
         client.cancel_goal()
-        rospy.logwarn(f"look-around: no result after {params.goal_timeout_s:g} s; cancelled")
+        if not rospy.is_shutdown():
+            rospy.logwarn(f"look-around: no result after {params.goal_timeout_s:g} s; cancelled")
         return 0
     if client.get_state() != GoalStatus.SUCCEEDED:
         rospy.logwarn(f"look-around: move_base did not turn: {client.get_goal_status_text()}")

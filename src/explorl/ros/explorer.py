@@ -71,7 +71,8 @@ class ExploreParams:
     """after a goal ends, wait up to this long for a map stamped after it, so the next decision does
     not send the robot to a frontier it has already seen (0: decide on the map at hand)"""
     empty_wait_s: float = 2.0
-    """pause after a decision without candidates (the map may still grow)"""
+    """pause after a decision without candidates (the map may still grow), when ``empty_turn_rad``
+    is 0"""
     empty_turn_rad: float = 1.2
     """after a decision without candidates that does not end the run, turn in place by this much
     (counter-clockwise, a move_base goal at the robot's position), as the simulator's empty cycle
