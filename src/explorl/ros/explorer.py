@@ -17,7 +17,7 @@ import numpy as np
 
 from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2
-from explorl.cycle.executor import Outcome
+from explorl.cycle.executor import NavigationConfig, Outcome
 from explorl.cycle.policy import ExplorationPolicy, PolicyConfig, PolicyStats, redecision_period
 from explorl.cycle.registry import make_selector
 from explorl.decision.base import Choice, DecisionContext, FrontierSelector
@@ -27,6 +27,7 @@ from explorl.navigation.obstacle_layer import ObstacleLayer
 from explorl.ros.convert import scan_beams, scan_points
 from explorl.ros.pose_graph import PoseGraphData
 from explorl.ros.pose_graph import decode as decode_graph
+from explorl.sim.episode_config import EpisodeConfig
 from explorl.world.gridmap import GridMap
 
 
@@ -73,11 +74,12 @@ class ExploreParams:
     empty_wait_s: float = 2.0
     """pause after a decision without candidates (the map may still grow), when ``empty_turn_rad``
     is 0"""
-    empty_turn_rad: float = 1.2
+    empty_turn_rad: float = EpisodeConfig.empty_turn_s * NavigationConfig.recovery_turn_rate_rps
     """after a decision without candidates that does not end the run, turn in place by this much
-    (counter-clockwise, a move_base goal at the robot's position), as the simulator's empty cycle
-    does (4 s at 0.3 rad/s), so a camera with a narrow field of view sees round the robot before it
-    stops; then decide again on a map made after the turn. 0: wait ``empty_wait_s`` instead"""
+    (counter-clockwise, a move_base goal at the robot's position), as far as the simulator's empty
+    cycle turns (4 s at 0.3 rad/s: 1.2 rad), so a camera with a narrow field of view sees round the
+    robot before it stops; then decide again on a map made after the turn. 0: wait
+    ``empty_wait_s`` instead"""
     graph_topic: str = "/explorl/pose_graph"
     """ExplORB's pose graph (std_msgs/Float64MultiArray, :mod:`explorl.ros.pose_graph`), read when the
     selector needs it ('' for none: ExplORB then takes the nearest candidate)"""

@@ -217,8 +217,8 @@ def episode_steps(
                 policy.outcome(Outcome.REACHED, pose, t, slam.occupancy.known_area_m2())
             else:
                 v, w = cmd
-        elif t < turn_until:
-            w = 0.3
+        elif t < turn_until:  # an empty cycle's or a stuck abort's turn in place
+            w = nav.recovery_turn_rate_rps
         lidar_read = plant.step(v, w)
         if rrt is not None and slam.state is not TrackingState.NOT_INITIALISED:
             rrt.step(plant)
