@@ -16,6 +16,7 @@ from scipy import ndimage
 
 import explorl.cycle.executor as executor_mod
 import explorl.cycle.policy as policy_mod
+import explorl.navigation.planner as planner_mod
 import explorl.sim.coverage as coverage_mod
 from explorl.core.config import OccupancyConfig
 from explorl.core.types import CellState, Pose2
@@ -420,3 +421,96 @@ def test_the_meters_reach_is_the_labelled_components(start: tuple[float, float])
     got = coverage_mod._within_reach(free, grid, 0.2)
     assert np.array_equal(got, _within_reach_by_labels(free, grid, 0.2))
     assert got[:, :40].any() and not got[:, 50:].any()
+
+
+def _cluttered_map(seed: int) -> GridMap:
+    """A 24 m x 18 m map at 0.1 m: walls with gaps, boxes, unknown patches (the planner may cross them)."""
+    rng = np.random.default_rng(seed)
+    data = np.zeros((180, 240), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = CellState.OCCUPIED
+    for x in rng.integers(20, 220, size=4):
+        data[:, x] = CellState.OCCUPIED
+        for y in rng.integers(5, 170, size=2):
+            data[y : y + 8, x] = CellState.FREE  # a door
+    for _ in range(40):
+        y, x = rng.integers(2, 170), rng.integers(2, 230)
+        data[y : y + rng.integers(1, 6), x : x + rng.integers(1, 6)] = CellState.OCCUPIED
+    for _ in range(8):
+        y, x = rng.integers(2, 160), rng.integers(2, 220)
+        data[y : y + 15, x : x + 15] = np.where(data[y : y + 15, x : x + 15] == 0, CellState.UNKNOWN, 100)
+    return GridMap(data, 0.1, (-3.0, -4.0, 0.3))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_boxed_replan_is_the_whole_maps_replan_or_none(seed: int) -> None:
+    """Issue 16: a replan on a box round the robot and the goal is the whole map's path bit for bit
+    whenever it gives one, with the goal tolerance's Dijkstra too, and it gives one for most goals."""
+    g = _cluttered_map(seed)
+    rng = np.random.default_rng(100 + seed)
+    cfg = CostmapConfig()
+    whole = Planner(build_costmap(g, None, cfg), escape_m=0.3)
+    free = np.argwhere(whole.costmap.cost < 200)
+    near = np.argwhere((whole.costmap.cost >= 253) & (whole.costmap.cost < 254))  # inscribed goals
+    shown = tolerance_shown = 0
+    for k in range(60):
+        sy, sx = free[rng.integers(len(free))]
+        pool = near if k % 4 == 0 else free
+        gy, gx = pool[rng.integers(len(pool))]
+        if k % 2:  # a goal a few metres away, as most replans are
+            gy = int(np.clip(sy + rng.integers(-40, 41), 1, g.height - 2))
+            gx = int(np.clip(sx + rng.integers(-40, 41), 1, g.width - 2))
+        start = tuple(float(v) for v in g.cell_to_world(sx, sy))
+        goal = tuple(float(v) for v in g.cell_to_world(gx, gy))
+        for grow in (0.5, 2.0):
+            boxed = planner_mod.plan_boxed(g, None, cfg, start, goal, 0.3, 0.5, grow=grow)
+            full = whole.plan_near(start, goal, 0.5)
+            if boxed is not None:
+                assert full is not None and np.array_equal(boxed, full)
+                shown += 1
+                tolerance_shown += whole.costmap.value_at(*goal) >= 253
+    assert shown >= 30  # of 120 (37-52 over these seeds; half the goals are anywhere on the map)
+    assert tolerance_shown >= 3  # and some of the inscribed goals, through the tolerance's Dijkstra
+
+
+def test_the_box_bound_is_a_lower_bound_of_the_keys_outside_the_box() -> None:
+    rng = np.random.default_rng(7)
+    w, h = 60, 40
+    yy, xx = np.mgrid[0:h, 0:w]
+    for _ in range(50):
+        x0, y0 = int(rng.integers(0, 30)), int(rng.integers(0, 20))
+        box = (x0, y0, x0 + int(rng.integers(2, 30)), y0 + int(rng.integers(2, 20)))
+        s = (int(rng.integers(box[0], box[2])), int(rng.integers(box[1], box[3])))
+        goal = (int(rng.integers(box[0], box[2])), int(rng.integers(box[1], box[3])))
+        out = ~((xx >= box[0]) & (xx < box[2]) & (yy >= box[1]) & (yy < box[3]))
+        bound = planner_mod._outside_bound(s, goal, box, w, h)
+        if not out.any():
+            assert bound == math.inf
+            continue
+        keys = np.hypot(xx - s[0], yy - s[1]) + np.hypot(xx - goal[0], yy - goal[1])
+        least = float(keys[out].min())
+        assert bound <= least + 1e-9
+        assert least - bound < 1.5  # and a tight one (the mirror point is off the cell lattice by < 1)
+
+
+def test_a_replan_on_a_box_gives_the_episode_of_the_whole_known_map(monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = EpisodeConfig(world="two_rooms", budget_s=120.0, candidates="components")
+    shown = []
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray | None:
+        path = planner_mod.plan_boxed(*args, **kwargs)  # type: ignore[arg-type]
+        shown.append(path is not None)
+        return path
+
+    monkeypatch.setattr(executor_mod, "plan_boxed", counted)
+    boxed = run_episode(cfg, world=two_rooms())
+    assert sum(shown) >= 3  # replans were planned on boxes
+    monkeypatch.setattr(executor_mod, "plan_boxed", lambda *a, **k: None)
+    full = run_episode(cfg, world=two_rooms())
+    a, b = boxed.metrics, full.metrics
+    assert a.decisions == b.decisions > 3
+    assert (a.exploration_time, a.coverage_free, a.path_length) == (
+        b.exploration_time,
+        b.coverage_free,
+        b.path_length,
+    )
+    assert np.array_equal(boxed.true_trajectory, full.true_trajectory)

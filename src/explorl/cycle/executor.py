@@ -21,7 +21,7 @@ from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2
 from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.follower import FollowerConfig, PathFollower
-from explorl.navigation.planner import Planner
+from explorl.navigation.planner import Planner, plan_boxed
 from explorl.world.gridmap import GridMap, known_window
 
 
@@ -98,6 +98,11 @@ class NavigationConfig:
         if not (math.isfinite(self.goal_tolerance_m) and self.goal_tolerance_m >= 0):
             got = self.goal_tolerance_m
             raise ConfigError(f"NavigationConfig.goal_tolerance_m: must be a number >= 0, got {got}")
+
+
+BOX_GROWTH = (0.5, 2.0)
+"""a replan's boxes (:func:`~explorl.navigation.planner.plan_boxed`), each margin this times the
+robot's distance to the goal, tried in turn before the whole known map"""
 
 
 class GoalExecutor:
@@ -193,8 +198,13 @@ class GoalExecutor:
         if layer is not None and len(layer):
             pts.append(layer)
         grid = known_window(grid, margin, np.vstack(pts))  # the same path as on the whole map
+        start, end = (pose.x, pose.y), (float(goal[0]), float(goal[1]))
+        for grow in BOX_GROWTH:  # the same path on a box round the robot and the goal, if shown
+            path = plan_boxed(grid, layer, c, start, end, self.nav.escape_m, tol, grow=grow)
+            if path is not None:
+                return path
         planner = Planner(build_costmap(grid, layer, c), escape_m=self.nav.escape_m)
-        return planner.plan_near((pose.x, pose.y), (float(goal[0]), float(goal[1])), tol)
+        return planner.plan_near(start, end, tol)
 
     def check(
         self,

@@ -80,6 +80,15 @@ def _near_distance(obstacle: np.ndarray, cap: int, resolution: float) -> np.ndar
     return out
 
 
+def reach_cells(config: CostmapConfig, resolution: float) -> int:
+    """How far an obstacle cell's influence reaches [cells]: a cell's cost and clearance depend only on
+    the cells within this many of it (Chebyshev), so a costmap built on a window is exact in the window
+    shrunk by it."""
+    inscribed = config.robot_radius_m + config.footprint_padding_m
+    reach = max(config.robot_radius_m + config.inflation_radius_m, inscribed)
+    return math.floor(reach / resolution) + 1
+
+
 def build_costmap(
     grid: GridMap, obstacles_xy: np.ndarray | None = None, config: CostmapConfig | None = None
 ) -> Costmap:
@@ -92,8 +101,7 @@ def build_costmap(
         obstacle = obstacle.copy()
         obstacle[iy[ok], ix[ok]] = True
     inscribed = c.robot_radius_m + c.footprint_padding_m
-    reach = max(c.robot_radius_m + c.inflation_radius_m, inscribed)
-    dist = _near_distance(obstacle, math.floor(reach / grid.resolution) + 1, grid.resolution)
+    dist = _near_distance(obstacle, reach_cells(c, grid.resolution), grid.resolution)
     cost = np.zeros(grid.data.shape, dtype=np.uint8)
     band = (dist > inscribed) & (dist <= c.robot_radius_m + c.inflation_radius_m)
     cost[band] = np.clip(252.0 * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed)), 1, 252).astype(

@@ -22,7 +22,8 @@ import math
 import numba as nb
 import numpy as np
 
-from explorl.navigation.costmap import INSCRIBED, LETHAL, Costmap
+from explorl.navigation.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig, build_costmap, reach_cells
+from explorl.world.gridmap import GridMap
 
 _SQRT2 = math.sqrt(2.0)
 _NO_TARGETS = np.zeros(0, dtype=np.int64)
@@ -189,6 +190,9 @@ class Planner:
         self._start: int | None = None
         self.complete = True
         """False after a Dijkstra that stopped at its targets (:meth:`from_robot`)"""
+        self.settled_to = math.inf
+        """after a Dijkstra that stopped at its targets, the largest distance it settled [cells] (every
+        cell nearer has its final distance, every cell farther is untouched by it); inf otherwise"""
         self.searched_from: tuple[float, float] | None = None
         """the start of the Dijkstra the planner holds (None: none, or its start was off the map)"""
         self._clear = np.ascontiguousarray(costmap.clearance_m, dtype=np.float64)
@@ -210,6 +214,7 @@ class Planner:
         if s is None:
             self.dist.fill(np.inf)
             self._start, self.complete, self.searched_from = None, True, None
+            self.settled_to = math.inf
             return False
         self._start, self.searched_from = s, (x, y)
         cells = _NO_TARGETS
@@ -232,6 +237,7 @@ class Planner:
             )
             != 2
         )
+        self.settled_to = math.inf if self.complete else float(self.dist.flat[cells].max())
         return True
 
     def cost_to(self, points: np.ndarray) -> np.ndarray:
@@ -279,8 +285,9 @@ class Planner:
         lethal, a path to the reachable cell within ``tolerance_m`` of it that lies nearest to it (ties:
         the shorter path, then the lower cell index), as navfn's ``default_tolerance`` does; None when
         there is none."""
-        path = self.plan(start, goal)
-        if path is not None or tolerance_m <= 0 or self.costmap.value_at(*goal) < INSCRIBED:
+        value = self.costmap.value_at(*goal)
+        path = None if self._unenterable(start, goal, value) else self.plan(start, goal)
+        if path is not None or tolerance_m <= 0 or value < INSCRIBED:
             return path
         g = self.costmap.grid
         cell = g.cell_index(*goal)
@@ -305,11 +312,114 @@ class Planner:
         best = np.lexsort((idx, dist[ok], d2[ok]))[0]
         return self._trace(int(idx[best]))
 
+    def _unenterable(self, start: tuple[float, float], goal: tuple[float, float], value: int) -> bool:
+        """Whether :meth:`plan` finds no path to ``goal`` whatever the map (its cell costs ``value``):
+        it is off the map or lethal, or inscribed beyond the start's escape (the search never steps
+        onto such a cell)."""
+        if value >= LETHAL:
+            return True
+        if value < INSCRIBED:
+            return False
+        s, gcell = self._cell(*start), self._cell(*goal)
+        if s is None or gcell is None:
+            return True
+        w = self.costmap.grid.width
+        dx, dy = gcell % w - s % w, gcell // w - s // w
+        return dx * dx + dy * dy > self._escape2
+
     def _trace(self, goal: int) -> np.ndarray:
         arr = _trace_cells(self.parent.ravel(), goal)
         g = self.costmap.grid
         x, y = g.cell_to_world(arr % g.width, arr // g.width)
         return np.column_stack([x, y])
+
+
+def _outside_bound(
+    s: tuple[int, int], g: tuple[int, int], box: tuple[int, int, int, int], w: int, h: int
+) -> float:
+    """A lower bound [cells] of the A* key of every cell of the ``w`` x ``h`` grid outside ``box`` (ix0,
+    iy0, ix1, iy1; half-open, holding cells ``s`` and ``g``): a path from ``s`` to a cell ``b`` is never
+    shorter than the straight line (every step costs at least its length), so the key, path plus the
+    straight line to ``g``, is at least ``|s - b| + |b - g|``, whose least value over the half-plane past
+    a side is ``|s - g'|`` for ``g`` mirrored across it. inf when the box is the whole grid."""
+    x0, y0, x1, y1 = box
+    (sx, sy), (gx, gy) = s, g
+    best = math.inf
+    if x0 > 0:  # cells at x <= x0 - 1
+        best = min(best, math.hypot(sx - (2 * (x0 - 1) - gx), sy - gy))
+    if x1 < w:  # cells at x >= x1
+        best = min(best, math.hypot(sx - (2 * x1 - gx), sy - gy))
+    if y0 > 0:
+        best = min(best, math.hypot(sx - gx, sy - (2 * (y0 - 1) - gy)))
+    if y1 < h:
+        best = min(best, math.hypot(sx - gx, sy - (2 * y1 - gy)))
+    return best
+
+
+def plan_boxed(
+    grid: GridMap,
+    obstacles_xy: np.ndarray | None,
+    config: CostmapConfig,
+    start: tuple[float, float],
+    goal: tuple[float, float],
+    escape_m: float,
+    tolerance_m: float,
+    grow: float = 0.5,
+    min_margin_m: float = 1.0,
+) -> np.ndarray | None:
+    """``Planner(build_costmap(grid, obstacles_xy, config), escape_m=escape_m).plan_near(start, goal,
+    tolerance_m)``, bit for bit, computed on a box round the start and the goal instead of the whole
+    grid; None when that cannot be shown (no path in the box, a box as large as the grid), and the
+    caller then plans on the whole grid.
+
+    The box is the cells of ``start`` and ``goal`` plus a margin of ``grow`` times their distance (at
+    least ``min_margin_m`` and the tolerance); the costmap is built on it plus the obstacles' reach
+    (:func:`~explorl.navigation.costmap.reach_cells`), so every cost and clearance in the box is the
+    whole grid's. The whole grid's search settles cells by (key, cell index), and every step costs at
+    least its length, so a cell outside the box has an A* key of at least :func:`_outside_bound` and a
+    Dijkstra distance of at least its distance from the start. When the box's A* path costs less than
+    the first, or the box's Dijkstra to the cells within the tolerance stops nearer than the second, the
+    whole grid's search settles the same cells in the same order up to there: the same path. On a big
+    map a replan then costs what its path's surroundings cost, not what the known map does.
+    """
+    s = grid.cell_index(*start)
+    g = grid.cell_index(*goal)
+    if s is None or g is None:
+        return None
+    res = grid.resolution
+    m = max(math.ceil(min_margin_m / res), math.ceil(grow * math.hypot(s[0] - g[0], s[1] - g[1])))
+    m = max(m, math.floor(tolerance_m / res) + 2)  # the cells within the tolerance lie in the box
+    w, h = grid.width, grid.height
+    box = (
+        max(min(s[0], g[0]) - m, 0),
+        max(min(s[1], g[1]) - m, 0),
+        min(max(s[0], g[0]) + m + 1, w),
+        min(max(s[1], g[1]) + m + 1, h),
+    )
+    if 2 * (box[2] - box[0]) * (box[3] - box[1]) > w * h:
+        return None  # most of the grid: nothing to gain
+    ring = reach_cells(config, res) + 1
+    x0, y0 = max(box[0] - ring, 0), max(box[1] - ring, 0)
+    sub = grid.window(x0, y0, min(box[2] + ring, w), min(box[3] + ring, h))
+    planner = Planner(build_costmap(sub, obstacles_xy, config), escape_m=escape_m)
+    path = planner.plan_near(start, goal, tolerance_m)
+    if path is None:
+        return None
+    if planner.searched_from is None:  # the A* found it
+        cost = float(planner.dist[g[1] - y0, g[0] - x0])
+        bound = _outside_bound(s, g, box, w, h)
+    else:  # the Dijkstra to the cells within the tolerance, stopped once it settled them all
+        if not planner._unenterable(start, goal, planner.costmap.value_at(*goal)):
+            return None  # the whole grid's A* might have found a way in round the box
+        cost = planner.settled_to
+        bound = min(
+            s[0] - box[0] + 1 if box[0] > 0 else math.inf,
+            box[2] - s[0] if box[2] < w else math.inf,
+            s[1] - box[1] + 1 if box[1] > 0 else math.inf,
+            box[3] - s[1] if box[3] < h else math.inf,
+        )
+    # the margin covers the keys' rounding (relative ~1e-15 a step)
+    return path if cost < bound - 1e-9 * max(bound, 1.0) else None
 
 
 def path_length(path: np.ndarray) -> float:
@@ -318,4 +428,4 @@ def path_length(path: np.ndarray) -> float:
     return float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
 
 
-__all__ = ["INSCRIBED", "LETHAL", "Planner", "path_length"]
+__all__ = ["INSCRIBED", "LETHAL", "Planner", "path_length", "plan_boxed"]
