@@ -221,7 +221,13 @@ def test_the_run_stops_at_its_third_empty_decision_after_two_look_around_turns(s
     stops exactly 4 s later (two turns, not three: the third empty decision ends the run)."""
     world, base = small_run
     res = run_episode(
-        EpisodeConfig(world="two_rooms", selector="nearest", budget_s=400.0, empty_turn_s=6.0), world=world
+        EpisodeConfig(
+            world="two_rooms",
+            selector="nearest",
+            budget_s=400.0,
+            empty_turn_s=EpisodeConfig().empty_turn() + 2,
+        ),
+        world=world,
     )
     assert base.metrics.stop_reason == res.metrics.stop_reason == "no_frontiers"
     empties = [d.t for d in base.decisions if d.chosen is None]

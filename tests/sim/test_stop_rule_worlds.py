@@ -14,6 +14,7 @@ unless a test says otherwise).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import pytest
@@ -41,11 +42,12 @@ def test_a_frontier_inside_a_blacklisted_disc_is_swept_before_the_run_stops() ->
     # built before the replan's goal tolerance: the goal given up there (no_path) is what blacklists
     # the corridor; with the tolerance the robot goes on to a cell beside it and needs no sweep
     latest = NavigationConfig(obstacle_layer=False, goal_tolerance_m=0.0)
-    m = _run(world, "nearest", 1, navigation=latest)
+    # and before the look-around: its longer empty turns see the far hall's frontier from the corridor
+    m = _run(world, "nearest", 1, navigation=latest, empty_turn_s=4.0)
     assert m.completed and m.coverage_free >= 0.95, m.to_dict(with_config=False)
     assert m.sweeps >= 1  # the far hall was reached through a region swept again
     # the old rule (a blacklisted region is dropped for good) stops this run with half the world unseen
-    old = _run(world, "nearest", 1, navigation=latest, policy=PolicyConfig(sweep_retries=0))
+    old = _run(world, "nearest", 1, navigation=latest, policy=PolicyConfig(sweep_retries=0), empty_turn_s=4.0)
     assert not old.completed and old.coverage_free < 0.8
     assert old.stop_reason == "frontiers_exhausted" and old.frontiers_left >= 1
     now = _run(world, "nearest", 1, navigation=NavigationConfig(obstacle_layer=False))
@@ -105,13 +107,17 @@ def test_a_door_narrower_than_the_robot_is_reported_beyond_the_radius() -> None:
     assert m.coverage_free < 0.7
 
 
-def test_a_look_around_that_covers_the_circle_finds_what_the_default_one_leaves_behind() -> None:
+def test_the_look_around_covers_the_circle_and_finds_what_shorter_turns_leave_behind() -> None:
     """maze:4, episode seed 4, perfect localisation (the README's perfect-localisation quality
     table): the robot stands at the foot of an unexplored column whose frontiers are all filtered
-    out, and the two 4 s empty turns (2.4 rad with a 90° camera) stop the run at 85 %;
-    two 7.85 s turns (the circle less the camera's field of view) map the column and complete."""
+    out. The two 4 s empty turns of the rule before (2.4 rad with a 90° camera) stop the run at 85 %;
+    the default look-around, two 7.85 s turns (the circle less the camera's field of view), maps the
+    column and completes."""
+    cfg = EpisodeConfig()
+    turned = 2 * cfg.empty_turn() * cfg.navigation.recovery_turn_rate_rps + cfg.sensors.depth.hfov_rad
+    assert turned == pytest.approx(2 * math.pi) and cfg.empty_turn() == pytest.approx(7.854, abs=1e-3)
     world = load_world("maze:4", seed=4)
-    default = _run(world, "nearest", 4, perfect_slam=True)
-    assert default.stop_reason == "no_frontiers" and default.coverage_free < 0.9, default.coverage_free
-    circle = _run(world, "nearest", 4, perfect_slam=True, empty_turn_s=7.85)
+    short = _run(world, "nearest", 4, perfect_slam=True, empty_turn_s=4.0)
+    assert short.stop_reason == "no_frontiers" and short.coverage_free < 0.9, short.coverage_free
+    circle = _run(world, "nearest", 4, perfect_slam=True)
     assert circle.completed and circle.coverage_free >= 0.99, circle.coverage_free

@@ -122,12 +122,14 @@ def explore(
         ),
     ] = False,
     empty_turn: Annotated[
-        float,
+        float | None,
         typer.Option(
             help="seconds an empty decision cycle turns in place (0.3 rad/s) before deciding again; the "
-            "run stops at the third empty decision in a row, after two such turns (every run)"
+            "run stops at the third empty decision in a row, after two such turns (every run; default: "
+            "the look-around, 7.85 s, so the turns and the camera's 90 degrees cover the circle; 4 was "
+            "the rule before 2026-12-24)"
         ),
-    ] = 4.0,
+    ] = None,
     out: Annotated[
         Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
     ] = None,
@@ -202,7 +204,7 @@ def explore(
         summary = summarise(results)
         seen = ", goals end when their frontier is seen" if end_when_seen else ""
         seen += ", the latest lidar scan as the costmap's obstacles" if no_obstacle_layer else ""
-        seen += f", empty cycles turn {empty_turn:g} s" if empty_turn != EpisodeConfig.empty_turn_s else ""
+        seen += f", empty cycles turn {empty_turn:g} s" if empty_turn is not None else ""
         print_table(
             f"exploration over seeds {seeds} ({'perfect localisation' if perfect_slam else 'SLAM on'}{seen})",
             HEADER,

@@ -74,12 +74,12 @@ class ExploreParams:
     empty_wait_s: float = 2.0
     """pause after a decision without candidates (the map may still grow), when ``empty_turn_rad``
     is 0"""
-    empty_turn_rad: float = EpisodeConfig.empty_turn_s * NavigationConfig.recovery_turn_rate_rps
+    empty_turn_rad: float = EpisodeConfig().empty_turn() * NavigationConfig.recovery_turn_rate_rps
     """after a decision without candidates that does not end the run, turn in place by this much
     (counter-clockwise, a move_base goal at the robot's position), as far as the simulator's empty
-    cycle turns (4 s at 0.3 rad/s: 1.2 rad), so a camera with a narrow field of view sees round the
-    robot before it stops; then decide again on a map made after the turn. 0: wait
-    ``empty_wait_s`` instead"""
+    cycle turns (its look-around: 2.36 rad, so that the two turns before the stop and a 90° camera
+    cover the circle), so a camera with a narrow field of view sees round the robot before it stops;
+    then decide again on a map made after the turn. 0: wait ``empty_wait_s`` instead"""
     graph_topic: str = "/explorl/pose_graph"
     """ExplORB's pose graph (std_msgs/Float64MultiArray, :mod:`explorl.ros.pose_graph`), read when the
     selector needs it ('' for none: ExplORB then takes the nearest candidate)"""

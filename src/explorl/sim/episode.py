@@ -6,7 +6,8 @@ blacklist and sweep, the stop rule, the records), the :class:`~explorl.cycle.exe
 (follow, replan, blocked / stuck / no progress) and the :class:`~explorl.cycle.recovery.LostRecovery`.
 Every 0.1 s step the executor commands the robot and the SLAM advances; twice a second the lidar
 feeds the costmap and the executor's checks; once a second coverage is measured against the ground
-truth (evaluation only). An empty decision cycle turns in place for ``empty_turn_s``; the policy's
+truth (evaluation only). An empty decision cycle turns in place (``EpisodeConfig.empty_turn``: by default a
+look-around that covers the circle by the stop); the policy's
 stop rule or the budget ends the episode.
 
 ``run_episode(EpisodeConfig(...)) -> EpisodeResult`` is the API the CLI, the experiment runner, the
@@ -122,6 +123,7 @@ def episode_steps(
     if on_plant is not None:
         on_plant(plant)
     slam, nav = plant.slam, cfg.navigation
+    empty_turn = cfg.empty_turn()
     clustering = cfg.candidates or selector.clustering
     decide_every = redecision_period(cfg.decide_every_s, selector)  # inf: blocking, whatever its own
     policy = ExplorationPolicy(
@@ -195,7 +197,7 @@ def episode_steps(
                     if periodic:  # the goal under way is given up for nothing: its record closes
                         policy.outcome(Outcome.REPLACED, pose, t, slam.occupancy.known_area_m2())
                     executor.stop()
-                    turn_until = t + cfg.empty_turn_s
+                    turn_until = t + empty_turn
                     if due and policy.finished:
                         stop_reason = policy.stop_reason
                         break

@@ -32,6 +32,14 @@ selectors; a 150 m^2 generated world keeps the old 1800 s"""
 MIN_BUDGET_S = 600.0
 
 
+def look_around_rad(stop_after_empty: int, hfov_rad: float) -> float:
+    """Each empty cycle's turn [rad] when the ``stop_after_empty - 1`` turns before the stop and the
+    camera's field of view ``hfov_rad`` together cover the circle (0 when the run stops at the first
+    empty cycle)."""
+    turns = stop_after_empty - 1
+    return max(2 * math.pi - hfov_rad, 0.0) / turns if turns > 0 else 0.0
+
+
 def budget_from_area(reachable_free_m2: float) -> float:
     """The rule for worlds without a study budget: 12 s per m^2 of free space reachable from the start,
     rounded up to 100 s, at least 600 s."""
@@ -54,10 +62,13 @@ class EpisodeConfig:
     """perfect localisation (the SLAM estimate is the ground truth)"""
     coverage_threshold: float = 0.95
     """an episode is completed when it stops by itself within the budget with this ``coverage_free``"""
-    empty_turn_s: float = 4.0
-    """an empty decision cycle turns in place this long (at 0.3 rad/s) before deciding again [s]; the
-    run stops at the ``PolicyConfig.stop_after_empty``-th empty decision in a row, so with the
-    defaults it turns twice (2.4 rad) before it stops"""
+    empty_turn_s: float | None = None
+    """an empty decision cycle turns in place this long (at ``NavigationConfig.recovery_turn_rate_rps``)
+    before deciding again [s]; the run stops at the ``PolicyConfig.stop_after_empty``-th empty
+    decision in a row, so it turns ``stop_after_empty - 1`` times first. None = the look-around:
+    turns that together with the depth camera's field of view cover the circle (:meth:`empty_turn`;
+    7.85 s twice with the defaults), so the stop rule's "no frontier left" holds for everything the
+    robot could see from where it stopped"""
     decide_every_s: float | None = None
     """re-decide at this period even while driving [s] (explore_lite's planner runs at 0.33 Hz: 3 s),
     when the map grew since the last decision (``PolicyConfig.redecide_growth_m2``); a re-decision
@@ -99,7 +110,9 @@ class EpisodeConfig:
             object.__setattr__(self, "costmap", replace(self.costmap, robot_radius_m=self.robot.radius_m))
         if self.budget_s is not None and not (math.isfinite(self.budget_s) and self.budget_s > 0):
             raise ConfigError(f"budget: must be a positive number of seconds, got {self.budget_s!r}")
-        if not (math.isfinite(self.empty_turn_s) and self.empty_turn_s >= 0):
+        if self.empty_turn_s is not None and not (
+            math.isfinite(self.empty_turn_s) and self.empty_turn_s >= 0
+        ):
             raise ConfigError(f"empty_turn: must be a number of seconds >= 0, got {self.empty_turn_s!r}")
         if self.decide_every_s is not None and not self.decide_every_s > 0:
             raise ConfigError(
@@ -115,6 +128,14 @@ class EpisodeConfig:
             raise ConfigError(
                 f"EpisodeConfig.detectors: choose from grid, rrt; got {','.join(self.detectors)!r}"
             )
+
+    def empty_turn(self) -> float:
+        """How long an empty decision cycle turns [s]: ``empty_turn_s``, or the look-around
+        (:func:`look_around_rad` at ``NavigationConfig.recovery_turn_rate_rps``)."""
+        if self.empty_turn_s is not None:
+            return self.empty_turn_s
+        rad = look_around_rad(self.policy.stop_after_empty, self.sensors.depth.hfov_rad)
+        return rad / self.navigation.recovery_turn_rate_rps
 
     def budget_for(
         self, world_name: str, reachable_free_m2: float | None = None, builtin: bool = True
