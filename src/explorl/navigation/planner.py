@@ -286,7 +286,10 @@ class Planner:
         the shorter path, then the lower cell index), as navfn's ``default_tolerance`` does; None when
         there is none."""
         value = self.costmap.value_at(*goal)
-        path = None if self._unenterable(start, goal, value) else self.plan(start, goal)
+        if self._unenterable(start, goal, value):  # what the A* would end with, after every cell
+            path, self._start, self.searched_from = None, None, None
+        else:
+            path = self.plan(start, goal)
         if path is not None or tolerance_m <= 0 or value < INSCRIBED:
             return path
         g = self.costmap.grid
