@@ -437,14 +437,15 @@ def _cluttered_map(seed: int) -> GridMap:
         data[y : y + rng.integers(1, 6), x : x + rng.integers(1, 6)] = CellState.OCCUPIED
     for _ in range(8):
         y, x = rng.integers(2, 160), rng.integers(2, 220)
-        data[y : y + 15, x : x + 15] = np.where(data[y : y + 15, x : x + 15] == 0, CellState.UNKNOWN, 100)
+        patch = data[y : y + 15, x : x + 15]
+        patch[...] = np.where(patch == CellState.FREE, CellState.UNKNOWN, CellState.OCCUPIED)
     return GridMap(data, 0.1, (-3.0, -4.0, 0.3))
 
 
 @pytest.mark.parametrize("seed", range(6))
 def test_a_boxed_replan_is_the_whole_maps_replan_or_none(seed: int) -> None:
     """Issue 16: a replan on a box round the robot and the goal is the whole map's path bit for bit
-    whenever it gives one, with the goal tolerance's Dijkstra too, and it gives one for most goals."""
+    whenever it gives one, with the goal tolerance's Dijkstra too, and it gives one for many goals."""
     g = _cluttered_map(seed)
     rng = np.random.default_rng(100 + seed)
     cfg = CostmapConfig()
