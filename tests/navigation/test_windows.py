@@ -460,8 +460,10 @@ def test_a_boxed_replan_is_the_whole_maps_replan_or_none(seed: int) -> None:
         if k % 2:  # a goal a few metres away, as most replans are
             gy = int(np.clip(sy + rng.integers(-40, 41), 1, g.height - 2))
             gx = int(np.clip(sx + rng.integers(-40, 41), 1, g.width - 2))
-        start = tuple(float(v) for v in g.cell_to_world(sx, sy))
-        goal = tuple(float(v) for v in g.cell_to_world(gx, gy))
+        wx, wy = g.cell_to_world(sx, sy)
+        start = (float(wx), float(wy))
+        wx, wy = g.cell_to_world(gx, gy)
+        goal = (float(wx), float(wy))
         for grow in (0.5, 2.0):
             boxed = planner_mod.plan_boxed(g, None, cfg, start, goal, 0.3, 0.5, grow=grow)
             full = whole.plan_near(start, goal, 0.5)
