@@ -24,7 +24,7 @@ from explorl.decision.candidates import FrontierConfig, find_candidates
 from explorl.navigation.costmap import CostmapConfig, build_costmap, window_margin_m
 from explorl.navigation.planner import Planner
 from explorl.sim.coverage import CoverageMeter, _Cells
-from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.sim.episode import EpisodeConfig, EpisodeResult, run_episode
 from explorl.slam.metrics import map_accuracy, truth_on_grid
 from explorl.slam.occupancy import OccupancyGrid
 from explorl.world.gridmap import GridMap, distance_below, known_window
@@ -166,6 +166,18 @@ def test_the_reach_share_after_a_search_that_stopped_is_the_whole_searchs() -> N
     assert policy._search is None and policy.reach_fraction is None  # not boxed in: not needed
 
 
+def _assert_same_episode(x: EpisodeResult, y: EpisodeResult) -> None:
+    """The same decisions, time, coverage, path and true trajectory."""
+    a, b = x.metrics, y.metrics
+    assert a.decisions == b.decisions > 3
+    assert (a.exploration_time, a.coverage_free, a.path_length) == (
+        b.exploration_time,
+        b.coverage_free,
+        b.path_length,
+    )
+    assert np.array_equal(x.true_trajectory, y.true_trajectory)
+
+
 def test_an_episode_on_windows_equals_the_episode_on_the_whole_map(monkeypatch: pytest.MonkeyPatch) -> None:
     world = two_rooms()
     cfg = EpisodeConfig(world="two_rooms", budget_s=120.0, candidates="components")
@@ -183,15 +195,7 @@ def test_an_episode_on_windows_equals_the_episode_on_the_whole_map(monkeypatch: 
     whole = lambda grid, margin_m, points=None: grid  # noqa: E731
     monkeypatch.setattr(policy_mod, "known_window", whole)
     monkeypatch.setattr(executor_mod, "known_window", whole)
-    full = run_episode(cfg, world=two_rooms())
-    a, b = windowed.metrics, full.metrics
-    assert a.decisions == b.decisions > 3
-    assert (a.exploration_time, a.coverage_free, a.path_length) == (
-        b.exploration_time,
-        b.coverage_free,
-        b.path_length,
-    )
-    assert np.array_equal(windowed.true_trajectory, full.true_trajectory)
+    _assert_same_episode(windowed, run_episode(cfg, world=two_rooms()))
 
 
 def _classify_all(occ: OccupancyGrid) -> np.ndarray:
@@ -508,12 +512,4 @@ def test_a_replan_on_a_box_gives_the_episode_of_the_whole_known_map(monkeypatch:
     boxed = run_episode(cfg, world=two_rooms())
     assert sum(shown) >= 3  # replans were planned on boxes
     monkeypatch.setattr(executor_mod, "plan_boxed", lambda *a, **k: None)
-    full = run_episode(cfg, world=two_rooms())
-    a, b = boxed.metrics, full.metrics
-    assert a.decisions == b.decisions > 3
-    assert (a.exploration_time, a.coverage_free, a.path_length) == (
-        b.exploration_time,
-        b.coverage_free,
-        b.path_length,
-    )
-    assert np.array_equal(boxed.true_trajectory, full.true_trajectory)
+    _assert_same_episode(boxed, run_episode(cfg, world=two_rooms()))
