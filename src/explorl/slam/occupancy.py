@@ -213,10 +213,13 @@ REBUILD_BLOCK = 8
 """cells per side of the blocks :meth:`OccupancyGrid.rebuild` clears and re-integrates (a power of 2)"""
 
 
+_EMPTY_BOX = np.array([np.iinfo(np.int64).max, np.iinfo(np.int64).max, -1, -1], dtype=np.int64)
+
+
 def _empty_box() -> np.ndarray:
-    """An empty (ix0, iy0, ix1, iy1) box that any cell grows."""
-    big = np.iinfo(np.int64).max
-    return np.array([big, big, -1, -1], dtype=np.int64)
+    """An empty (ix0, iy0, ix1, iy1) box that any cell grows (a copy: ``np.iinfo`` costs ~5 us a call,
+    and this runs at every depth scan)."""
+    return _EMPTY_BOX.copy()
 
 
 def _union(boxes: np.ndarray) -> np.ndarray:
