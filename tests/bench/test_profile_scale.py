@@ -11,8 +11,10 @@ from typer.testing import CliRunner
 
 from explorl.bench.profile import DECISION_STAGES, profile_episode
 from explorl.cli.main import app
+from explorl.core.config import SimConfig
 from explorl.core.timing import collecting, stage
-from explorl.sim.episode import EpisodeConfig
+from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.sim.plant import STEP_KINDS, Plant
 
 runner = CliRunner()
 
@@ -42,6 +44,27 @@ def test_the_profile_adds_up_to_the_wall_time() -> None:
     assert by["landmark camera (detections, noise)"] > 0 and by["read-backs of the whole solution"] > 0
     assert all(s >= -1e-3 for s in by.values()), by  # the subtracted rows are not negative
     assert p.decisions >= 1 and p.real_time_factor > 1
+    # by kind of step: every step of the loop is one kind, and each kind ran
+    kinds = {kind: (n, sec) for kind, n, sec in p.steps}
+    assert list(kinds) == [*STEP_KINDS, "outside the plant"]
+    n_steps = round(p.simulated_s / SimConfig().dt_s)
+    assert sum(kinds[k][0] for k in STEP_KINDS) == kinds["outside the plant"][0] == n_steps
+    assert all(n > 0 and sec > 0 for n, sec in kinds.values()), kinds
+    # a keyframe step costs more than one that only integrates the odometry
+    assert kinds["keyframe"][1] / kinds["keyframe"][0] > kinds["odometry only"][1] / kinds["odometry only"][0]
+
+
+def test_steps_by_kind_follow_the_slam() -> None:
+    """The keyframe steps are the SLAM's keyframes; with perfect localisation no frame is tracked
+    between keyframes."""
+    for perfect in (False, True):
+        plants: list[Plant] = []
+        cfg = EpisodeConfig(world="maze:2", selector="nearest", seed=0, budget_s=40, perfect_slam=perfect)
+        res = run_episode(cfg, on_plant=plants.append)
+        kinds = plants[0].step_kinds
+        assert kinds["keyframe"][0] == res.slam.n_keyframes > 0
+        assert (kinds["tracked frame"][0] == 0) == perfect, kinds
+        assert sum(int(n) for n, _ in kinds.values()) == plants[0].k
 
 
 def test_bench_profile_and_scale_from_the_command_line(tmp_path: Path) -> None:
@@ -52,6 +75,8 @@ def test_bench_profile_and_scale_from_the_command_line(tmp_path: Path) -> None:
     assert "dijkstra from the robot" in r.output and "iSAM2 updates" in r.output
     blocking = json.loads((tmp_path / "p.json").read_text())
     assert blocking["benchmark"] == "profile"
+    assert "kind of step" in r.output
+    assert [row[0] for row in blocking["steps"]] == [*STEP_KINDS, "outside the plant"]
     # the cycle the learned comparisons run in: re-deciding every 3 s decides more often
     args = ["bench", "profile", "--world", "maze:2", "--budget", "60", "--decide-every", "3"]
     r = runner.invoke(app, [*args, "--json", str(tmp_path / "p3.json")])

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import resource
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from explorl.core.timing import collecting
 from explorl.sim.episode import EpisodeConfig, run_episode
+from explorl.sim.plant import STEP_KINDS, Plant
 
 DECISION_STAGES = (
     "map read (read-back, rebuilds, grid)", "costmap", "dijkstra from the robot", "frontier detection",
@@ -28,6 +29,9 @@ class Profile:
     decisions: int
     decision_ms_median: float
     decision_ms_p95: float
+    steps: list[tuple[str, int, float]] = field(default_factory=list)
+    """(kind of step, steps, seconds of the plant's step) per :data:`~explorl.sim.plant.STEP_KINDS`,
+    then ('outside the plant', steps, the rest of the wall time: decisions, following, the loop)"""
 
     @property
     def real_time_factor(self) -> float:
@@ -40,14 +44,22 @@ class Profile:
             for group, name, s in self.rows
         ]
 
+    def step_table(self) -> list[tuple[str, ...]]:
+        return [
+            (kind, str(n), f"{sec:.3f}", f"{100 * sec / self.wall_s:.1f}", f"{1e6 * sec / max(n, 1):.0f}")
+            for kind, n, sec in self.steps
+        ]
+
 
 PROFILE_HEADER = ["layer", "stage", "wall [s]", "share %", "ms per simulated s"]
+STEP_HEADER = ["kind of step", "steps", "wall [s]", "share %", "us per step"]
 
 
 def profile_episode(cfg: EpisodeConfig) -> Profile:
     """Run ``cfg`` once with the stage timers on; SLAM's parts come from its own counters."""
+    plants: list[Plant] = []
     with collecting() as st:
-        res = run_episode(cfg)
+        res = run_episode(cfg, on_plant=plants.append)
     m = res.metrics
     wb = dict(m.wall_breakdown)
     slam = res.slam
@@ -93,9 +105,13 @@ def profile_episode(cfg: EpisodeConfig) -> Profile:
             m.wall_time - sum(wb.values()) - follower - trace + wb.get("coverage", 0.0),
         )
     )
+    kinds = plants[0].step_kinds
+    steps = [(kind, int(kinds[kind][0]), float(kinds[kind][1])) for kind in STEP_KINDS]
+    n_steps = sum(n for _, n, _ in steps)
+    steps.append(("outside the plant", n_steps, float(m.wall_time) - sum(sec for _, _, sec in steps)))
     return Profile(
         m.world, m.selector, float(m.exploration_time), float(m.wall_time), rows, int(m.decisions),
-        float(m.decision_ms_median or 0.0), float(m.decision_ms_p95 or 0.0),
+        float(m.decision_ms_median or 0.0), float(m.decision_ms_p95 or 0.0), steps,
     )  # fmt: skip
 
 

@@ -91,10 +91,12 @@ def profile(
     """One whole episode (after a 30 s warm-up that compiles what numba caches), its wall time per
     stage: robot and sensors, SLAM (front end, iSAM2, occupancy, covisibility), the decision (map
     read, costmap, Dijkstra, frontiers, clustering, candidate paths, selection), following, evaluation.
-    The stages add up to the wall time; one core, threads pinned."""
+    The stages add up to the wall time; then the same wall time by kind of simulation step (a SLAM
+    keyframe, a lidar read, a tracked camera frame, odometry only) and what the loop does outside the
+    robot's step (decisions, following). One core, threads pinned."""
     with user_errors():
         from explorl.bench.explore import run_label
-        from explorl.bench.profile import PROFILE_HEADER, profile_episode
+        from explorl.bench.profile import PROFILE_HEADER, STEP_HEADER, profile_episode
         from explorl.cli.common import console, parse_candidates
         from explorl.cycle.registry import make_selector
         from explorl.sim.episode import EpisodeConfig, run_episode
@@ -122,6 +124,8 @@ def profile(
             f"{p.decision_ms_median:.1f} ms, p95 {p.decision_ms_p95:.1f} ms"
         )
         print_table(title, PROFILE_HEADER, p.table())
+        print_table("the same wall time by kind of step (the plant's step, then the rest of the loop)",
+                    STEP_HEADER, p.step_table())  # fmt: skip
         if json_out is not None:
             write_json(json_out, {"benchmark": "profile", "label": label, **asdict(p)})
 

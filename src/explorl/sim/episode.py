@@ -69,9 +69,11 @@ def run_episode(
     frame_every_s: float = 5.0,
     on_progress: Callable[[float, float], None] | None = None,
     workspace: str | None = None,
+    on_plant: Callable[[Plant], None] | None = None,
 ) -> EpisodeResult:
     """Run one exploration episode; ``on_frame`` gets a :class:`Frame` every ``frame_every_s``,
-    ``on_progress(t, coverage_free)`` once per simulated second."""
+    ``on_progress(t, coverage_free)`` once per simulated second, ``on_plant`` the :class:`Plant` once
+    it is built."""
     steps = episode_steps(
         config,
         world=world,
@@ -80,6 +82,7 @@ def run_episode(
         frame_every_s=frame_every_s,
         on_progress=on_progress,
         workspace=workspace,
+        on_plant=on_plant,
     )
     try:
         next(steps)  # the selector decides inside: the generator never yields

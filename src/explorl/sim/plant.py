@@ -27,6 +27,10 @@ from explorl.sim.slam_drive import make_slam
 from explorl.slam.system import Slam, TrackingState
 from explorl.world.world import World
 
+STEP_KINDS = ("keyframe", "lidar", "tracked frame", "odometry only")
+"""what a :meth:`Plant.step` did, the first that holds: made a SLAM keyframe, read the lidar, tracked a
+camera frame, or only integrated the odometry (``bench profile``'s table by kind of step)"""
+
 
 class Plant:
     """One simulated robot in ``world``; :meth:`step` advances ``config.sim.dt_s``."""
@@ -61,6 +65,8 @@ class Plant:
         """what the lidar saw, kept until a beam passes through it (None: the latest scan only)"""
         self._last_lidar_t = -math.inf
         self.timers: dict[str, float] = {}
+        self.step_kinds: dict[str, list[float]] = {kind: [0, 0.0] for kind in STEP_KINDS}
+        """per kind of step (:data:`STEP_KINDS`): [steps, wall time of :meth:`step` in seconds]"""
 
     # -- what the robot knows -----------------------------------------------------------------------
     @property
@@ -134,10 +140,14 @@ class Plant:
         self.feed.move(self.state.pose, self.state.w)
         t1 = time.perf_counter()
         self.add_time("robot", t1 - t0)
-        self.slam.step(self.t, o, self.feed, truth=self.state.pose)
+        frames = self.slam.frames_observed
+        keyframe = self.slam.step(self.t, o, self.feed, truth=self.state.pose)
         t2 = time.perf_counter()
         self.add_time("slam", t2 - t1)
         if self.t - self._last_lidar_t < self.config.navigation.lidar_interval_s - 1e-9:
+            tracked = self.slam.frames_observed != frames
+            kind = "keyframe" if keyframe else "tracked frame" if tracked else "odometry only"
+            self._count_step(kind, t2 - t0)
             return False
         scan = self.feed.lidar_scan()
         self.last_scan = scan
@@ -148,5 +158,12 @@ class Plant:
         if self.layer is not None:
             self.layer.update(p.x, p.y, ends, scan.hit)
         self._last_lidar_t = self.t
-        self.add_time("lidar", time.perf_counter() - t2)
+        t3 = time.perf_counter()
+        self.add_time("lidar", t3 - t2)
+        self._count_step("keyframe" if keyframe else "lidar", t3 - t0)
         return True
+
+    def _count_step(self, kind: str, dt: float) -> None:
+        row = self.step_kinds[kind]
+        row[0] += 1
+        row[1] += dt
