@@ -301,6 +301,44 @@ def test_whitened_rms_tells_a_right_pose_from_a_wrong_one() -> None:
     assert bad > 5.0
 
 
+def test_the_compiled_gates_decide_as_the_numpy_functions() -> None:
+    """``gated_refinement`` (one compiled call) refines to the bits of ``refine_pose`` and accepts
+    exactly when ``whitened_rms`` and ``plausible_correction`` do, over cases on both sides of each
+    gate (wrong starts, outliers, tight and loose gates)."""
+    from explorl.slam.tracking import (
+        gated_refinement,
+        plausible_correction,
+        refine_pose,
+        whitened_rms,
+    )
+
+    rng = np.random.default_rng(7)
+    sig = (0.01, 0.02, 0.01)
+    verdicts = {"rms": 0, "gate": 0, "kept": 0}
+    for _ in range(300):
+        m = int(rng.integers(2, 25))
+        true = rng.uniform([-2, -2, -3], [2, 2, 3])
+        lms = true[:2] + rng.uniform([-6, -6], [6, 6], size=(m, 2))
+        d = lms - true[:2]
+        r = np.hypot(d[:, 0], d[:, 1])
+        ranges = r + (0.02 + 0.01 * r) * rng.standard_normal(m)
+        bearings = np.arctan2(d[:, 1], d[:, 0]) - true[2] + 0.01 * rng.standard_normal(m)
+        bad = rng.random(m) < rng.uniform(0, 0.5)  # outliers
+        ranges[bad] += rng.uniform(0.5, 3.0, bad.sum())
+        guess = true + rng.normal(0, [0.1, 0.1, 0.05]) * rng.choice([0.3, 1.0, 4.0])
+        cov = np.diag(np.square(rng.uniform(0.01, 0.3, 3)))
+        max_rms = float(rng.choice([1.5, 3.0, 10.0]))
+        ref = refine_pose(guess, lms, ranges, bearings, *sig)
+        rms_ok = whitened_rms(ref, lms, ranges, bearings, *sig) <= max_rms
+        gate_ok = plausible_correction(ref - guess, cov)
+        got = gated_refinement(guess, lms, ranges, bearings, sig, 1.345, max_rms, cov)
+        assert (got is not None) == (rms_ok and gate_ok)
+        if got is not None:
+            assert got.tobytes() == ref.tobytes()
+        verdicts["rms" if not rms_ok else "gate" if not gate_ok else "kept"] += 1
+    assert min(verdicts.values()) >= 20, verdicts  # every outcome was exercised
+
+
 @pytest.mark.parametrize("tolerance", [-0.01, float("nan")])
 def test_a_bad_rebuild_tolerance_is_refused_by_name(tolerance: float) -> None:
     with pytest.raises(ConfigError, match=r"OccupancyConfig\.rebuild_tolerance_m"):

@@ -119,6 +119,45 @@ def plausible_correction(d: np.ndarray, cov: np.ndarray) -> bool:
     return float(d @ np.linalg.solve(cov, d)) <= CHI2_3DOF_999
 
 
+@nb.njit(cache=True, nogil=True)
+def _refine_gated(
+    guess: np.ndarray,
+    lm: np.ndarray,
+    ranges: np.ndarray,
+    bearings: np.ndarray,
+    sb: float,
+    sr0: float,
+    sr1: float,
+    huber_k: float,
+    iterations: int,
+    max_rms: float,
+    gate_cov: np.ndarray,
+    out: np.ndarray,
+) -> bool:
+    """:func:`refine_pose` of ``guess`` into ``out``, then both gates of :func:`gated_refinement` in one
+    call: the whitened RMS (:func:`whitened_rms`) within ``max_rms`` and the correction within the
+    chi-square gate (:func:`plausible_correction`)."""
+    out[:] = guess
+    m = lm.shape[0]
+    if m >= 2:
+        _refine(out, lm, ranges, bearings, sb, sr0, sr1, huber_k, iterations)
+    sq = 0.0
+    for i in range(m):
+        dx = lm[i, 0] - out[0]
+        dy = lm[i, 1] - out[1]
+        eb = (bearings[i] - (math.atan2(dy, dx) - out[2]) + math.pi) % (2.0 * math.pi) - math.pi
+        er = ranges[i] - math.hypot(dx, dy)
+        rb = eb / sb
+        rr = er / (sr0 + sr1 * ranges[i])
+        sq += rb * rb + rr * rr
+    if m and math.sqrt(sq / (2 * m)) > max_rms:
+        return False
+    d = out - guess
+    d[2] = (d[2] + math.pi) % (2.0 * math.pi) - math.pi
+    x = np.linalg.solve(gate_cov, d)
+    return d[0] * x[0] + d[1] * x[1] + d[2] * x[2] <= CHI2_3DOF_999
+
+
 def gated_refinement(
     guess: np.ndarray,
     landmarks: np.ndarray,
@@ -130,12 +169,24 @@ def gated_refinement(
     gate_cov: np.ndarray,
 ) -> np.ndarray | None:
     """:func:`refine_pose` of ``guess``, or None when rejected: when the whitened residuals stay above
-    ``max_rms`` (a wrong local minimum) or the correction is implausible under ``gate_cov``
-    (:func:`plausible_correction`). ``sigmas``: bearing [rad], range [m] and range per metre noise."""
-    args = (ranges, bearings, *sigmas)
-    refined = refine_pose(guess, landmarks, *args, huber_k=huber_k)
-    if whitened_rms(refined, landmarks, *args) > max_rms:
-        return None
-    if not plausible_correction(refined - guess, gate_cov):
-        return None
-    return refined
+    ``max_rms`` (a wrong local minimum, :func:`whitened_rms`) or the correction is implausible under
+    ``gate_cov`` (:func:`plausible_correction`). ``sigmas``: bearing [rad], range [m] and range per
+    metre noise.
+
+    One compiled call: the refined pose has the bits of :func:`refine_pose`'s; the two gates are the
+    same tests computed in a loop instead of numpy's array operations, so they could differ from
+    those functions only for a residual within rounding of its threshold."""
+    out = np.empty(3, dtype=np.float64)
+    ok = _refine_gated(
+        np.ascontiguousarray(guess, dtype=np.float64),
+        np.ascontiguousarray(landmarks, dtype=np.float64),
+        np.ascontiguousarray(ranges, dtype=np.float64),
+        np.ascontiguousarray(bearings, dtype=np.float64),
+        *sigmas,
+        huber_k,
+        5,
+        max_rms,
+        np.ascontiguousarray(gate_cov, dtype=np.float64),
+        out,
+    )
+    return out if ok else None
