@@ -107,6 +107,33 @@ def _scans(k: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return poses, np.linspace(-0.78, 0.78, 64), rng.uniform(0.3, 4.0, (k, 64)), rng.random((k, 64)) < 0.7
 
 
+def test_the_known_area_kept_as_cells_are_classified_is_the_maps_count() -> None:
+    """``OccupancyGrid.known_area_m2`` (a count kept by the classification) equals the count over the
+    map, bit for bit, through scans, reads of the map between them (a handed-out map is copied),
+    rebuilds that move scans (cells turn unknown again) and resets."""
+    poses, angles, ranges, hits = _scans(120, 5)
+    rng = np.random.default_rng(6)
+    occ = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), OccupancyConfig())
+    at, boxes, kept, seen = np.zeros((0, 3)), np.zeros((0, 4), np.int64), [], set()
+    for k in range(0, 120, 8):
+        part = slice(k, k + 8)
+        boxes = np.vstack([boxes, occ.integrate(poses[part], angles, ranges[part], hits[part])])
+        at = np.vstack([at, poses[k : k + 8]])
+        if k % 24 == 0:
+            kept.append(occ.to_gridmap())  # held elsewhere: the next classification works on a copy
+        if k % 32 == 16:  # a loop closure moves a few scans: some cells they marked turn unknown
+            new = at.copy()
+            new[rng.random(len(at)) < 0.2] += rng.normal(0.0, 0.5, 3)
+            occ.rebuild(new, angles, ranges[: len(at)], hits[: len(at)], at, boxes)
+        grid = occ.to_gridmap()
+        whole = float(np.count_nonzero(grid.data != CellState.UNKNOWN)) * grid.resolution**2
+        assert occ.known_area_m2() == grid.known_area_m2() == whole
+        seen.add(whole)
+    assert len(seen) > 5 and kept[0].known_area_m2() < occ.known_area_m2()
+    occ.reset()
+    assert occ.known_area_m2() == 0.0 == occ.to_gridmap().known_area_m2()
+
+
 @pytest.mark.parametrize(
     "which", ["none", "one", "a few here and there", "the newest fifth", "most (a whole rebuild)"]
 )

@@ -57,6 +57,8 @@ class OccupancyGrid:
         """(version, iy0, iy1) of the last ``CHANGE_LOG`` changes: the rows each touched"""
         self._cache: GridMap | None = None
         self._cache_version = -1
+        self._known_cells = 0
+        """known cells of the cached map, kept as its cells are classified (:meth:`known_area_m2`)"""
         c = self.config
         self._vote = np.array(
             [c.log_odds_hit, c.log_odds_miss, c.log_odds_min, c.log_odds_max, c.hit_offset_m, c.hit_weight]
@@ -188,13 +190,14 @@ class OccupancyGrid:
             # grid per update (16 MB on a 4,000-cell-square map, at the lidar rate)
             if self._cache is None:
                 out = np.full((self.height, self.width), CellState.UNKNOWN, dtype=np.int8)
+                self._known_cells = 0
             elif sys.getrefcount(self._cache) <= 2 and sys.getrefcount(self._cache.data) <= 2:
                 out = self._cache.data
             else:
                 out = self._cache.data.copy()
             x0, y0, x1, y1 = (int(v) for v in self._dirty)
             if x1 > x0 and y1 > y0:
-                classify_cells(
+                self._known_cells += classify_cells(
                     self.logodds, self.config.occupied_above, self.config.free_below, out, x0, y0, x1, y1
                 )
             self._dirty = _empty_box()
@@ -204,7 +207,12 @@ class OccupancyGrid:
         return self._cache
 
     def known_area_m2(self) -> float:
-        return self.to_gridmap().known_area_m2()
+        """The map's known area [m^2]: :meth:`GridMap.known_area_m2` of :meth:`to_gridmap`, from a count
+        kept as cells are classified instead of a count over the known box (the episode asks at every
+        step while a re-decision waits for the map to grow: on a big map that count was ~6 % of the wall
+        time)."""
+        self.to_gridmap()
+        return float(self._known_cells) * self.resolution**2
 
 
 CHANGE_LOG = 256

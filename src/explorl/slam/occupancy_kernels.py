@@ -302,13 +302,21 @@ def classify_cells(
     y0: int,
     x1: int,
     y1: int,
-) -> None:
+) -> int:
+    """``out``'s cells in [x0, x1) x [y0, y1) classified from ``logodds`` (100 occupied, 0 free, -1
+    unknown); returns how many more of them are known (not -1) than before."""
+    grown = 0
     for iy in range(y0, y1):
         for ix in range(x0, x1):
             v = logodds[iy, ix]
+            was_known = out[iy, ix] != -1
             if v > occ_above:
                 out[iy, ix] = 100
+                grown += 0 if was_known else 1
             elif v < free_below:
                 out[iy, ix] = 0
+                grown += 0 if was_known else 1
             else:
                 out[iy, ix] = -1
+                grown -= 1 if was_known else 0
+    return grown
