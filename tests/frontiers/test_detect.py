@@ -150,3 +150,30 @@ def test_novelty_is_the_unknown_fraction() -> None:
     vals = novelty(g, np.array([[1.0, 2.0], [3.0, 2.0], [2.0, 2.0]]), radius_m=0.5)
     assert vals[0] == 0.0 and vals[1] == 1.0
     assert 0.4 < vals[2] < 0.6
+
+
+def test_disc_counts_are_the_brute_force_counts_on_random_maps() -> None:
+    """``count_in_disc`` reads only the discs' cells: the counts of a brute-force pass over every cell
+    of the map, for discs inside, across the edges and outside a map with an origin and a window."""
+    from explorl.frontiers.detect import count_in_disc
+
+    rng = np.random.default_rng(3)
+    values = [CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]
+    for _ in range(20):
+        h, w = (int(v) for v in rng.integers(5, 60, 2))
+        data = rng.choice(values, size=(h, w)).astype(np.int8)
+        g = GridMap(data, 0.05, (float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), 0.0))
+        if rng.random() < 0.5:
+            g = g.window(1, 1, w - 1, h - 1)
+        lo = np.array(g.origin[:2]) - 0.5
+        pts = lo + rng.uniform(0.0, 4.0, (15, 2))
+        r = float(rng.uniform(0.05, 1.2))
+        rc2 = (r / g.resolution) ** 2
+        oy, ox = np.mgrid[-30:31, -30:31]
+        yy, xx = np.mgrid[0 : g.height, 0 : g.width]
+        cx, cy = g.world_to_cell(pts[:, 0], pts[:, 1])
+        for value in (CellState.UNKNOWN, CellState.FREE):
+            got, total = count_in_disc(g, pts, r, value)
+            near = [(xx - x) ** 2 + (yy - y) ** 2 <= rc2 for x, y in zip(cx, cy, strict=True)]
+            assert got.tolist() == [int(((g.data == value) & m).sum()) for m in near]
+            assert total == int((ox**2 + oy**2 <= rc2).sum())

@@ -7,6 +7,7 @@ components (as explore_lite). Information gain and novelty are counted in a disc
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -147,36 +148,56 @@ def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
 def _disc_offsets(radius_cells: float) -> tuple[np.ndarray, np.ndarray]:
+    """(dx, dy) int64 of the cells within ``radius_cells`` of a cell (cached: read-only arrays)."""
     r = math.floor(radius_cells)
     dy, dx = np.mgrid[-r : r + 1, -r : r + 1]
     keep = dx * dx + dy * dy <= radius_cells * radius_cells
-    return dx[keep], dy[keep]
+    out = dx[keep].astype(np.int64), dy[keep].astype(np.int64)
+    for a in out:
+        a.flags.writeable = False
+    return out
 
 
 def count_in_disc(
-    mask: np.ndarray, grid: GridMap, points: np.ndarray, radius_m: float
+    grid: GridMap, points: np.ndarray, radius_m: float, value: int = CellState.UNKNOWN
 ) -> tuple[np.ndarray, int]:
-    """(cells of ``mask`` within ``radius_m`` of each point [N], cells in the disc); outside counts 0."""
+    """(cells of ``grid`` holding ``value`` within ``radius_m`` of each point [N], cells in the disc);
+    outside the grid counts 0. A compiled loop over the discs' cells only (a decision recounts one
+    candidate's disc many times; a mask of the whole map per call cost what the map does)."""
     dx, dy = _disc_offsets(radius_m / grid.resolution)
     if len(points) == 0:
         return np.zeros(0, dtype=np.int64), len(dx)
     cx, cy = grid.world_to_cell(points[:, 0], points[:, 1])
-    ix = cx[:, None] + dx[None, :]
-    iy = cy[:, None] + dy[None, :]
-    inside = (ix >= 0) & (iy >= 0) & (ix < grid.width) & (iy < grid.height)
-    vals = np.zeros(ix.shape, dtype=bool)
-    vals[inside] = mask[iy[inside], ix[inside]]
-    return vals.sum(1), len(dx)
+    out = np.empty(len(cx), dtype=np.int64)
+    _count_in_discs(grid.data, int(value), cx, cy, dx, dy, out)
+    return out, len(dx)
+
+
+@nb.njit(cache=True, nogil=True)
+def _count_in_discs(
+    data: np.ndarray, value: int, cx: np.ndarray, cy: np.ndarray, dx: np.ndarray, dy: np.ndarray,
+    out: np.ndarray,
+) -> None:  # fmt: skip
+    h, w = data.shape
+    for i in range(cx.shape[0]):
+        n = 0
+        for k in range(dx.shape[0]):
+            x = cx[i] + dx[k]
+            y = cy[i] + dy[k]
+            if 0 <= x < w and 0 <= y < h and data[y, x] == value:
+                n += 1
+        out[i] = n
 
 
 def information_gain(grid: GridMap, points: np.ndarray, radius_m: float = 1.0) -> np.ndarray:
     """Unknown cells within ``radius_m`` of each point times the cell area [m^2] (the original's gain)."""
-    n, _ = count_in_disc(grid.data == CellState.UNKNOWN, grid, points, radius_m)
+    n, _ = count_in_disc(grid, points, radius_m)
     return n * grid.resolution**2
 
 
 def novelty(grid: GridMap, points: np.ndarray, radius_m: float = 0.5) -> np.ndarray:
     """Fraction of unknown cells within ``radius_m`` of each point (ExplORB's sigma_f)."""
-    n, total = count_in_disc(grid.data == CellState.UNKNOWN, grid, points, radius_m)
+    n, total = count_in_disc(grid, points, radius_m)
     return n / max(total, 1)
