@@ -140,12 +140,11 @@ class Plant:
         self.feed.move(self.state.pose, self.state.w)
         t1 = time.perf_counter()
         self.add_time("robot", t1 - t0)
-        frames = self.slam.frames_observed
         keyframe = self.slam.step(self.t, o, self.feed, truth=self.state.pose)
         t2 = time.perf_counter()
         self.add_time("slam", t2 - t1)
         if self.t - self._last_lidar_t < self.config.navigation.lidar_interval_s - 1e-9:
-            tracked = self.slam.frames_observed != frames
+            tracked = self.feed.last_observation is not None  # the SLAM read this step's camera frame
             kind = "keyframe" if keyframe else "tracked frame" if tracked else "odometry only"
             self._count_step(kind, t2 - t0)
             return False

@@ -112,8 +112,6 @@ class Slam:
         self.mapping_seconds = 0.0
         self.rebuild_seconds: list[float] = []
         self.n_steps = 0
-        self.frames_observed = 0
-        """camera frames read (tracked frames and keyframes)"""
         self.loop_closures = 0
         self.refinements_rejected = 0
 
@@ -226,7 +224,6 @@ class Slam:
         t0 = time.perf_counter()
         obs = feed.observe()
         self.step_split["camera"] += time.perf_counter() - t0
-        self.frames_observed += 1
         return obs
 
     def _step(self, t: float, odom: Pose2, feed: SensorFeed, truth: Pose2 | None) -> bool:
