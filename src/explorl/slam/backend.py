@@ -9,11 +9,12 @@ The read-back of the whole solution (:meth:`GtsamBackend.estimate`) does not go 
 linearisation point changes only where iSAM2 relinearises, at every ``relinearize_skip``-th update,
 the variables whose delta then reaches ``relinearize_threshold`` in any component. So the back end
 keeps its own copy of the linearisation point (new variables at their initial values, relinearised
-ones retracted as iSAM2 retracts them) and each read-back is the delta as one vector plus a compiled
-retraction: the same bits as ``calculateEstimate`` (a test compares them at every read-back of an
-episode; each read-back also checks its newest keyframe and one landmark against iSAM2's own
-per-variable estimate), 0.1 ms instead of 27 ms at 7,400 variables, where the copy into ``Values``
-and the extraction back to arrays were the cost.
+ones retracted as iSAM2 retracts them) and each read-back is the delta, read in keys the back end
+lists itself, plus a compiled retraction: the same bits as ``calculateEstimate`` (a test compares
+them at every read-back of an episode; each read-back also checks a few variables against iSAM2's
+own per-variable estimate). At 7,400 variables the copy into ``Values`` and the extraction back to
+arrays cost 12 + 3.4 + 11 ms; reading the delta costs about 0.7 ms, beside the back-substitution
+(about 1.5 ms) that both do.
 """
 
 from __future__ import annotations
