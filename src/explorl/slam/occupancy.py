@@ -19,6 +19,7 @@ from explorl.core.config import OccupancyConfig
 from explorl.core.memory import lazy_zeros
 from explorl.core.types import CellState
 from explorl.slam.occupancy_kernels import (
+    _BIG,
     _COUNT_BITS,
     _STAMP_LIMIT,
     classify_cells,
@@ -221,7 +222,7 @@ REBUILD_BLOCK = 8
 """cells per side of the blocks :meth:`OccupancyGrid.rebuild` clears and re-integrates (a power of 2)"""
 
 
-_EMPTY_BOX = np.array([np.iinfo(np.int64).max, np.iinfo(np.int64).max, -1, -1], dtype=np.int64)
+_EMPTY_BOX = np.array([_BIG, _BIG, -1, -1], dtype=np.int64)
 
 
 def _empty_box() -> np.ndarray:
