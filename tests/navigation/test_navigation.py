@@ -7,11 +7,12 @@ import math
 import numpy as np
 import pytest
 
+import explorl.navigation.planner as planner_mod
 from explorl.core.config import RobotConfig
 from explorl.core.types import CellState, Pose2
 from explorl.navigation.costmap import INSCRIBED, LETHAL, CostmapConfig, build_costmap
 from explorl.navigation.follower import PathFollower
-from explorl.navigation.planner import Planner, path_length
+from explorl.navigation.planner import Planner, _search, path_length
 from explorl.robot.kinematics import DiffDriveRobot
 from explorl.world.gridmap import GridMap
 
@@ -189,3 +190,62 @@ def test_a_robot_inside_the_inflation_can_still_leave() -> None:
     d[20, 30] = CellState.OCCUPIED
     path = Planner(build_costmap(GridMap(d, 0.1))).plan((3.15, 2.05), (1.0, 1.0))  # starts 0.1 m from it
     assert path is not None
+
+
+def _heap_dijkstra(p: Planner, x: float, y: float, cells: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """The heap's Dijkstra (:func:`_search` without a goal) on ``p``'s costmap: (return, dist, parent)."""
+    s = p._cell(x, y)
+    assert s is not None
+    dist, parent = np.empty_like(p.dist), np.empty_like(p.parent)
+    done = _search(p.costmap.cost, s, -1, p.inscribed_factor, p._escape2, p._clear, dist, parent, cells)
+    return done, dist, parent
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_bucket_dijkstra_gives_the_heaps_distances_and_parents(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Bit for bit on every cell the heap settled: clutter (inflation costs of every value), a start
+    inside the inflation (the escape), unknown space, and on even seeds a bare room, where almost every
+    cell has several equal shortest paths (the parents' tie rule); from odd seeds on buckets too small,
+    so the search retries."""
+    rng = np.random.default_rng(seed)
+    d = _room(90, 70)
+    if seed % 2:
+        d[rng.random(d.shape) < 0.04] = CellState.OCCUPIED
+        d[rng.random(d.shape) < 0.2] = CellState.UNKNOWN
+        monkeypatch.setattr(planner_mod, "_bucket_cap", lambda h, w: 4)
+    d[30, 40] = CellState.OCCUPIED
+    cm = build_costmap(GridMap(d, 0.1))
+    start = (4.05, 2.95)  # 0.1 m from the box at (40, 30): inside its inflation
+    assert cm.value_at(*start) >= INSCRIBED
+    free = np.argwhere(cm.cost < INSCRIBED)
+    goals = free[rng.choice(len(free), 5, replace=False)]
+    targets = np.column_stack(cm.grid.cell_to_world(goals[:, 1], goals[:, 0]))
+    for tg in (None, targets):
+        p = Planner(cm)
+        assert p.from_robot(*start, tg)
+        cells = np.zeros(0, dtype=np.int64) if tg is None else goals[:, 0] * cm.grid.width + goals[:, 1]
+        done, dist, parent = _heap_dijkstra(p, *start, cells)
+        assert p.complete == (done != 2) == (tg is None)
+        settled = dist <= (np.inf if tg is None else dist.flat[cells].max())
+        assert settled.sum() > 1000
+        assert np.array_equal(p.dist[settled], dist[settled])
+        assert np.array_equal(p.parent[settled], parent[settled])
+        if tg is None:
+            assert np.array_equal(p.dist, dist) and np.array_equal(p.parent, parent)
+
+
+def test_a_bucket_too_small_is_reported_not_overrun() -> None:
+    cm = build_costmap(GridMap(_room(), 0.1))
+    p = Planner(cm)
+    s = p._cell(3.0, 2.0)
+    none = np.zeros(0, dtype=np.int64)
+    args = (cm.cost, s, p.inscribed_factor, p._escape2, p._clear, p.dist, p.parent, none)
+    assert planner_mod._dijkstra(*args, p._ring, 4) == -1
+    assert planner_mod._dijkstra(*args, p._ring, 10_000) == 1
+
+
+def test_a_planner_whose_steps_could_cost_under_a_cell_is_refused() -> None:
+    with pytest.raises(ValueError, match="inscribed_factor"):
+        Planner(build_costmap(GridMap(_room(), 0.1)), inscribed_factor=0.5)

@@ -9,10 +9,19 @@ robot (a bumper contact, a box corner) and drive into it again.
 One Dijkstra from the robot gives the path length to every candidate at once; A* (Euclidean
 heuristic, admissible) replans a single goal.
 
-The open list orders cells by (key, row-major cell index), a strict order, so among equal-cost paths
-the one found does not depend on how the heap happened to be arranged, and a search on a window of the
-map (:func:`~explorl.world.gridmap.known_window`; row-major order is kept in a sub-rectangle) settles
-its cells in the same order as on the whole map.
+The A*'s open list orders cells by (key, row-major cell index), a strict order, so among equal-cost
+paths the one found does not depend on how the heap happened to be arranged, and a search on a window
+of the map (:func:`~explorl.world.gridmap.known_window`; row-major order is kept in a sub-rectangle)
+settles its cells in the same order as on the whole map.
+
+The Dijkstra from the robot (:func:`_dijkstra`) gives what that heap gives, bit for bit, at under half
+its cost (the heap's pops were three quarters of it): every step costs at least 1 cell, so a bucket of
+distances [b, b + 1) holds only final distances once the buckets before it are done (Dial's
+algorithm), and its cells can be expanded in any order. The distances are the heap's (each is the
+least of its neighbours' distance plus the step, the same sums, and that system has one solution). The
+heap's parent of a cell is, of the neighbours whose sum equals its distance, the first it settled:
+least distance, then least cell index; the buckets keep that neighbour whatever order they meet them
+in.
 """
 
 from __future__ import annotations
@@ -86,6 +95,8 @@ def _search(
     indices; empty: none) was settled, else 1. Settled cells have their final distance and parent, so
     after a stop at the targets those of the targets (and of every cell settled before them) are the
     same as after the whole search; the others may read inf or a longer tentative distance.
+
+    The planner's Dijkstra is :func:`_dijkstra`; this heap's is the reference the tests hold it to.
     """
     h, w = cost.shape
     n_cells = h * w
@@ -161,6 +172,111 @@ def _search(
 
 
 @nb.njit(cache=True, nogil=True)
+def _dijkstra(
+    cost: np.ndarray,
+    start: int,
+    inscribed_factor: float,
+    escape2: float,
+    clearance: np.ndarray,
+    dist: np.ndarray,
+    parent: np.ndarray,
+    targets: np.ndarray,
+    ring: int,
+    cap: int,
+) -> int:
+    """:func:`_search`'s Dijkstra (``goal`` < 0) with buckets of width 1 instead of its heap: the same
+    ``dist`` and ``parent`` on every settled cell, the same return (1, or 2 when it stopped at the
+    ``targets``), or -1 when a bucket would hold more than ``cap`` cells (the caller retries with more).
+
+    ``ring`` (a power of 2) exceeds the largest step cost + 1, so bucket b's slot ``b % ring`` is free
+    again before any step lands b + ``ring`` away. A cell meets its final parent while its bucket is
+    still ahead: the neighbour whose step gives its distance with the least (distance, cell index)."""
+    h, w = cost.shape
+    dist.fill(np.inf)
+    parent.fill(-1)
+    distf = dist.reshape(-1)
+    parentf = parent.reshape(-1)
+    closed = np.zeros(h * w, dtype=np.uint8)  # 1 expanded, 2 a target not expanded yet
+    left = 0
+    for t in targets:
+        if closed[t] == 0:
+            closed[t] = 2
+            left += 1
+    mask = ring - 1
+    bucket = np.empty((ring, cap), dtype=np.int64)
+    count = np.zeros(ring, dtype=np.int64)
+    sx = start % w
+    sy = start // w
+    distf[start] = 0.0
+    bucket[0, 0] = start
+    count[0] = 1
+    pending = 1
+    b = 0
+    dxs = (1, -1, 0, 0, 1, 1, -1, -1)
+    dys = (0, 0, 1, -1, 1, -1, 1, -1)
+    while pending > 0:
+        slot = b & mask
+        i = 0
+        while i < count[slot]:
+            u = bucket[slot, i]
+            i += 1
+            if closed[u] == 1:
+                continue  # a stale entry: the cell was expanded from a nearer bucket
+            if closed[u] == 2:
+                left -= 1
+                if left == 0:
+                    return 2  # every cell of this bucket and the ones before has its final figures
+            closed[u] = 1
+            ux = u % w
+            uy = u // w
+            du = distf[u]
+            for k in range(8):
+                vx = ux + dxs[k]
+                vy = uy + dys[k]
+                if vx < 0 or vy < 0 or vx >= w or vy >= h:
+                    continue
+                c = cost[vy, vx]
+                if c >= 254:
+                    continue
+                if k >= 4:
+                    # no corner cutting between two lethal cells
+                    if cost[uy, vx] >= 254 and cost[vy, ux] >= 254:
+                        continue
+                    step = 1.4142135623730951
+                else:
+                    step = 1.0
+                if c >= 253:
+                    if (vx - sx) * (vx - sx) + (vy - sy) * (vy - sy) > escape2:
+                        continue
+                    if clearance[vy, vx] < clearance[uy, ux]:
+                        continue  # the escape leads away from obstacles only
+                    f = inscribed_factor
+                else:
+                    f = 1.0 + 3.0 * c / 252.0
+                nd = du + step * f
+                v = vy * w + vx
+                dv = distf[v]
+                if nd < dv:
+                    distf[v] = nd
+                    parentf[v] = u
+                    s = int(nd) & mask
+                    if count[s] == cap:
+                        return -1
+                    bucket[s, count[s]] = v
+                    count[s] += 1
+                    pending += 1
+                elif nd == dv:
+                    p = parentf[v]
+                    dp = distf[p]
+                    if du < dp or (du == dp and u < p):
+                        parentf[v] = u  # the heap would have settled u first
+        pending -= count[slot]
+        count[slot] = 0
+        b += 1
+    return 1
+
+
+@nb.njit(cache=True, nogil=True)
 def _trace_cells(parent: np.ndarray, goal: int) -> np.ndarray:
     n = 1
     p = parent[goal]
@@ -177,10 +293,18 @@ def _trace_cells(parent: np.ndarray, goal: int) -> np.ndarray:
     return out
 
 
+def _bucket_cap(h: int, w: int) -> int:
+    """The Dijkstra's first bucket size for an ``h`` x ``w`` grid: a bucket holds about a ring of cells
+    round the start, one cell wide (a search that needs more retries with 4 times as many)."""
+    return 8 * (h + w) + 64
+
+
 class Planner:
     """Plans on one costmap; ``from_robot`` keeps the Dijkstra tree for many goals."""
 
     def __init__(self, costmap: Costmap, inscribed_factor: float = 20.0, escape_m: float = 0.3):
+        if not inscribed_factor >= 1.0:
+            raise ValueError(f"Planner: inscribed_factor {inscribed_factor} < 1 (a step must cost >= 1 cell)")
         self.costmap = costmap
         self.inscribed_factor = inscribed_factor
         self._escape2 = (escape_m / costmap.grid.resolution) ** 2
@@ -196,6 +320,9 @@ class Planner:
         self.searched_from: tuple[float, float] | None = None
         """the start of the Dijkstra the planner holds (None: none, or its start was off the map)"""
         self._clear = np.ascontiguousarray(costmap.clearance_m, dtype=np.float64)
+        most = max(inscribed_factor, 4.0) * _SQRT2  # the dearest step
+        self._ring = 1 << max(3, math.ceil(most) + 1).bit_length()
+        """slots of the Dijkstra's bucket ring: a power of 2 above the dearest step + 1"""
 
     def _cell(self, x: float, y: float) -> int | None:
         cell = self.costmap.grid.cell_index(x, y)
@@ -223,20 +350,16 @@ class Planner:
             ix, iy = g.world_to_cell(targets[:, 0], targets[:, 1])
             ok = g.in_bounds(ix, iy)
             cells = np.ascontiguousarray(iy[ok] * g.width + ix[ok], dtype=np.int64)
-        self.complete = (
-            _search(
-                self.costmap.cost,
-                s,
-                -1,
-                self.inscribed_factor,
-                self._escape2,
-                self._clear,
-                self.dist,
-                self.parent,
-                cells,
-            )
-            != 2
-        )
+        cap = _bucket_cap(*self.costmap.cost.shape)
+        while True:
+            done = _dijkstra(
+                self.costmap.cost, s, self.inscribed_factor, self._escape2, self._clear, self.dist,
+                self.parent, cells, self._ring, cap,
+            )  # fmt: skip
+            if done >= 0:
+                break
+            cap *= 4
+        self.complete = done != 2
         self.settled_to = math.inf if self.complete else float(self.dist.flat[cells].max())
         return True
 
