@@ -83,6 +83,61 @@ def test_mean_shift_keeps_the_seeds_a_python_merge_keeps() -> None:
     assert got.tolist() == expected
 
 
+def _mean_shift_by_hand(points: np.ndarray, bandwidth: float, max_iter: int = 50) -> list[tuple]:
+    """scikit-learn's flat mean-shift as plain Python over every point (the sums in the points' order),
+    with numpy's row-wise unique for the seeds and its argmin for the owners: (centre, size, members)."""
+    bw2 = bandwidth * bandwidth
+    seeds = np.unique(np.round(points / bandwidth), axis=0) * bandwidth
+    counts, rows = [], points.tolist()
+    for s in seeds:
+        cx, cy, cnt = float(s[0]), float(s[1]), 0
+        for _ in range(max_iter):
+            sx = sy = 0.0
+            cnt = 0
+            for x, y in rows:
+                if (x - cx) * (x - cx) + (y - cy) * (y - cy) <= bw2:
+                    sx, sy, cnt = sx + x, sy + y, cnt + 1
+            if cnt == 0:
+                break
+            nx, ny = sx / cnt, sy / cnt
+            moved = abs(nx - cx) + abs(ny - cy)
+            cx, cy = nx, ny
+            if moved < 1e-3 * bandwidth:
+                break
+        s[:] = cx, cy
+        counts.append(cnt)
+    kept: list[int] = []
+    for i in np.argsort(-np.array(counts), kind="stable"):
+        if counts[i] and all(((seeds[i] - seeds[j]) ** 2).sum() > bw2 for j in kept):
+            kept.append(int(i))
+    cs = seeds[kept]
+    owner = np.argmin(((points[:, None, :] - cs[None, :, :]) ** 2).sum(-1), axis=1)
+    return [
+        (cs[k], int((owner == k).sum()), points[owner == k]) for k in range(len(cs)) if (owner == k).any()
+    ]
+
+
+@pytest.mark.parametrize("order", ["raster", "shuffled", "turned"])
+def test_mean_shift_is_the_scan_over_every_point_bit_for_bit(order: str) -> None:
+    """The frontier of a cluttered map (raster order: y never decreases, so each mean reads only the
+    rows within the bandwidth), the same points shuffled and the points of a turned map (neither
+    sorted: every point is read): the same centres, sizes and members, bit for bit."""
+    rng = np.random.default_rng(11)
+    d = rng.choice(
+        np.array([CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]), (90, 110), p=[0.6, 0.3, 0.1]
+    )
+    yaw = 0.3 if order == "turned" else 0.0
+    pts = frontier_points(GridMap(d.astype(np.int8), 0.1, (-4.0, -2.5, yaw)))
+    if order == "shuffled":
+        pts = pts[rng.permutation(len(pts))]
+    assert len(pts) > 300 and bool(np.all(np.diff(pts[:, 1]) >= 0)) == (order == "raster")
+    got = mean_shift(pts, 1.5)
+    want = _mean_shift_by_hand(pts, 1.5)
+    assert len(got) == len(want) > 10
+    for c, (centre, size, members) in zip(got, want, strict=True):
+        assert np.array_equal(c.centre, centre) and c.size == size and np.array_equal(c.members, members)
+
+
 def test_connected_components_split_separate_frontiers() -> None:
     d = np.full((10, 20), CellState.UNKNOWN)
     d[:, 5] = CellState.FREE  # two free columns: frontiers on both sides of each

@@ -48,10 +48,20 @@ class Cluster:
 
 
 @nb.njit(cache=True, nogil=True)
-def _shift_seeds(points: np.ndarray, seeds: np.ndarray, bw2: float, max_iter: int, tol: float) -> np.ndarray:
-    """Move each seed to the mean of the points within the bandwidth until it stops; returns counts."""
+def _shift_seeds(
+    points: np.ndarray, seeds: np.ndarray, bw2: float, max_iter: int, tol: float, y_sorted: bool = False
+) -> np.ndarray:
+    """Move each seed to the mean of the points within the bandwidth until it stops; returns counts.
+
+    With ``y_sorted`` (the points' y never decreases with their index: a map's frontier cells in
+    raster order, when the map is not turned), each mean sums only the run of points whose y lies
+    within 1.01 bandwidths of the seed's, found by bisection: every point within the bandwidth is in
+    it, in the same order, so the sums are the whole scan's bit for bit (a seed then costs what its
+    rows of points do, not what the map's frontier does)."""
     n = points.shape[0]
     counts = np.zeros(seeds.shape[0], dtype=np.int64)
+    ys = np.ascontiguousarray(points[:, 1])
+    reach = 1.01 * math.sqrt(bw2)
     for s in range(seeds.shape[0]):
         cx = seeds[s, 0]
         cy = seeds[s, 1]
@@ -60,7 +70,11 @@ def _shift_seeds(points: np.ndarray, seeds: np.ndarray, bw2: float, max_iter: in
             sx = 0.0
             sy = 0.0
             cnt = 0
-            for i in range(n):
+            i0, i1 = 0, n
+            if y_sorted:
+                i0 = np.searchsorted(ys, cy - reach, side="left")
+                i1 = np.searchsorted(ys, cy + reach, side="right")
+            for i in range(i0, i1):
                 dx = points[i, 0] - cx
                 dy = points[i, 1] - cy
                 if dx * dx + dy * dy <= bw2:
@@ -114,13 +128,49 @@ def mean_shift(points: np.ndarray, bandwidth: float, max_iter: int = 50) -> list
     if len(points) == 0:
         return []
     pts = np.ascontiguousarray(points, dtype=np.float64)
-    seeds = np.ascontiguousarray(np.unique(np.round(pts / bandwidth), axis=0) * bandwidth, dtype=np.float64)
+    seeds = _bin_seeds(pts, bandwidth)
     bw2 = bandwidth * bandwidth
-    counts = _shift_seeds(pts, seeds, bw2, max_iter, 1e-3 * bandwidth)
-    cs = seeds[_merge_seeds(seeds, np.argsort(-counts, kind="stable"), counts, bw2)]
-    owner = np.argmin(((pts[:, None, :] - cs[None, :, :]) ** 2).sum(-1), axis=1)
+    y_sorted = bool(np.all(pts[1:, 1] >= pts[:-1, 1]))
+    counts = _shift_seeds(pts, seeds, bw2, max_iter, 1e-3 * bandwidth, y_sorted)
+    cs = np.ascontiguousarray(seeds[_merge_seeds(seeds, np.argsort(-counts, kind="stable"), counts, bw2)])
+    owner = _nearest_centre(pts, cs)
     sizes = np.bincount(owner, minlength=len(cs))
-    return [Cluster(cs[k].copy(), int(sizes[k]), pts[owner == k]) for k in range(len(cs)) if sizes[k] > 0]
+    # each cluster's members in the points' order (a stable sort by owner, not a mask per cluster)
+    members = np.split(pts[np.argsort(owner, kind="stable")], np.cumsum(sizes)[:-1])
+    return [Cluster(cs[k].copy(), int(sizes[k]), members[k]) for k in range(len(cs)) if sizes[k] > 0]
+
+
+def _bin_seeds(pts: np.ndarray, bandwidth: float) -> np.ndarray:
+    """``np.unique(np.round(pts / bandwidth), axis=0) * bandwidth``, the same rows in the same
+    (lexicographic) order, from a 1-D unique of one integer key per point (the row-wise unique sorts
+    rows as records: 1.6 ms for 1,400 points, most of the seeding)."""
+    r = np.round(pts / bandwidth)
+    k = r.astype(np.int64)
+    lo = k.min(axis=0)
+    span = int(k[:, 1].max() - lo[1]) + 1
+    u = np.unique((k[:, 0] - lo[0]) * span + (k[:, 1] - lo[1]))
+    rows = np.column_stack([u // span + lo[0], u % span + lo[1]]).astype(np.float64)
+    return np.ascontiguousarray(rows * bandwidth)
+
+
+@nb.njit(cache=True, nogil=True)
+def _nearest_centre(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """For each point, the index of its nearest centre (squared distance dx * dx + dy * dy; the first
+    on a tie): numpy's ``argmin(((p[:, None] - c[None]) ** 2).sum(-1), axis=1)`` bit for bit, without
+    its [N, K, 2] intermediate."""
+    out = np.empty(points.shape[0], dtype=np.int64)
+    for i in range(points.shape[0]):
+        best = np.inf
+        arg = 0
+        for k in range(centres.shape[0]):
+            dx = points[i, 0] - centres[k, 0]
+            dy = points[i, 1] - centres[k, 1]
+            d = dx * dx + dy * dy
+            if d < best:
+                best = d
+                arg = k
+        out[i] = arg
+    return out
 
 
 def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
