@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import resource
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from explorl.core.timing import collecting
@@ -121,8 +121,17 @@ def peak_rss_mb() -> float:
     return peak / (1024 * 1024) if sys.platform == "darwin" else peak / 1024
 
 
+SCALE_WARM_UP = "aws_house"
+"""the world of ``bench scale``'s warm-up: small, so its memory stays below the measured episode's"""
+
+
 def scale_task(cfg: EpisodeConfig) -> dict[str, Any]:
-    """One episode of ``bench scale`` in a fresh worker: its cost, decision times and peak memory."""
+    """One episode of ``bench scale`` in a fresh worker: its cost, decision times and peak memory.
+
+    The worker first runs 30 s of the same selector on :data:`SCALE_WARM_UP`, as every other bench
+    warms up: loading the compiled kernels from numba's cache is ~0.5 s a process, a fifth of the
+    smallest size's episode, which made it read dear and the growth to the largest read low."""
+    run_episode(replace(cfg, world=SCALE_WARM_UP, start=None, budget_s=min(30.0, cfg.budget_s or 30.0)))
     res = run_episode(cfg)
     m = res.metrics
     return {

@@ -317,8 +317,9 @@ def scale(
     workspace: WorkspaceOpt = DEFAULT_WORKSPACE,
 ) -> None:
     """Cost against map size: GENERATOR:SEED@WxH worlds, each episode for BUDGET simulated seconds (or
-    until it completes) in a fresh process: wall time per simulated second, decision median and p95,
-    peak resident memory, against the reachable free area; a table and a log-log plot."""
+    until it completes) in a fresh process, after a 30 s warm-up on aws_house: wall time per simulated
+    second, decision median and p95, peak resident memory, against the reachable free area; a table
+    and a log-log plot."""
     with user_errors():
         import json
 
