@@ -246,6 +246,19 @@ def test_a_bucket_too_small_is_reported_not_overrun() -> None:
     assert planner_mod._dijkstra(*args, p._ring, 10_000) == 1
 
 
+def test_a_planner_with_steps_too_dear_for_a_ring_of_buckets_uses_the_heap() -> None:
+    d = _room(50, 40)
+    d[20, 10:40] = CellState.OCCUPIED
+    cm = build_costmap(GridMap(d, 0.1))
+    start = (2.05, 1.85)  # inside the wall's inflation: the escape's steps cost the factor
+    dear, usual = Planner(cm, inscribed_factor=500.0), Planner(cm)
+    assert dear._ring > planner_mod.MAX_RING >= usual._ring
+    assert dear.from_robot(*start) and usual.from_robot(*start)
+    done, dist, parent = _heap_dijkstra(dear, *start, np.zeros(0, dtype=np.int64))
+    assert done == 1 and np.array_equal(dear.dist, dist) and np.array_equal(dear.parent, parent)
+    assert not np.array_equal(dear.dist, usual.dist)
+
+
 def test_a_planner_whose_steps_could_cost_under_a_cell_is_refused() -> None:
     with pytest.raises(ValueError, match="inscribed_factor"):
         Planner(build_costmap(GridMap(_room(), 0.1)), inscribed_factor=0.5)

@@ -122,7 +122,7 @@ def peak_rss_mb() -> float:
 
 
 SCALE_WARM_UP = "aws_house"
-"""the world of ``bench scale``'s warm-up: small, so its memory stays below the measured episode's"""
+"""the world of ``bench scale``'s warm-up: small, so it adds little to the peak memory measured"""
 
 
 def scale_task(cfg: EpisodeConfig) -> dict[str, Any]:

@@ -293,6 +293,11 @@ def _trace_cells(parent: np.ndarray, goal: int) -> np.ndarray:
     return out
 
 
+MAX_RING = 256
+"""the most buckets the Dijkstra's ring may have (an ``inscribed_factor`` up to ~180); above, it uses
+the heap"""
+
+
 def _bucket_cap(h: int, w: int) -> int:
     """The Dijkstra's first bucket size for an ``h`` x ``w`` grid: a bucket holds about a ring of cells
     round the start, one cell wide (a search that needs more retries with 4 times as many)."""
@@ -350,15 +355,21 @@ class Planner:
             ix, iy = g.world_to_cell(targets[:, 0], targets[:, 1])
             ok = g.in_bounds(ix, iy)
             cells = np.ascontiguousarray(iy[ok] * g.width + ix[ok], dtype=np.int64)
-        cap = _bucket_cap(*self.costmap.cost.shape)
-        while True:
-            done = _dijkstra(
-                self.costmap.cost, s, self.inscribed_factor, self._escape2, self._clear, self.dist,
-                self.parent, cells, self._ring, cap,
-            )  # fmt: skip
-            if done >= 0:
-                break
-            cap *= 4
+        args = (
+            self.costmap.cost,
+            s,
+            self.inscribed_factor,
+            self._escape2,
+            self._clear,
+            self.dist,
+            self.parent,
+        )
+        if self._ring > MAX_RING:  # steps so dear that a ring of buckets would not pay: the heap
+            done = _search(args[0], s, -1, *args[2:], cells)
+        else:
+            cap = _bucket_cap(*self.costmap.cost.shape)
+            while (done := _dijkstra(*args, cells, self._ring, cap)) < 0:
+                cap *= 4
         self.complete = done != 2
         self.settled_to = math.inf if self.complete else float(self.dist.flat[cells].max())
         return True
