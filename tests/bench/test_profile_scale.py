@@ -105,5 +105,19 @@ def test_bench_profile_and_scale_from_the_command_line(tmp_path: Path) -> None:
     assert rows[0]["free_m2"] < rows[1]["free_m2"] and all(row["peak_rss_mb"] > 50 for row in rows)
     assert (tmp_path / "s" / "scale.png").stat().st_size > 1000
     assert "cost per simulated second grows" in r.output
+    assert "decisions within the issue's bars" in r.output or "decisions miss the issue's bars" in r.output
     r = runner.invoke(app, ["bench", "scale", "--generator", "castle", "--out", str(tmp_path / "x")])
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1
+
+
+def test_the_decision_verdict_names_the_worst_rows() -> None:
+    from explorl.cli.bench import decision_verdict
+
+    def row(world: str, med: float, p95: float) -> dict:
+        return {"world": world, "decision_ms_median": med, "decision_ms_p95": p95}
+
+    ok = [row("a", 5.0, 20.0), row("b", 19.9, 49.9)]
+    assert decision_verdict(ok).startswith("decisions within the issue's bars")
+    bad = [*ok, row("c", 25.0, 40.0), row("d", 10.0, 66.7)]
+    line = decision_verdict(bad)
+    assert "in 2 of 4 episodes" in line and "median 25.0 ms (c)" in line and "p95 66.7 ms (d)" in line

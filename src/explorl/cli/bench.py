@@ -372,6 +372,7 @@ def scale(
                 f"cost per simulated second grows {growth:.1f}x from {rows[0]['free_m2']:.0f} to "
                 f"{rows[-1]['free_m2']:.0f} m² (the issue's bar: < 3x)"
             )
+        console.print(decision_verdict(rows))
         folder = out if out is not None else Path(workspace) / "bench" / "scale"
         atomic_write_text(folder / "scale.json", json.dumps(rows, indent=1) + "\n")
         try:
@@ -379,6 +380,27 @@ def scale(
             console.print(f"results in {folder}")
         except Exception as exc:  # the figures are printed and written above
             console.print(f"(no plot: {exc})")
+
+
+DECISION_BARS_MS = (20.0, 50.0)
+"""the speed issue's bars on a decision's median and p95 [ms], at every size"""
+
+
+def decision_verdict(rows: list[dict]) -> str:
+    """One line: whether every row's decision median and p95 are within :data:`DECISION_BARS_MS`, and
+    if not, the worst of each and how many rows miss."""
+    med_bar, p95_bar = DECISION_BARS_MS
+    bars = f"median <= {med_bar:.0f} ms and p95 <= {p95_bar:.0f} ms"
+    miss = [r for r in rows if r["decision_ms_median"] > med_bar or r["decision_ms_p95"] > p95_bar]
+    if not miss:
+        return f"decisions within the issue's bars ({bars}) at every size"
+    med = max(rows, key=lambda r: r["decision_ms_median"])
+    p95 = max(rows, key=lambda r: r["decision_ms_p95"])
+    return (
+        f"decisions miss the issue's bars ({bars}) in {len(miss)} of {len(rows)} episodes: worst median "
+        f"{med['decision_ms_median']:.1f} ms ({med['world']}), worst p95 {p95['decision_ms_p95']:.1f} ms "
+        f"({p95['world']})"
+    )
 
 
 def _plot_scale(rows: list[dict], path: Path) -> None:
