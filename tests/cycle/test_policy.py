@@ -165,6 +165,31 @@ def test_a_replan_whose_goal_was_mapped_inscribed_keeps_going_to_a_cell_beside_i
         NavigationConfig(goal_tolerance_m=float("nan"))
 
 
+def test_the_checks_read_the_map_only_to_replan() -> None:
+    """``check`` runs at the lidar rate and takes the map as a function, called only when it replans
+    (the episode's lidar checks classified the map twice as often as anything read it otherwise); the
+    replan then gets the same path as from the map itself."""
+    grid = GridMap.filled(50, 50, 0.1, (-2.5, -2.5, 0.0), CellState.FREE)
+    path = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    reads = []
+
+    def read() -> GridMap:
+        reads.append(1)
+        return grid
+
+    nav = NavigationConfig(replan_period_s=2.0)
+    lazy, eager = (GoalExecutor(nav, RobotConfig(), FollowerConfig(), CostmapConfig()) for _ in range(2))
+    for ex in (lazy, eager):
+        ex.start(path, Pose2(0, 0, 0), 0.0)
+    none = np.zeros((0, 2))
+    assert lazy.check(1.0, Pose2(0.2, 0, 0), read, none, None, False) is None and not reads
+    assert lazy.check(2.5, Pose2(0.4, 0, 0), read, none, None, False) is None and len(reads) == 1
+    assert eager.check(1.0, Pose2(0.2, 0, 0), grid, none, None, False) is None
+    assert eager.check(2.5, Pose2(0.4, 0, 0), grid, none, None, False) is None
+    assert lazy.follower is not None and eager.follower is not None
+    assert np.array_equal(lazy.follower.path, eager.follower.path)
+
+
 def test_on_arrival_the_robot_turns_to_face_the_frontier_before_the_goal_counts() -> None:
     ex = GoalExecutor(NavigationConfig(), RobotConfig(), FollowerConfig(), CostmapConfig())
     path = np.array([[0.0, 0.0], [1.0, 0.0]])

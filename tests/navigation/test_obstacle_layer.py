@@ -97,3 +97,51 @@ def test_marks_on_cells_a_map_holds_free_are_left_out_on_request() -> None:
         layer.points(unless_free=GridMap(np.zeros((10, 10), dtype=np.int8), 0.1))
     with pytest.raises(ValueError, match="m cells"):
         layer.points(unless_free=GridMap(grid.data, 0.1, (1.0, 0.0, 0.0)))
+
+
+@pytest.mark.parametrize("origin", [(0.0, 0.0, 0.0), (-3.7, 2.15, 0.4), (1.0, -1.0, -2.9)])
+def test_the_compiled_update_traces_the_cells_the_grid_conversion_gives(origin) -> None:
+    """``update`` converts the beam ends to grid units inside its compiled call: the same cells
+    cleared and marked as :meth:`GridMap.world_to_grid` then the trace give, bit for bit, on random
+    scans from random poses in a turned and shifted frame."""
+    from explorl.navigation.obstacle_layer import _trace
+
+    rng = np.random.default_rng(7)
+    fast = ObstacleLayer(0.1, origin, 120, 90)
+    ref = ObstacleLayer(0.1, origin, 120, 90)
+    g = ref.geometry
+    angles = np.linspace(-math.pi, math.pi, 360, endpoint=False)
+    for _ in range(40):
+        gx, gy = rng.uniform(5, 115), rng.uniform(5, 85)
+        x, y = g.grid_to_world(gx, gy)
+        x, y = float(x), float(y)
+        ranges = rng.uniform(0.05, 3.5, len(angles))
+        ranges[rng.random(len(angles)) < 0.3] = 3.5
+        ends, hit = _fan(x, y, ranges, angles + rng.uniform(-math.pi, math.pi), 3.5)
+        fast.update(x, y, ends, hit)
+        sx, sy = g.grid_point(x, y)
+        ex, ey = g.world_to_grid(ends[:, 0], ends[:, 1])
+        n = _trace(ref.cells, sx, sy, np.ascontiguousarray(ex), np.ascontiguousarray(ey), hit, ref._box)
+        if n:
+            ref._changed()
+        assert np.array_equal(fast.cells, ref.cells) and np.array_equal(fast._box, ref._box)
+    assert 0 < np.count_nonzero(fast.cells) < fast.cells.size
+
+
+def test_scan_endpoints_are_numpys_arithmetic_bit_for_bit() -> None:
+    """``Scan.endpoints`` in one compiled loop: the same bits as numpy's ``x + r cos(yaw + a)``."""
+    from explorl.core.types import Pose2
+    from explorl.sensors.scans import Scan
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        angles = np.sort(rng.uniform(-math.pi, math.pi, 360))
+        ranges = rng.uniform(0.0, 3.5, 360)
+        pose = Pose2(*rng.uniform(-50, 50, 2), rng.uniform(-4 * math.pi, 4 * math.pi))
+        scan = Scan(Pose2(0.0, 0.0, 0.0), angles, ranges, ranges < 3.5, 3.5)
+        a = pose.yaw + angles
+        ref = np.column_stack([pose.x + ranges * np.cos(a), pose.y + ranges * np.sin(a)])
+        assert np.array_equal(scan.endpoints(pose), ref)
+        a = scan.pose.yaw + angles
+        own = np.column_stack([ranges * np.cos(a), ranges * np.sin(a)])
+        assert np.array_equal(scan.endpoints(), own)

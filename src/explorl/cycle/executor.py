@@ -210,13 +210,14 @@ class GoalExecutor:
         self,
         t: float,
         pose: Pose2,
-        grid: GridMap,
+        grid: GridMap | Callable[[], GridMap],
         lidar_xy: np.ndarray,
         obstacles: np.ndarray | Callable[[], np.ndarray] | None,
         collided: bool,
     ) -> Outcome | None:
         """Progress, blocked path, replan and contact checks; an Outcome when the goal is given up.
-        ``obstacles`` (the costmap's obstacle points) may be a function, called only to replan."""
+        ``grid`` (the map) and ``obstacles`` (the costmap's obstacle points) may be functions, called
+        only to replan (the check runs at the lidar rate, a replan every few seconds)."""
         f = self.follower
         if f is None:
             return None
@@ -226,7 +227,9 @@ class GoalExecutor:
         if rem < self._best_remaining - nav.progress_m:
             self._best_remaining, self._progress_t = rem, t
         if f.blocked_by(lidar_xy, nav.block_clearance_m) or t - self._replan_t >= nav.replan_period_s:
-            path = self.replan(grid, pose, obstacles() if callable(obstacles) else obstacles)
+            path = self.replan(
+                grid() if callable(grid) else grid, pose, obstacles() if callable(obstacles) else obstacles
+            )
             self._replan_t = t
             if path is None:
                 self.follower = None

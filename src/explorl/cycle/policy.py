@@ -409,11 +409,14 @@ class ExplorationPolicy:
         """Whether ``goal`` would keep the goal under way (a re-decision while driving)."""
         return self.goal is not None and self.keeps_goal(self.under_way, goal)
 
-    def goal_seen(self, grid: GridMap) -> bool:
+    def goal_seen(self, grid: GridMap | Callable[[], GridMap]) -> bool:
         """Whether the goal under way would no longer pass the candidate filter's gain test (its
-        frontier was mapped), when ``end_when_seen`` is set."""
+        frontier was mapped), when ``end_when_seen`` is set; ``grid`` may be a function giving the
+        map, called only then."""
         if self.goal is None or not self.config.end_when_seen:
             return False
+        if callable(grid):
+            grid = grid()
         f = self.frontiers
         gx, gy = float(self.goal.goal[0]), float(self.goal.goal[1])
         ix, iy = grid.world_to_cell(np.array([gx]), np.array([gy]))

@@ -78,6 +78,27 @@ def _trace(cells: np.ndarray, sx: float, sy: float, ex: np.ndarray, ey: np.ndarr
     return changed
 
 
+@nb.njit(cache=True, nogil=True)
+def _update(cells: np.ndarray, sx: float, sy: float, ends: np.ndarray, hit: np.ndarray, geo: np.ndarray,
+            box: np.ndarray) -> int:  # fmt: skip
+    """:func:`_trace` of the beams ending at ``ends`` [B, 2] (map frame), converted to grid units as
+    :meth:`GridMap.world_to_grid` converts them, operation by operation (the same bits): ``geo`` =
+    (origin x, origin y, cos, sin of the origin's yaw, resolution, offset x, offset y)."""
+    ox, oy, c, s, res, offx, offy = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6]
+    n = ends.shape[0]
+    ex = np.empty(n)
+    ey = np.empty(n)
+    for b in range(n):
+        dx = ends[b, 0] - ox
+        dy = ends[b, 1] - oy
+        ex[b] = (c * dx + s * dy) / res
+        ey[b] = (-s * dx + c * dy) / res
+        if offx != 0.0 or offy != 0.0:
+            ex[b] -= offx
+            ey[b] -= offy
+    return _trace(cells, sx, sy, ex, ey, hit, box)
+
+
 class ObstacleLayer:
     """The lidar's persistent obstacle cells: ``width`` x ``height`` cells of ``resolution`` [m] with
     cell (0, 0) at ``origin`` (x, y, yaw), as in a :class:`~explorl.world.gridmap.GridMap`."""
@@ -87,6 +108,11 @@ class ObstacleLayer:
     ) -> None:
         self.geometry = GridMap(np.zeros((1, 1), np.int8), resolution, origin)
         """the frame (its one cell is not used)"""
+        g = self.geometry
+        self._geo = np.array(
+            [g.origin[0], g.origin[1], g._cos, g._sin, g.resolution, *g.offset], dtype=np.float64
+        )
+        """what :func:`_update` converts beam ends to grid units with"""
         self.shape = (int(height), int(width))
         self.cells = np.zeros(self.shape, dtype=np.uint8)
         self._box = np.array([_BIG, _BIG, -1, -1], dtype=np.int64)
@@ -105,12 +131,10 @@ class ObstacleLayer:
         and ``hit`` [B] (a return, not the range limit)."""
         if not len(ends_xy):
             return
-        g = self.geometry
-        sx, sy = g.grid_point(x, y)
-        ex, ey = g.world_to_grid(ends_xy[:, 0], ends_xy[:, 1])
-        n = _trace(
-            self.cells, sx, sy, np.ascontiguousarray(ex, dtype=np.float64),
-            np.ascontiguousarray(ey, dtype=np.float64), np.ascontiguousarray(hit, dtype=np.bool_), self._box,
+        sx, sy = self.geometry.grid_point(x, y)
+        n = _update(
+            self.cells, sx, sy, np.ascontiguousarray(ends_xy, dtype=np.float64),
+            np.ascontiguousarray(hit, dtype=np.bool_), self._geo, self._box,
         )  # fmt: skip
         if n:
             self._changed()

@@ -28,10 +28,14 @@ class Scan:
     hit: np.ndarray
     max_range_m: float
 
-    def endpoints(self) -> np.ndarray:
-        """World coordinates [B, 2] of the beam end points."""
-        a = self.pose.yaw + self.angles
-        return np.column_stack([self.pose.x + self.ranges * np.cos(a), self.pose.y + self.ranges * np.sin(a)])
+    def endpoints(self, pose: Pose2 | None = None) -> np.ndarray:
+        """Coordinates [B, 2] of the beam end points from ``pose`` (default: the scan's own, world
+        frame), in one compiled loop: numpy's ``x + ranges * cos(yaw + angles)`` and the same for y,
+        operation by operation (the same bits)."""
+        p = self.pose if pose is None else pose
+        out = np.empty((len(self.angles), 2))
+        _endpoints(p.x, p.y, p.yaw, self.angles, self.ranges, out)
+        return out
 
 
 class RangeSensor:
@@ -79,6 +83,16 @@ class RangeSensor:
 
 
 _NO_NOISE = np.zeros(0, dtype=np.float64)
+
+
+@njit(cache=True, nogil=True)
+def _endpoints(
+    x: float, y: float, yaw: float, angles: np.ndarray, ranges: np.ndarray, out: np.ndarray
+) -> None:
+    for i in range(angles.shape[0]):
+        a = yaw + angles[i]
+        out[i, 0] = x + ranges[i] * math.cos(a)
+        out[i, 1] = y + ranges[i] * math.sin(a)
 
 
 @njit(cache=True, nogil=True)

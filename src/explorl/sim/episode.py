@@ -233,12 +233,12 @@ def episode_steps(
             out = executor.check(
                 plant.t,
                 slam.pose,
-                slam.occupancy.to_gridmap(),
+                slam.occupancy.to_gridmap,  # read only to replan
                 plant.lidar_xy,
                 plant.obstacles,
                 plant.state.collided,
             )
-            if out is None and policy.goal_seen(slam.occupancy.to_gridmap()):
+            if out is None and policy.goal_seen(slam.occupancy.to_gridmap):
                 executor.stop()
                 out = Outcome.SEEN
             if out is not None:

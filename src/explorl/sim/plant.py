@@ -151,8 +151,7 @@ class Plant:
         scan = self.feed.lidar_scan()
         self.last_scan = scan
         p = self.slam.pose
-        a = p.yaw + scan.angles
-        ends = np.column_stack([p.x + scan.ranges * np.cos(a), p.y + scan.ranges * np.sin(a)])
+        ends = scan.endpoints(p)
         self.lidar_xy = ends[scan.hit]
         if self.layer is not None:
             self.layer.update(p.x, p.y, ends, scan.hit)
