@@ -145,3 +145,8 @@ def test_scan_endpoints_are_numpys_arithmetic_bit_for_bit() -> None:
         a = scan.pose.yaw + angles
         own = np.column_stack([ranges * np.cos(a), ranges * np.sin(a)])
         assert np.array_equal(scan.endpoints(), own)
+    # a scan of other dtypes (a ROS message's float32 ranges) is converted, not refused
+    r32 = Scan(Pose2(1.0, 2.0, 0.5), angles.astype(np.float32), ranges.astype(np.float32), ranges < 3.5, 3.5)
+    a = 0.5 + angles.astype(np.float32).astype(np.float64)
+    r = ranges.astype(np.float32).astype(np.float64)
+    assert np.array_equal(r32.endpoints(), np.column_stack([1.0 + r * np.cos(a), 2.0 + r * np.sin(a)]))

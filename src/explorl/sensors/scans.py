@@ -33,8 +33,10 @@ class Scan:
         frame), in one compiled loop: numpy's ``x + ranges * cos(yaw + angles)`` and the same for y,
         operation by operation (the same bits)."""
         p = self.pose if pose is None else pose
-        out = np.empty((len(self.angles), 2))
-        _endpoints(p.x, p.y, p.yaw, self.angles, self.ranges, out)
+        f64 = np.float64
+        angles, ranges = np.ascontiguousarray(self.angles, f64), np.ascontiguousarray(self.ranges, f64)
+        out = np.empty((len(angles), 2))
+        _endpoints(float(p.x), float(p.y), float(p.yaw), angles, ranges, out)
         return out
 
 
