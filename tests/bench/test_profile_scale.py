@@ -54,6 +54,34 @@ def test_the_profile_adds_up_to_the_wall_time() -> None:
     assert kinds["keyframe"][1] / kinds["keyframe"][0] > kinds["odometry only"][1] / kinds["odometry only"][0]
 
 
+def test_the_kernels_profile_times_compiled_calls_and_gives_the_modules_back() -> None:
+    """``--kernels``: every call from Python into a numba kernel is timed, under the kernel's own name,
+    the compiled share stays within the wall time, and each module has its dispatcher back after."""
+    from numba.core.registry import CPUDispatcher
+
+    from explorl.bench.kernels import kernel_rows, timing_kernels
+    from explorl.navigation import obstacle_layer
+    from explorl.sensors import scans
+
+    before = (scans.cast_fan, obstacle_layer._update)
+    assert all(isinstance(d, CPUDispatcher) for d in before)
+    p = profile_episode(EpisodeConfig(world="maze:2", selector="nearest", seed=0, budget_s=60), kernels=True)
+    names = {name: (n, sec) for name, n, sec in p.kernels}
+    assert "sensors.raycast.cast_fan" in names and "iSAM2 updates (gtsam)" in names
+    assert names["sensors.raycast.cast_fan"][0] > 0 and names["iSAM2 updates (gtsam)"][0] > 0
+    assert p.compiled_s is not None and 0 < p.compiled_s < p.wall_s
+    assert (scans.cast_fan, obstacle_layer._update) == before  # the modules got their kernels back
+    with timing_kernels() as times:
+        assert scans.cast_fan is not before[0]
+    assert scans.cast_fan is before[0]
+    rows = kernel_rows({"a": [2.0, 0.5], "b": [1.0, 0.1], "c": [3.0, 0.2], "d": [0.0, 0.0]}, most=2)
+    assert rows == [("a", 2, 0.5), ("c", 3, 0.2), ("the other 1 kernels", 1, 0.1)]
+    assert times == {} or all(n == 0 for n, _ in times.values())
+    r = runner.invoke(app, ["bench", "profile", "--world", "maze:2", "--budget", "30", "--kernels"])
+    assert r.exit_code == 0, r.output
+    assert "compiled code:" in r.output and "cast_fan" in r.output and "iSAM2 updates (gtsam)" in r.output
+
+
 def test_steps_by_kind_follow_the_slam() -> None:
     """The keyframe steps are the SLAM's keyframes; with perfect localisation no frame is tracked
     between keyframes."""

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import resource
 import sys
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from explorl.bench.kernels import KernelTimes, kernel_rows, timing_kernels
 from explorl.core.timing import collecting
 from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.plant import STEP_KINDS, Plant
@@ -32,6 +34,10 @@ class Profile:
     steps: list[tuple[str, int, float]] = field(default_factory=list)
     """(kind of step, steps, seconds of the plant's step) per :data:`~explorl.sim.plant.STEP_KINDS`,
     then ('outside the plant', steps, the rest of the wall time: decisions, following, the loop)"""
+    kernels: list[tuple[str, int, float]] = field(default_factory=list)
+    """with ``kernels``: (kernel, calls from Python, seconds), dearest first, then iSAM2's updates"""
+    compiled_s: float | None = None
+    """with ``kernels``: the seconds inside them and iSAM2's updates (the rest is Python, numpy, ...)"""
 
     @property
     def real_time_factor(self) -> float:
@@ -44,6 +50,12 @@ class Profile:
             for group, name, s in self.rows
         ]
 
+    def kernel_table(self) -> list[tuple[str, ...]]:
+        return [
+            (name, str(n), f"{sec:.3f}", f"{100 * sec / self.wall_s:.1f}", f"{1e6 * sec / max(n, 1):.1f}")
+            for name, n, sec in self.kernels
+        ]
+
     def step_table(self) -> list[tuple[str, ...]]:
         return [
             (kind, str(n), f"{sec:.3f}", f"{100 * sec / self.wall_s:.1f}", f"{1e6 * sec / max(n, 1):.0f}")
@@ -53,12 +65,15 @@ class Profile:
 
 PROFILE_HEADER = ["layer", "stage", "wall [s]", "share %", "ms per simulated s"]
 STEP_HEADER = ["kind of step", "steps", "wall [s]", "share %", "us per step"]
+KERNEL_HEADER = ["compiled kernel", "calls", "wall [s]", "share %", "us per call"]
 
 
-def profile_episode(cfg: EpisodeConfig) -> Profile:
-    """Run ``cfg`` once with the stage timers on; SLAM's parts come from its own counters."""
+def profile_episode(cfg: EpisodeConfig, kernels: bool = False) -> Profile:
+    """Run ``cfg`` once with the stage timers on; SLAM's parts come from its own counters. With
+    ``kernels``, every call from Python into a numba kernel is timed too (:mod:`explorl.bench.kernels`)."""
     plants: list[Plant] = []
-    with collecting() as st:
+    timed: AbstractContextManager[KernelTimes] = timing_kernels() if kernels else nullcontext({})
+    with collecting() as st, timed as kt:
         res = run_episode(cfg, on_plant=plants.append)
     m = res.metrics
     wb = dict(m.wall_breakdown)
@@ -109,9 +124,16 @@ def profile_episode(cfg: EpisodeConfig) -> Profile:
     steps = [(kind, int(kinds[kind][0]), float(kinds[kind][1])) for kind in STEP_KINDS]
     n_steps = sum(n for _, n, _ in steps)
     steps.append(("outside the plant", n_steps, float(m.wall_time) - sum(sec for _, _, sec in steps)))
+    krows: list[tuple[str, int, float]] = []
+    compiled = None
+    if kernels:
+        backend = slam.backend
+        n_updates = len(backend.update_seconds) if backend is not None else 0
+        krows = [*kernel_rows(kt), ("iSAM2 updates (gtsam)", n_updates, split["isam2"])]
+        compiled = sum(sec for _, n, sec in krows)
     return Profile(
         m.world, m.selector, float(m.exploration_time), float(m.wall_time), rows, int(m.decisions),
-        float(m.decision_ms_median or 0.0), float(m.decision_ms_p95 or 0.0), steps,
+        float(m.decision_ms_median or 0.0), float(m.decision_ms_p95 or 0.0), steps, krows, compiled,
     )  # fmt: skip
 
 

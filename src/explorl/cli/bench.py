@@ -86,6 +86,14 @@ def profile(
     ] = "own",
     decide_every: DecideEveryOpt = None,
     budget: BudgetOpt = None,
+    kernels: Annotated[
+        bool,
+        typer.Option(
+            "--kernels",
+            help="also time every call from Python into a compiled kernel: how much of the wall time is "
+            "compiled code and how much Python (adds about 1 us a call)",
+        ),
+    ] = False,
     json_out: JsonOpt = None,
 ) -> None:
     """One whole episode (after a 30 s warm-up that compiles what numba caches), its wall time per
@@ -93,10 +101,11 @@ def profile(
     read, costmap, Dijkstra, frontiers, clustering, candidate paths, selection), following, evaluation.
     The stages add up to the wall time; then the same wall time by kind of simulation step (a SLAM
     keyframe, a lidar read, a tracked camera frame, odometry only) and what the loop does outside the
-    robot's step (decisions, following). One core, threads pinned."""
+    robot's step (decisions, following); with ``--kernels``, the compiled kernels' share. One core,
+    threads pinned."""
     with user_errors():
         from explorl.bench.explore import run_label
-        from explorl.bench.profile import PROFILE_HEADER, STEP_HEADER, profile_episode
+        from explorl.bench.profile import KERNEL_HEADER, PROFILE_HEADER, STEP_HEADER, profile_episode
         from explorl.cli.common import console, parse_candidates
         from explorl.cycle.registry import make_selector
         from explorl.sim.episode import EpisodeConfig, run_episode
@@ -116,7 +125,7 @@ def profile(
         with console.status("warm-up (30 s simulated)"):
             run_episode(replace(cfg, budget_s=30.0))
         with console.status(f"profiling one episode of {selector} on {world}"):
-            p = profile_episode(cfg)
+            p = profile_episode(cfg, kernels=kernels)
         label = run_label(p.selector, cfg.candidates, decide_every)
         title = (
             f"{p.world}, {label}, seed {seed}: {p.simulated_s:.0f} s simulated in {p.wall_s:.2f} s "
@@ -126,6 +135,15 @@ def profile(
         print_table(title, PROFILE_HEADER, p.table())
         print_table("the same wall time by kind of step (the plant's step, then the rest of the loop)",
                     STEP_HEADER, p.step_table())  # fmt: skip
+        if p.compiled_s is not None:
+            share = 100 * p.compiled_s / p.wall_s
+            print_table(
+                f"compiled code: {p.compiled_s:.3f} s of {p.wall_s:.3f} s ({share:.0f} %), "
+                "the package's numba kernels called from Python and iSAM2's updates; the rest "
+                f"({p.wall_s - p.compiled_s:.3f} s) is Python, numpy and gtsam's other calls",
+                KERNEL_HEADER,
+                p.kernel_table(),
+            )
         if json_out is not None:
             write_json(json_out, {"benchmark": "profile", "label": label, **asdict(p)})
 
