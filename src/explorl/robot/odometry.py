@@ -83,6 +83,16 @@ def motion_covariance(
     cross-track variance ``var_yaw * d^2 / 3`` and the cross-track/heading covariance ``var_yaw * d / 2``.
     The along/cross axes point along ``delta``'s translation. ``floor`` is added as a minimum std.
     """
+    cov = rotated_motion_covariance(delta, path_m, turn_rad, config)
+    cov += np.diag(np.square(np.asarray(floor, dtype=np.float64)))
+    return cov
+
+
+def rotated_motion_covariance(
+    delta: Pose2, path_m: float, turn_rad: float, config: OdometryNoiseConfig
+) -> np.ndarray:
+    """:func:`motion_covariance` before its floor is added: the model's covariance turned to
+    ``delta``'s heading (a new array; the SLAM adds its two floors to one of these per keyframe)."""
     c = config
     if c.perfect:
         var_yaw = var_along = var_cross = cov_cross_yaw = 0.0
@@ -98,6 +108,4 @@ def motion_covariance(
         [[var_along, 0.0, 0.0], [0.0, var_cross, cov_cross_yaw], [0.0, cov_cross_yaw, var_yaw]],
         dtype=np.float64,
     )
-    cov = rot @ local @ rot.T
-    cov += np.diag(np.square(np.asarray(floor, dtype=np.float64)))
-    return cov
+    return rot @ local @ rot.T
