@@ -76,3 +76,21 @@ def test_a_read_back_that_disagrees_falls_back_to_calculate_estimate(caplog) -> 
     assert not be._fast and "calculateEstimate" in caplog.text
     np.testing.assert_array_equal(got[0], want[0])
     np.testing.assert_array_equal(got[1], want[1])
+
+
+def test_merging_new_landmark_ids_is_a_stable_argsort_of_them_all() -> None:
+    """The landmark rows in id order are kept by inserting each update's new ids where they fall,
+    not by sorting every id again: the same permutation as a stable argsort, batch after batch."""
+    rng = np.random.default_rng(11)
+    pool = rng.permutation(5000).astype(np.int64)
+    ids = np.zeros(0, dtype=np.int64)
+    by_id, keys = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    at = 0
+    for _ in range(120):
+        new = pool[at : at + int(rng.integers(0, 40))]
+        at += len(new)
+        by_id, keys = backend.merge_sorted(by_id, keys, new, len(ids))
+        ids = np.concatenate([ids, new])
+        assert np.array_equal(by_id, np.argsort(ids, kind="stable"))
+        assert np.array_equal(keys, ids[by_id])
+    assert len(ids) > 1000

@@ -81,6 +81,28 @@ def _pose_rows(lin: np.ndarray, delta: np.ndarray, out: np.ndarray) -> None:
         out[k, 2] = math.atan2(tmp[k, 3], tmp[k, 2])
 
 
+def merge_sorted(
+    by_id: np.ndarray, sorted_ids: np.ndarray, new_ids: np.ndarray, n_old: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """``argsort`` (and the sorted keys) of ``n_old`` unique ids, sorted as ``by_id`` / ``sorted_ids``,
+    with ``new_ids`` (unique, none of them among the old) appended as rows ``n_old``, ``n_old + 1``,
+    ...: the old order with the new rows inserted where their ids fall, the permutation a stable
+    ``argsort`` of all the ids gives (unique keys have one sorted order), without sorting them all
+    again (a stable sort of 8,000 ids cost ~0.46 ms at every iSAM2 update of a big map)."""
+    order = np.argsort(new_ids, kind="stable")
+    keys = new_ids[order]
+    # where the new rows land in the merged order: before the old ids above them (np.insert does the
+    # same, at several times the cost of these few passes)
+    pos = np.searchsorted(sorted_ids, keys) + np.arange(len(keys))
+    old = np.ones(len(by_id) + len(keys), dtype=np.bool_)
+    old[pos] = False
+    merged_rows = np.empty(len(old), dtype=np.int64)
+    merged_rows[old], merged_rows[pos] = by_id, n_old + order
+    merged_keys = np.empty(len(old), dtype=np.int64)
+    merged_keys[old], merged_keys[pos] = sorted_ids, keys
+    return merged_rows, merged_keys
+
+
 class GtsamBackend:
     """Incremental smoothing (iSAM2) with odometry between-factors and robust bearing-range factors."""
 
@@ -112,6 +134,8 @@ class GtsamBackend:
         self._lin_ids = np.zeros(0, dtype=np.int64)
         self._by_id = np.zeros(0, dtype=np.int64)
         """the landmark rows in ascending id (the order :meth:`estimate` answers in)"""
+        self._sorted_ids = np.zeros(0, dtype=np.int64)
+        """the landmark ids in ascending order (``_lin_ids[_by_id]``)"""
         self._pose_keys: list[int] = []
         self._lm_keys: list[int] = []
         self._staged_pose: list[tuple[float, float, float, float]] = []
@@ -260,8 +284,10 @@ class GtsamBackend:
         if self._staged_ids:
             self._lm_keys.extend(L(i) for i in self._staged_ids)
             self._lin_xy = np.concatenate([self._lin_xy, np.asarray(self._staged_xy)])
-            self._lin_ids = np.concatenate([self._lin_ids, np.asarray(self._staged_ids, dtype=np.int64)])
-            self._by_id = np.argsort(self._lin_ids, kind="stable")
+            new = np.asarray(self._staged_ids, dtype=np.int64)
+            n_old = len(self._lin_ids)
+            self._by_id, self._sorted_ids = merge_sorted(self._by_id, self._sorted_ids, new, n_old)
+            self._lin_ids = np.concatenate([self._lin_ids, new])
             self._staged_ids, self._staged_xy = [], []
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
