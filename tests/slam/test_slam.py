@@ -217,18 +217,16 @@ def test_motion_covariance() -> None:
     assert sideways[1, 1] == pytest.approx(cfg.trans_per_trans**2)
     # the SLAM computes the turned covariance once per keyframe and adds each floor to it: the same
     # additions as motion_covariance's, bit for bit (sign of zero included)
-    from explorl.robot.odometry import rotated_motion_covariance
+    from explorl.robot.odometry import motion_covariances
 
     rng = np.random.default_rng(5)
     for _ in range(200):
         d = Pose2(*rng.uniform(-2, 2, 2), rng.uniform(-3, 3))
         path, turn = abs(rng.normal()), abs(rng.normal())
         for c in (cfg, OdometryNoiseConfig(perfect=True)):
-            base = rotated_motion_covariance(d, path, turn, c)
-            for fl in ((0.0, 0.0, 0.0), floor):
+            both = motion_covariances(d, path, turn, c, ((0.0, 0.0, 0.0), floor))
+            for fl, got in zip(((0.0, 0.0, 0.0), floor), both, strict=True):
                 ref = motion_covariance(d, path, turn, c, fl)
-                got = base.copy()
-                got += np.diag(np.square(np.asarray(fl, dtype=np.float64)))
                 assert np.array_equal(got, ref) and np.array_equal(np.signbit(got), np.signbit(ref))
 
 

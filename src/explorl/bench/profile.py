@@ -50,6 +50,14 @@ class Profile:
             for group, name, s in self.rows
         ]
 
+    def kernel_title(self) -> str:
+        c = self.compiled_s or 0.0
+        return (
+            f"compiled code: {c:.3f} s of {self.wall_s:.3f} s ({100 * c / self.wall_s:.0f} %), the package's "
+            f"numba kernels called from Python and iSAM2's updates; the rest ({self.wall_s - c:.3f} s) is "
+            "Python, numpy and gtsam's other calls"
+        )
+
     def kernel_table(self) -> list[tuple[str, ...]]:
         return [
             (name, str(n), f"{sec:.3f}", f"{100 * sec / self.wall_s:.1f}", f"{1e6 * sec / max(n, 1):.1f}")

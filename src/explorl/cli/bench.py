@@ -87,12 +87,7 @@ def profile(
     decide_every: DecideEveryOpt = None,
     budget: BudgetOpt = None,
     kernels: Annotated[
-        bool,
-        typer.Option(
-            "--kernels",
-            help="also time every call from Python into a compiled kernel: how much of the wall time is "
-            "compiled code and how much Python (adds about 1 us a call)",
-        ),
+        bool, typer.Option("--kernels", help="also time the calls into compiled kernels (~1 us a call more)")
     ] = False,
     json_out: JsonOpt = None,
 ) -> None:
@@ -136,14 +131,7 @@ def profile(
         print_table("the same wall time by kind of step (the plant's step, then the rest of the loop)",
                     STEP_HEADER, p.step_table())  # fmt: skip
         if p.compiled_s is not None:
-            share = 100 * p.compiled_s / p.wall_s
-            print_table(
-                f"compiled code: {p.compiled_s:.3f} s of {p.wall_s:.3f} s ({share:.0f} %), "
-                "the package's numba kernels called from Python and iSAM2's updates; the rest "
-                f"({p.wall_s - p.compiled_s:.3f} s) is Python, numpy and gtsam's other calls",
-                KERNEL_HEADER,
-                p.kernel_table(),
-            )
+            print_table(p.kernel_title(), KERNEL_HEADER, p.kernel_table())
         if json_out is not None:
             write_json(json_out, {"benchmark": "profile", "label": label, **asdict(p)})
 

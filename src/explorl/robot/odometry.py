@@ -83,16 +83,29 @@ def motion_covariance(
     cross-track variance ``var_yaw * d^2 / 3`` and the cross-track/heading covariance ``var_yaw * d / 2``.
     The along/cross axes point along ``delta``'s translation. ``floor`` is added as a minimum std.
     """
-    cov = rotated_motion_covariance(delta, path_m, turn_rad, config)
-    cov += np.diag(np.square(np.asarray(floor, dtype=np.float64)))
-    return cov
+    return motion_covariances(delta, path_m, turn_rad, config, (floor,))[0]
 
 
-def rotated_motion_covariance(
-    delta: Pose2, path_m: float, turn_rad: float, config: OdometryNoiseConfig
-) -> np.ndarray:
-    """:func:`motion_covariance` before its floor is added: the model's covariance turned to
-    ``delta``'s heading (a new array; the SLAM adds its two floors to one of these per keyframe)."""
+def motion_covariances(
+    delta: Pose2,
+    path_m: float,
+    turn_rad: float,
+    config: OdometryNoiseConfig,
+    floors: tuple[tuple[float, float, float], ...],
+) -> list[np.ndarray]:
+    """:func:`motion_covariance` with each of ``floors``, the model computed once (the SLAM's
+    refinement gate and odometry factor take the same motion with two floors)."""
+    base = _turned_model(delta, path_m, turn_rad, config)
+    out = []
+    for floor in floors:
+        cov = base.copy()
+        cov += np.diag(np.square(np.asarray(floor, dtype=np.float64)))
+        out.append(cov)
+    return out
+
+
+def _turned_model(delta: Pose2, path_m: float, turn_rad: float, config: OdometryNoiseConfig) -> np.ndarray:
+    """The model's covariance turned to ``delta``'s heading, before any floor."""
     c = config
     if c.perfect:
         var_yaw = var_along = var_cross = cov_cross_yaw = 0.0

@@ -20,7 +20,7 @@ import numpy as np
 from explorl.core.config import LandmarkCameraConfig, OdometryNoiseConfig, SlamConfig
 from explorl.core.errors import ConfigError
 from explorl.core.types import Pose2, wrap_angle
-from explorl.robot.odometry import motion_covariance, rotated_motion_covariance
+from explorl.robot.odometry import motion_covariance, motion_covariances
 from explorl.sensors.camera import LandmarkObservation
 from explorl.slam.covisibility import CovisibilityGraph, Edge, EdgeRecorder
 from explorl.slam.keyframe_scans import KeyframeScans
@@ -30,10 +30,6 @@ from explorl.slam.state import Growing, SensorFeed, SlamEvent, TrackingState
 __all__ = ["SensorFeed", "Slam", "SlamEvent", "TrackingState"]
 from explorl.slam.tracking import gated_refinement
 from explorl.world.gridmap import GridMap
-
-_NO_FLOOR = np.zeros((3, 3))
-"""what :func:`motion_covariance` adds for a floor of zeros"""
-_NO_FLOOR.flags.writeable = False
 
 
 class Slam:
@@ -356,20 +352,17 @@ class Slam:
         k = self.n_keyframes
         self._grow(int(obs.ids.max()) + 1 if len(obs) else 0)
         sel = self._select(obs)
-        ids = obs.ids[sel]
-        ranges = obs.ranges[sel]
-        bearings = obs.bearings[sel]
+        ids, ranges, bearings = obs.ids[sel], obs.ranges[sel], obs.bearings[sel]
         is_new = ~self._mapped[ids]
         known = self._mapped[obs.ids]
-        rel = base = None
-        if self.backend is not None and k > 0:
-            # the odometry reading's motion since the last keyframe and its covariance (before the
-            # floors): the refinement's gate and the odometry factor both read it
-            rel = self._kf_odom[-1].between(odom)
-            path, turn, noise = self._path_since_kf, self._turn_since_kf, self.odometry_noise
-            base = rotated_motion_covariance(rel, path, turn, noise)
-        if base is not None and np.count_nonzero(known) >= c.refine_min_landmarks:
-            guess = self._refined(guess, base, obs, known)
+        rel = gate = factor = None
+        path, turn = self._path_since_kf, self._turn_since_kf
+        if self.backend is not None and k > 0:  # the refinement's gate (no floor) and the factor's
+            rel = self._kf_odom[-1].between(odom)  # covariance of the odometry reading's motion
+            floors = ((0.0, 0.0, 0.0), c.odometry_sigma_floor)
+            gate, factor = motion_covariances(rel, path, turn, self.odometry_noise, floors)
+        if gate is not None and np.count_nonzero(known) >= c.refine_min_landmarks:
+            guess = self._refined(guess, gate, obs, known)
         a = guess.yaw + bearings
         new_xy = np.column_stack([guess.x + ranges * np.cos(a), guess.y + ranges * np.sin(a)])[is_new]
         new_ids = ids[is_new]
@@ -377,16 +370,11 @@ class Slam:
         if k > 0:
             # the link to the previous keyframe: the odometry reading's motion (SLAM), or the true motion
             # between the two keyframe poses (perfect mode)
-            if rel is not None and base is not None:
-                cov = base.copy()
-                cov += np.diag(np.square(np.asarray(c.odometry_sigma_floor, dtype=np.float64)))
-            else:
+            if rel is None or factor is None:
                 rel = Pose2.from_array(self._kf_est.view[-1]).between(guess)
-                cov = motion_covariance(
-                    rel, self._path_since_kf, self._turn_since_kf, self.odometry_noise, c.odometry_sigma_floor
-                )
-            odometry = (rel.as_array(), cov)
-            self._graph.add_odometry(k - 1, k, cov)
+                factor = motion_covariance(rel, path, turn, self.odometry_noise, c.odometry_sigma_floor)
+            odometry = (rel.as_array(), factor)
+            self._graph.add_odometry(k - 1, k, factor)
         if self.backend is not None:
             self.backend.add_keyframe(
                 guess.as_array(),
@@ -450,17 +438,16 @@ class Slam:
         assert self._last_odom is not None
         self.pose = self._kf_last.compose(self._kf_odom[-1].between(self._last_odom))
 
-    def _refined(self, guess: Pose2, base: np.ndarray, obs: LandmarkObservation, known: np.ndarray) -> Pose2:
+    def _refined(self, guess: Pose2, gate: np.ndarray, obs: LandmarkObservation, known: np.ndarray) -> Pose2:
         """Motion-only refinement of the odometry prediction, accepted only if it fits and is plausible.
 
         Rejected when the whitened residuals stay large (a wrong local minimum) or when the correction
-        is implausible under the odometry covariance since the last keyframe (``base``, before any
+        is implausible under the odometry covariance since the last keyframe (``gate``, without a
         floor; chi-square gate, 3 dof, 99.9 %); a rejected refinement leaves the prediction, which the
         factor graph then corrects.
         """
         c, cam = self.config, self.camera
-        cov = base + _NO_FLOOR  # motion_covariance's floor of zeros, as before: the same additions
-        cov += np.diag(np.square(c.refine_gate_slack))
+        cov = gate + np.diag(np.square(c.refine_gate_slack))
         sigmas = (cam.bearing_noise_rad, cam.range_noise_m, cam.range_noise_per_m)
         lms, ranges, bearings = self._lm_xy[obs.ids[known]], obs.ranges[known], obs.bearings[known]
         refined = gated_refinement(
