@@ -55,3 +55,23 @@ def test_layout_matches_reference_map(reference_maps, name):
     ys2, xs2 = np.nonzero(our_free)
     assert abs(xs.min() - xs2.min()) <= 6 and abs(xs.max() - xs2.max()) <= 6
     assert abs(ys.min() - ys2.min()) <= 6 and abs(ys.max() - ys2.max()) <= 6
+
+
+@pytest.mark.parametrize("origin", [(0.0, 0.0), (-7.35, -2.05), (-0.0, -0.0), (3.1, -11.95)])
+def test_the_axis_aligned_centres_are_the_grids_cell_centres_bit_for_bit(origin):
+    """rasterise's broadcast row and column (`_axis_centres`) against `GridMap.cell_centres`, the sign of
+    zero included, in two row blocks; a turned grid falls back to the full arrays."""
+    from explorl.world.gridmap import GridMap
+    from explorl.world.layout import _axis_centres
+
+    grid = GridMap.filled(173, 91, 0.05, (*origin, 0.0))
+    for r0, r1 in [(0, 40), (40, 91)]:
+        x, y = _axis_centres(grid, r0, r1)
+        wx, wy = grid.cell_centres((r0, r1))
+        assert x.shape == wx.shape == (r1 - r0, 173)
+        assert np.array_equal(x, wx) and np.array_equal(y, wy)
+        assert np.array_equal(np.signbit(x), np.signbit(wx)) and np.array_equal(np.signbit(y), np.signbit(wy))
+    turned = GridMap.filled(30, 20, 0.05, (*origin, 0.3))
+    x, y = _axis_centres(turned, 0, 20)
+    wx, wy = turned.cell_centres((0, 20))
+    assert np.array_equal(x, wx) and np.array_equal(y, wy) and x.strides[0] != 0

@@ -29,6 +29,7 @@ import numba as nb
 import numpy as np
 
 from explorl.core.types import CellState
+from explorl.world.frame_kernels import geometry as frame_geometry
 from explorl.world.grid_walk import walk_start
 from explorl.world.gridmap import GridMap
 
@@ -109,9 +110,7 @@ class ObstacleLayer:
         self.geometry = GridMap(np.zeros((1, 1), np.int8), resolution, origin)
         """the frame (its one cell is not used)"""
         g = self.geometry
-        self._geo = np.array(
-            [g.origin[0], g.origin[1], g._cos, g._sin, g.resolution, *g.offset], dtype=np.float64
-        )
+        self._geo = frame_geometry(g)
         """what :func:`_update` converts beam ends to grid units with"""
         self.shape = (int(height), int(width))
         self.cells = np.zeros(self.shape, dtype=np.uint8)

@@ -21,8 +21,9 @@ import numpy as np
 from scipy import ndimage
 
 from explorl.core.memory import trim
-from explorl.core.types import CellState, Pose2, compose_poses
+from explorl.core.types import CellState, Pose2
 from explorl.slam.metrics import truth_on_grid
+from explorl.world.frame_kernels import count_centres, geometry, keep_centres_in, pose_rotation
 from explorl.world.gridmap import GridMap, distance_below
 from explorl.world.world import World, flood_fill
 
@@ -48,38 +49,20 @@ class CoverageMeter:
         self.n_reachable = max(n_reach, 1)
         self.reachable_area_m2 = n_reach * world.truth.resolution**2
         # coverage_known's reference: each map cell weighted by the reachable truth cells whose centre it
-        # holds, accumulated over blocks of truth rows (per-cell coordinates of a big world are GBs)
+        # holds (compiled: no per-cell coordinates, which are GBs on a big world)
         inv = frame.inverse().as_array()
         per_cell = (grid.resolution / world.truth.resolution + 2) ** 2  # more than a map cell can hold
         wtype = np.uint8 if per_cell < 1 << 8 else np.uint16 if per_cell < 1 << 16 else np.int32
         weights = np.zeros((grid.height, grid.width), dtype=wtype)
-        flat_w = weights.reshape(-1)
-        for r0, r1 in world.truth.row_blocks(1 << 18):
-            ry, rx = np.nonzero(np.unpackbits(packed[r0:r1], axis=1, count=tw))
-            wx, wy = world.truth.cell_to_world(rx, ry + r0)
-            mxy = compose_poses(inv, np.column_stack([wx, wy, np.zeros_like(wx)]))
-            cix, ciy = grid.world_to_cell(mxy[:, 0], mxy[:, 1])
-            cin = grid.in_bounds(cix, ciy)
-            cells, counts = np.unique(ciy[cin] * grid.width + cix[cin], return_counts=True)
-            flat_w[cells] += counts.astype(flat_w.dtype)
+        tgeo, ggeo = geometry(world.truth), geometry(grid)
+        count_centres(packed, tw, tgeo, pose_rotation(*inv), ggeo, weights)
         self._known_ref = _Cells.from_dense(weights)
-        del weights, flat_w
-        trim()  # the reachable truth's blocks and the dense weights
+        del weights
+        trim()  # the dense weights
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
         wholly_free = truth_on_grid(world.truth, grid, frame) == CellState.FREE
         ref = ndimage.binary_erosion(wholly_free, np.ones((3, 3), bool))
-        spawn = frame.as_array()
-        for r0, r1 in grid.row_blocks(1 << 18):
-            gy, gx = np.nonzero(ref[r0:r1])
-            gy += r0
-            mx, my = grid.cell_to_world(gx, gy)
-            wxy = compose_poses(spawn, np.column_stack([mx, my, np.zeros_like(mx)]))
-            tx, ty = world.truth.world_to_cell(wxy[:, 0], wxy[:, 1])
-            tin = world.truth.in_bounds(tx, ty)
-            keep = np.zeros(len(gx), bool)
-            tx, ty = tx[tin], ty[tin]
-            keep[tin] = (packed[ty, tx >> 3] >> (7 - (tx & 7))) & 1
-            ref[gy[~keep], gx[~keep]] = False
+        keep_centres_in(ref, ggeo, pose_rotation(*frame.as_array()), packed, tw, tgeo)
         del packed
         trim()  # the truth-sized reachability, before the references' last pass
         self._free_ref = _Cells.from_dense(ref)

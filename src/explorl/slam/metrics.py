@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from explorl.core.types import CellState, Pose2, compose_poses, relative_poses
+from explorl.world.frame_kernels import geometry, truth_on_cells
 from explorl.world.gridmap import GridMap
 
 
@@ -87,28 +88,14 @@ def truth_on_grid(truth: GridMap, grid: GridMap, start: Pose2) -> np.ndarray:
     """Ground truth resampled onto ``grid`` (map frame): int8 ROS values per cell.
 
     Each map cell is sampled at k x k points (k = ceil(map resolution / truth resolution)); it is
-    occupied if any sample is solid, free if all are free.
+    occupied if any sample is solid (or outside the truth), free if all are free. Compiled
+    (:func:`~explorl.world.frame_kernels.truth_on_cells`): the same bits as the grids' numpy
+    conversions, no per-cell temporaries.
     """
     k = max(1, int(np.ceil(grid.resolution / truth.resolution - 1e-9)))
     offs = (np.arange(k) + 0.5) / k
-    w = grid.width
-    out = np.empty(grid.data.shape, dtype=np.int8)
-    c, s = np.cos(start.yaw), np.sin(start.yaw)
-    for r0, r1 in grid.row_blocks(1 << 18):  # blocks of rows: bounded memory on a big map
-        iy, ix = np.mgrid[r0:r1, 0:w]
-        solid_any = np.zeros(iy.shape, dtype=bool)
-        for oy in offs:
-            for ox in offs:
-                mx, my = grid.grid_to_world(ix + ox, iy + oy)
-                wx = start.x + c * mx - s * my
-                wy = start.y + s * mx + c * my
-                cx, cy = truth.world_to_cell(wx, wy)
-                ok = truth.in_bounds(cx, cy)
-                vals = np.full(iy.shape, CellState.OCCUPIED, dtype=np.int8)
-                vals[ok] = truth.data[cy[ok], cx[ok]]
-                solid_any |= vals != CellState.FREE
-        out[r0:r1] = np.where(solid_any, CellState.OCCUPIED, CellState.FREE)
-    return out
+    pose = np.array([start.x, start.y, np.cos(start.yaw), np.sin(start.yaw)], dtype=np.float64)
+    return truth_on_cells(truth.data, geometry(truth), geometry(grid), grid.height, grid.width, pose, offs)
 
 
 @dataclass(frozen=True)

@@ -69,8 +69,8 @@ def rasterise(layout: Layout, resolution: float = 0.05) -> GridMap:
     width, height, origin = layout_grid_frame(layout, resolution)
     grid = GridMap.filled(width, height, resolution, origin, CellState.OCCUPIED)
     items = tuple(item.shape for item in layout.obstacles)
-    for r0, r1 in grid.row_blocks():  # in blocks of rows: the coordinates of a big map's cells are GBs
-        x, y = grid.cell_centres((r0, r1))
+    for r0, r1 in grid.row_blocks():  # in blocks of rows: bounded memory on a big map
+        x, y = _axis_centres(grid, r0, r1)
         free = union_mask(layout.floor, x, y)
         free &= ~union_mask(layout.walls, x, y)
         free &= ~union_mask(items, x, y)
@@ -78,10 +78,23 @@ def rasterise(layout: Layout, resolution: float = 0.05) -> GridMap:
     return grid
 
 
+def _axis_centres(grid: GridMap, r0: int, r1: int) -> tuple[np.ndarray, np.ndarray]:
+    """``grid.cell_centres((r0, r1))``, each [r1 - r0, W]; for an axis-aligned grid as read-only
+    broadcasts of one row of x and one column of y, which are those values: with the yaw 0 the sine is
+    0.0, so each coordinate's other term adds +0.0 (the cell centres lie at positive cell
+    coordinates), which leaves it as it is. The full arrays cost ~20 ms a map of 1,500 m^2 at 0.05 m."""
+    if grid.origin[2] != 0.0 or grid.offset != (0, 0):
+        return grid.cell_centres((r0, r1))
+    shape = (r1 - r0, grid.width)
+    x, _ = grid.cell_to_world(np.arange(grid.width), np.zeros(grid.width, dtype=np.int64))
+    _, y = grid.cell_to_world(np.zeros(r1 - r0, dtype=np.int64), np.arange(r0, r1))
+    return np.broadcast_to(x[None, :], shape), np.broadcast_to(y[:, None], shape)
+
+
 def low_texture_mask(layout: Layout, grid: GridMap) -> np.ndarray:
     """Cells of ``grid`` inside the layout's low-texture regions [H, W] bool."""
     out = np.zeros(grid.data.shape, dtype=bool)
     for r0, r1 in grid.row_blocks():
-        x, y = grid.cell_centres((r0, r1))
+        x, y = _axis_centres(grid, r0, r1)
         out[r0:r1] = union_mask(layout.low_texture, x, y)
     return out
