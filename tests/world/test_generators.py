@@ -97,3 +97,15 @@ def test_the_bounded_memory_connectivity_check_agrees_with_labels() -> None:
     assert got == {k: _cspace_connected_by_labels(v, 0.15, 0.05) for k, v in cases.items()}
     assert got["one room"] and not got["two free regions"] and not got["spawn in the inflation"]
     assert not got["a pocket behind a gap narrower than the robot"]
+
+
+def test_a_kept_layout_is_the_one_a_fresh_generation_builds() -> None:
+    """`generate` keeps its layouts: the kept one equals a fresh build, and a new size is a new layout."""
+    kept = generate("office", 3)
+    assert generate("office", 3) is kept
+    assert generate.__wrapped__("office", 3) == kept
+    bigger = generate("office", 3, GeneratorParams(width_m=30.0, height_m=24.0))
+    assert (
+        bigger != kept
+        and generate.__wrapped__("office", 3, GeneratorParams(width_m=30.0, height_m=24.0)) == bigger
+    )

@@ -7,6 +7,7 @@ and contains the spawn: furniture that would cut a room off is dropped. Sizes ar
 
 from __future__ import annotations
 
+import functools
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass, replace
@@ -364,7 +365,12 @@ GENERATORS: dict[str, Callable[..., Layout]] = {
 }
 
 
+@functools.lru_cache(maxsize=64)
 def generate(kind: str, seed: int, params: GeneratorParams | None = None) -> Layout:
+    """The layout of generator ``kind`` at ``seed`` (and ``params``). Kept for the process's next 64
+    distinct calls: a layout is immutable and the same for every call, and building one re-checks its
+    configuration space (two distance transforms and flood fills of its raster, ~65 ms for 1,500 m^2),
+    which every episode on a generated world repeated."""
     if kind not in GENERATORS:
         raise ConfigError(f"unknown generator {kind!r}; choose from {', '.join(GENERATORS)}")
     return GENERATORS[kind](seed, params)
