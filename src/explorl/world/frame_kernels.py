@@ -1,8 +1,8 @@
 """Compiled cell-to-cell mappings between two grids and a pose: what the evaluation builds once per
 episode (the truth resampled onto the map's cells, the coverage references), done cell by cell with
 :class:`~explorl.world.gridmap.GridMap`'s conversions operation by operation, so the same bits as its
-numpy arithmetic, without its per-cell temporaries (the numpy passes cost ~50 ms of an aws_house
-episode's set-up and summary, a few per cent of the whole).
+numpy arithmetic, without its per-cell temporaries (the numpy passes cost ~25 ms of an aws_house
+episode's set-up and summary, now ~5 ms; the whole episode takes ~2 s).
 
 A grid's frame is passed as ``geo`` = (origin x, origin y, cos, sin of the origin's yaw, resolution,
 offset x, offset y) (:func:`geometry`); a pose as (x, y, cos, sin) with the cosine and sine computed
