@@ -150,3 +150,25 @@ def test_scan_endpoints_are_numpys_arithmetic_bit_for_bit() -> None:
     a = 0.5 + angles.astype(np.float32).astype(np.float64)
     r = ranges.astype(np.float32).astype(np.float64)
     assert np.array_equal(r32.endpoints(), np.column_stack([1.0 + r * np.cos(a), 2.0 + r * np.sin(a)]))
+
+
+@pytest.mark.parametrize("origin", [(0.0, 0.0, 0.0), (-3.7, 2.15, 0.4)])
+def test_the_compiled_marks_unless_free_are_numpys_centres_bit_for_bit(origin) -> None:
+    """``points(unless_free=...)`` (one compiled pass) against the numpy it replaced: the marked cells
+    the map does not hold free, in ``np.nonzero``'s order, each centre as ``cell_to_world`` gives it."""
+    rng = np.random.default_rng(3)
+    layer = ObstacleLayer(0.1, origin, 120, 90)
+    layer.cells[:] = rng.random(layer.cells.shape) < 0.05
+    layer._box[:] = (7, 4, 113, 88)
+    layer._changed()
+    data = rng.choice(np.array([-1, 0, 100], dtype=np.int8), size=(90, 120))
+    grid = GridMap(data, 0.1, origin)
+    x0, y0, x1, y1 = (int(v) for v in layer._box)
+    marked = layer.cells[y0:y1, x0:x1].astype(bool) & ~(data[y0:y1, x0:x1] == CellState.FREE)
+    iy, ix = np.nonzero(marked)
+    want = np.column_stack(layer.geometry.cell_to_world(ix + x0, iy + y0))
+    got = layer.points(unless_free=grid)
+    assert got.shape == want.shape and 100 < len(got) < marked.size
+    assert np.array_equal(got, want)
+    empty = ObstacleLayer(0.1, origin, 120, 90)
+    assert empty.points(unless_free=grid).shape == (0, 2)

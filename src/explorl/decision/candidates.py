@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import numba as nb
 import numpy as np
 
 from explorl.core.timing import stage
@@ -31,6 +32,7 @@ from explorl.frontiers.detect import (
 )
 from explorl.navigation.costmap import INSCRIBED, Costmap
 from explorl.navigation.planner import Planner, path_length
+from explorl.world.frame_kernels import geometry, to_cell
 from explorl.world.gridmap import GridMap
 
 CANDIDATE_SETS = ("mean_shift", "components", "union")
@@ -202,9 +204,20 @@ def _free_member(cluster: Cluster, costmap: Costmap, max_cost: int) -> tuple[flo
 
 def _free_members(cluster: Cluster, costmap: Costmap, max_cost: int) -> np.ndarray:
     """The cluster's frontier cells [N, 2] on the costmap with a cost below ``max_cost``."""
-    m = cluster.members
+    m = np.ascontiguousarray(cluster.members, dtype=np.float64)
     g = costmap.grid
-    ix, iy = g.world_to_cell(m[:, 0], m[:, 1])
-    ok = g.in_bounds(ix, iy)
-    ok[ok] = costmap.cost[iy[ok], ix[ok]] < max_cost
-    return m[ok]
+    return m[_below_cost(m, geometry(g), costmap.cost, g.width, g.height, max_cost)]
+
+
+@nb.njit(cache=True, nogil=True)
+def _below_cost(
+    points: np.ndarray, geo: np.ndarray, cost: np.ndarray, w: int, h: int, max_cost: int
+) -> np.ndarray:
+    """[N] whether each point's cell (``GridMap.world_to_cell`` in frame ``geo``) lies in the w x h
+    grid with a cost below ``max_cost`` (one pass; numpy's took ~20 us a cluster, for about half the
+    clusters of every decision)."""
+    ok = np.zeros(points.shape[0], dtype=np.bool_)
+    for k in range(points.shape[0]):
+        ix, iy = to_cell(geo, points[k, 0], points[k, 1])
+        ok[k] = 0 <= ix < w and 0 <= iy < h and cost[iy, ix] < max_cost
+    return ok

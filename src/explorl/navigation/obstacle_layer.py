@@ -29,11 +29,13 @@ import numba as nb
 import numpy as np
 
 from explorl.core.types import CellState
+from explorl.world.frame_kernels import cell_centre
 from explorl.world.frame_kernels import geometry as frame_geometry
 from explorl.world.grid_walk import walk_start
 from explorl.world.gridmap import GridMap
 
 _BIG = np.iinfo(np.int64).max
+_FREE = int(CellState.FREE)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -98,6 +100,29 @@ def _update(cells: np.ndarray, sx: float, sy: float, ends: np.ndarray, hit: np.n
             ex[b] -= offx
             ey[b] -= offy
     return _trace(cells, sx, sy, ex, ey, hit, box)
+
+
+@nb.njit(cache=True, nogil=True)
+def _marked_points(
+    cells: np.ndarray, data: np.ndarray, x0: int, y0: int, x1: int, y1: int, geo: np.ndarray
+) -> np.ndarray:
+    """[N, 2] the centres of the marked cells of [x0, x1) x [y0, y1) that ``data`` does not hold free,
+    row by row (``np.nonzero``'s order), each as ``GridMap.cell_to_world`` converts it (frame ``geo``):
+    :meth:`ObstacleLayer.points` with a map, in one pass and a fill, where numpy took five passes over
+    the marks' box (~150 us a call on the house, twice a decision)."""
+    n = 0
+    for iy in range(y0, y1):
+        for ix in range(x0, x1):
+            if cells[iy, ix] and data[iy, ix] != _FREE:
+                n += 1
+    out = np.empty((n, 2))
+    k = 0
+    for iy in range(y0, y1):
+        for ix in range(x0, x1):
+            if cells[iy, ix] and data[iy, ix] != _FREE:
+                out[k, 0], out[k, 1] = cell_centre(geo, ix, iy)
+                k += 1
+    return out
 
 
 class ObstacleLayer:
@@ -195,8 +220,7 @@ class ObstacleLayer:
                 f"ObstacleLayer: a map at {unless_free.origin} with {unless_free.resolution} m cells,"
                 f" the layer is at {g.origin} with {g.resolution} m cells"
             )
-        free = unless_free.data[y0:y1, x0:x1] == CellState.FREE
-        return self._centres(self.cells[y0:y1, x0:x1].astype(bool) & ~free, x0, y0)
+        return _marked_points(self.cells, unless_free.data, x0, y0, x1, y1, self._geo)
 
     def points_beyond(
         self, x: float, y: float, radius_m: float, unless_free: GridMap | None = None

@@ -44,8 +44,14 @@ def _to_world(geo: np.ndarray, gx: float, gy: float) -> tuple[float, float]:
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _to_cell(geo: np.ndarray, x: float, y: float) -> tuple[int, int]:
-    """``GridMap.world_to_cell`` of one point."""
+def cell_centre(geo: np.ndarray, ix: int, iy: int) -> tuple[float, float]:
+    """``GridMap.cell_to_world`` of one cell (the world position of its centre)."""
+    return _to_world(geo, ix + 0.5, iy + 0.5)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def to_cell(geo: np.ndarray, x: float, y: float) -> tuple[int, int]:
+    """``GridMap.world_to_cell`` of one point (may be out of bounds)."""
     dx = x - geo[0]
     dy = y - geo[1]
     gx = (geo[2] * dx + geo[3] * dy) / geo[4]
@@ -78,7 +84,7 @@ def truth_on_cells(
                 for b in range(k):
                     mx, my = _to_world(ggeo, ix + offs[b], iy + offs[a])
                     wx, wy = _compose(start, mx, my)
-                    cx, cy = _to_cell(tgeo, wx, wy)
+                    cx, cy = to_cell(tgeo, wx, wy)
                     if not (0 <= cx < tw and 0 <= cy < th) or truth[cy, cx] != _FREE:
                         solid = True
                         break
@@ -106,9 +112,9 @@ def count_centres(
         for rx in range(tw):
             if not _bit(packed, rx, ry):
                 continue
-            wx, wy = _to_world(tgeo, rx + 0.5, ry + 0.5)
+            wx, wy = cell_centre(tgeo, rx, ry)
             mx, my = _compose(inv, wx, wy)
-            cx, cy = _to_cell(ggeo, mx, my)
+            cx, cy = to_cell(ggeo, mx, my)
             if 0 <= cx < gw and 0 <= cy < gh:
                 weights[cy, cx] += 1
 
@@ -126,8 +132,8 @@ def keep_centres_in(
         for ix in range(w):
             if not ref[iy, ix]:
                 continue
-            mx, my = _to_world(ggeo, ix + 0.5, iy + 0.5)
+            mx, my = cell_centre(ggeo, ix, iy)
             wx, wy = _compose(spawn, mx, my)
-            tx, ty = _to_cell(tgeo, wx, wy)
+            tx, ty = to_cell(tgeo, wx, wy)
             if not (0 <= tx < tw and 0 <= ty < th and _bit(packed, tx, ty)):
                 ref[iy, ix] = False
