@@ -262,3 +262,35 @@ def test_a_planner_with_steps_too_dear_for_a_ring_of_buckets_uses_the_heap() -> 
 def test_a_planner_whose_steps_could_cost_under_a_cell_is_refused() -> None:
     with pytest.raises(ValueError, match="inscribed_factor"):
         Planner(build_costmap(GridMap(_room(), 0.1)), inscribed_factor=0.5)
+
+
+@pytest.mark.parametrize("origin", [(0.0, 0.0, 0.0), (-1.35, 2.2, 0.6)])
+def test_a_traced_path_is_the_numpy_cell_centres_bit_for_bit(origin) -> None:
+    """The compiled trace (``_trace_path``) against the parents' cells converted by ``cell_to_world``,
+    on a turned grid's window (an offset), for Dijkstra paths and an A* path."""
+    from explorl.navigation.grid_search import _trace_cells
+
+    rng = np.random.default_rng(5)
+    data = np.zeros((60, 80), dtype=np.int8)
+    data[rng.random(data.shape) < 0.04] = CellState.OCCUPIED
+    grid = GridMap(data, 0.1, origin).window(6, 4, 75, 57)
+    planner = Planner(build_costmap(grid))
+    sx, sy = grid.grid_to_world(30.5, 25.5)
+    assert planner.from_robot(float(sx), float(sy))
+    reached = []
+    for gx, gy in rng.uniform((1, 1), (grid.width - 1, grid.height - 1), size=(40, 2)):
+        x, y = (float(v) for v in grid.grid_to_world(gx, gy))
+        got = planner.path_to(x, y)
+        if got is None:
+            continue
+        cells = _trace_cells(planner.parent.ravel(), planner._cell(x, y))
+        want = np.column_stack(grid.cell_to_world(cells % grid.width, cells // grid.width))
+        assert got.shape == want.shape and np.array_equal(got, want)
+        reached.append((x, y, want))
+    assert len(reached) > 20
+    x, y, want = reached[-1]
+    path = planner.plan((float(sx), float(sy)), (x, y))  # A*: another search, the same trace
+    assert path is not None
+    cells = _trace_cells(planner.parent.ravel(), planner._cell(x, y))
+    assert np.array_equal(path, np.column_stack(grid.cell_to_world(cells % grid.width, cells // grid.width)))
+    assert np.array_equal(path[0], want[0]) and np.array_equal(path[-1], want[-1])

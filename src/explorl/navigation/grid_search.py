@@ -26,6 +26,8 @@ import math
 import numba as nb
 import numpy as np
 
+from explorl.world.frame_kernels import cell_centre
+
 
 @nb.njit(cache=True, nogil=True)
 def _heap_push(hk: np.ndarray, hv: np.ndarray, n: int, key: float, val: int) -> int:
@@ -279,4 +281,15 @@ def _trace_cells(parent: np.ndarray, goal: int) -> np.ndarray:
         out[k] = c
         c = parent[c]
         k -= 1
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _trace_path(parent: np.ndarray, goal: int, w: int, geo: np.ndarray) -> np.ndarray:
+    """[M, 2] the cell centres (``GridMap.cell_to_world`` in frame ``geo``, ``w`` columns) of the
+    path :func:`_trace_cells` gives, from the search's start to ``goal``."""
+    cells = _trace_cells(parent, goal)
+    out = np.empty((cells.shape[0], 2))
+    for k in range(cells.shape[0]):
+        out[k, 0], out[k, 1] = cell_centre(geo, cells[k] % w, cells[k] // w)
     return out

@@ -19,7 +19,8 @@ import math
 import numpy as np
 
 from explorl.navigation.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig, build_costmap, reach_cells
-from explorl.navigation.grid_search import _dijkstra, _search, _trace_cells
+from explorl.navigation.grid_search import _dijkstra, _search, _trace_path
+from explorl.world.frame_kernels import geometry
 from explorl.world.gridmap import GridMap
 
 _SQRT2 = math.sqrt(2.0)
@@ -198,10 +199,8 @@ class Planner:
         return dx * dx + dy * dy > self._escape2
 
     def _trace(self, goal: int) -> np.ndarray:
-        arr = _trace_cells(self.parent.ravel(), goal)
         g = self.costmap.grid
-        x, y = g.cell_to_world(arr % g.width, arr // g.width)
-        return np.column_stack([x, y])
+        return _trace_path(self.parent.ravel(), goal, g.width, geometry(g))
 
 
 def _outside_bound(
