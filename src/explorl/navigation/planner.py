@@ -47,6 +47,8 @@ class Planner:
         self.costmap = costmap
         self.inscribed_factor = inscribed_factor
         self._escape2 = (escape_m / costmap.grid.resolution) ** 2
+        self._geo = geometry(costmap.grid)
+        """the costmap's frame as the path trace takes it (built once, not per path)"""
         h, w = costmap.cost.shape
         self.dist = np.empty((h, w), dtype=np.float64)
         self.parent = np.empty((h, w), dtype=np.int64)
@@ -199,8 +201,7 @@ class Planner:
         return dx * dx + dy * dy > self._escape2
 
     def _trace(self, goal: int) -> np.ndarray:
-        g = self.costmap.grid
-        return _trace_path(self.parent.ravel(), goal, g.width, geometry(g))
+        return _trace_path(self.parent.ravel(), goal, self.costmap.grid.width, self._geo)
 
 
 def _outside_bound(
