@@ -13,7 +13,7 @@ import numpy as np
 
 from explorl.core.types import compose_poses
 from explorl.sensors.scans import Scan
-from explorl.slam.occupancy import OccupancyGrid
+from explorl.slam.occupancy import OccupancyGrid, ScanVotes
 from explorl.slam.state import Growing
 
 
@@ -27,6 +27,8 @@ class KeyframeScans:
         self.at = Growing((3,))
         """the pose each stored scan is in the map at, and the cells it visits there (for rebuilds)"""
         self.box = Growing((4,), dtype=np.int64)
+        self.votes = ScanVotes()
+        """what each stored scan voted where it is in the map (a rebuild replays the scans that stay)"""
         self.ranges: Growing | None = None
         self.hits: Growing | None = None
 
@@ -45,7 +47,7 @@ class KeyframeScans:
         self.ranges.append(scan.ranges)
         self.hits.append(scan.hit)
         self.at.append(at)
-        self.box.append(occupancy.integrate(at[None, :], self.angles, scan.ranges, scan.hit)[0])
+        self.box.append(occupancy.integrate(at[None, :], self.angles, scan.ranges, scan.hit, self.votes)[0])
 
     def poses(self, keyframes: np.ndarray) -> np.ndarray:
         """[S, 3] the scans' poses (map frame) given the keyframes' estimates [K, 3]."""
@@ -65,14 +67,15 @@ class KeyframeScans:
         poses, ranges, hits = self.poses(keyframes), self.ranges.view, self.hits.view
         if whole:
             occupancy.reset()
-            self.box.replace(occupancy.integrate(poses, self.angles, ranges, hits))
+            self.votes.clear()
+            self.box.replace(occupancy.integrate(poses, self.angles, ranges, hits, self.votes))
             self.at.replace(poses)
             return True
         at = self.at.view
         if tolerance_m > 0:
             stay = beam_displacement(at, poses, ranges) <= tolerance_m
             poses[stay] = at[stay]
-        occupancy.rebuild(poses, self.angles, ranges, hits, at, self.box.view)
+        occupancy.rebuild(poses, self.angles, ranges, hits, at, self.box.view, self.votes)
         return True
 
 

@@ -23,6 +23,7 @@ from explorl.slam.occupancy_kernels import (
     _COUNT_BITS,
     _STAMP_LIMIT,
     classify_cells,
+    compact_votes,
     integrate_scans,
     reintegrate_moved,
 )
@@ -125,20 +126,31 @@ class OccupancyGrid:
         self._log_change(box)
 
     def integrate(
-        self, poses: np.ndarray, angles: np.ndarray, ranges: np.ndarray, hits: np.ndarray
+        self,
+        poses: np.ndarray,
+        angles: np.ndarray,
+        ranges: np.ndarray,
+        hits: np.ndarray,
+        votes: ScanVotes | None = None,
     ) -> np.ndarray:
         """Integrate scans: ``poses`` [K, 3] (map frame), ``ranges``/``hits`` [K, B], ``angles`` [B].
         Returns [K, 4] the cell box (ix0, iy0, ix1, iy1, half-open) each scan visited (what
-        :meth:`rebuild` takes)."""
+        :meth:`rebuild` takes); each scan's votes are appended to ``votes`` when given."""
         poses, angles, ranges, hits = self._inputs(poses, angles, ranges, hits)
         boxes = np.empty((len(poses), 4), dtype=np.int64)
         if len(poses) == 0:
             return boxes
         touched = _empty_box()
-        self._next_stamp = integrate_scans(
+        if votes is None:
+            buf, used, meta = _NO_VOTES, 0, _NO_META
+        else:
+            buf, used, meta = votes.buf, votes.used, votes.extend(len(poses))
+        self._next_stamp, buf, used = integrate_scans(
             self.logodds, self._state, self._next_stamp, 1.0 / self.resolution, self.origin[0],
-            self.origin[1], poses, angles, ranges, hits, self._vote, boxes, touched,
+            self.origin[1], poses, angles, ranges, hits, self._vote, boxes, touched, buf, used, meta,
         )  # fmt: skip
+        if votes is not None:
+            votes.buf, votes.used = buf, used
         _grow(self._box, touched)
         self._changed(touched)
         return boxes
@@ -151,31 +163,45 @@ class OccupancyGrid:
         hits: np.ndarray,
         at: np.ndarray,
         boxes: np.ndarray,
+        votes: ScanVotes | None = None,
     ) -> int:
         """The map of every scan (``ranges``/``hits`` [K, B]) at ``poses`` [K, 3], bit for bit what
         :meth:`reset` and :meth:`integrate` of them all give, for a map that holds exactly those scans,
-        integrated in order at ``at`` [K, 3] with visited ``boxes`` [K, 4] (both updated in place).
+        integrated in order at ``at`` [K, 3] with visited ``boxes`` [K, 4] (both updated in place), and
+        with ``votes`` (updated too) holding exactly their votes, when given.
 
         Only the cells a scan whose pose changed visits, before or after, change: their blocks of
         ``REBUILD_BLOCK`` cells square are cleared and re-integrated from every scan that meets them
-        (a loop closure on a big map moves a part of it). Where that would re-integrate more than
-        every scan, all are. Returns how many scans were re-integrated."""
+        (a loop closure on a big map moves a part of it); with ``votes``, a scan that did not move
+        casts its kept votes again instead of being traced. Where that would cost more than
+        integrating every scan, all are. Returns how many scans were re-integrated."""
+        if votes is not None and len(votes) != len(poses):
+            raise ValueError(f"OccupancyGrid.rebuild: votes of {len(votes)} scans for {len(poses)} scans")
         moved = np.any(poses != at, axis=1)
         n_moved = int(np.count_nonzero(moved))
         if n_moved == 0:
             return 0
         poses, angles, ranges, hits = self._inputs(poses, angles, ranges, hits)
         region = _empty_box()
-        stamp = reintegrate_moved(
+        if votes is None:
+            buf, used, meta = _NO_VOTES, 0, _NO_META
+        else:
+            buf, used, meta = votes.buf, votes.used, votes.meta
+        stamp, buf, used = reintegrate_moved(
             self.logodds, self._state, self._next_stamp, 1.0 / self.resolution, self.origin[0],
             self.origin[1], poses, np.ascontiguousarray(at, dtype=np.float64), moved, angles, ranges, hits,
-            self._vote, boxes, REBUILD_BLOCK.bit_length() - 1, region,
+            self._vote, boxes, REBUILD_BLOCK.bit_length() - 1, region, buf, used, meta,
         )  # fmt: skip
         at[moved] = poses[moved]
         if stamp < 0:
             self.reset()
-            boxes[:] = self.integrate(poses, angles, ranges, hits)
+            if votes is not None:
+                votes.clear()
+            boxes[:] = self.integrate(poses, angles, ranges, hits, votes)
             return len(poses)
+        if votes is not None:
+            votes.buf, votes.used = buf, used
+            votes.compact_if_sparse()
         n = stamp - self._next_stamp
         self._next_stamp = stamp
         self._box = _union(boxes)
@@ -223,6 +249,56 @@ REBUILD_BLOCK = 8
 
 
 _EMPTY_BOX = np.array([_BIG, _BIG, -1, -1], dtype=np.int64)
+_NO_VOTES = np.empty(0, dtype=np.uint16)
+_NO_META = np.empty((0, 3), dtype=np.int64)
+
+
+class ScanVotes:
+    """What each integrated scan voted on each cell it touched, kept for :meth:`OccupancyGrid.rebuild`:
+    a scan that did not move casts these votes again instead of tracing its beams (a rebuild after a
+    loop closure on a big map re-integrates thousands of scans that did not move, for the cells the
+    moved ones share with them).
+
+    A vote is 16 bits, the cell's offset in the scan's visited box and whether it was a hit
+    (``occupancy_kernels._pack_vote``): about 1.7 kB a scan of 128 beams to 4 m at 0.1 m cells. A
+    scan whose box is too big for 16 bits keeps none (count -1) and is traced."""
+
+    def __init__(self) -> None:
+        self.buf = np.empty(1 << 16, dtype=np.uint16)
+        """the packed votes; a moved scan's new ones are appended, its old ones left behind"""
+        self.used = 0
+        self._meta = np.zeros((64, 3), dtype=np.int64)
+        self.n = 0
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def meta(self) -> np.ndarray:
+        """[S, 3] each scan's (offset in :attr:`buf`, count or -1, column bits), in integration order."""
+        return self._meta[: self.n]
+
+    def extend(self, k: int) -> np.ndarray:
+        """Room for ``k`` more scans: their rows of :attr:`meta`."""
+        if self.n + k > len(self._meta):
+            grown = np.zeros((max(2 * len(self._meta), self.n + k), 3), dtype=np.int64)
+            grown[: self.n] = self._meta[: self.n]
+            self._meta = grown
+        self.n += k
+        return self._meta[self.n - k : self.n]
+
+    def clear(self) -> None:
+        self.used, self.n = 0, 0
+
+    @property
+    def live(self) -> int:
+        """votes of the scans as they are now (the rest of :attr:`used` is left behind by moves)"""
+        return int(np.maximum(self.meta[:, 1], 0).sum())
+
+    def compact_if_sparse(self) -> None:
+        """Drop the votes left behind once they are more than the live ones."""
+        if self.used > 2 * self.live + (1 << 16):
+            self.buf, self.used = compact_votes(self.buf, self.meta)
 
 
 def _empty_box() -> np.ndarray:

@@ -23,6 +23,10 @@ _BIG = np.iinfo(np.int64).max
 """the low corner of an empty box"""
 
 
+_REPLAY_PER_TRACE = 6
+"""scans whose kept votes a rebuild casts again in the time it traces one (about 830 cells voted on
+against ~5,300 visited by 128 beams of 4 m, at 0.1 m cells)"""
+
 _ALL, _MASKED = 0, 1
 """where :func:`_scan` votes: in every cell a scan's beams visit, or in those of marked blocks"""
 
@@ -46,13 +50,18 @@ def _scan(
     sat: np.ndarray,
     touched: np.ndarray,
     box: np.ndarray,
-) -> None:
+    packed: np.ndarray,
+) -> tuple[int, int]:
     """One scan (stamp ``st``): its beams traced cell by cell (Amanatides-Woo), each cell's hits and
     passes counted, then voted on; ``mode`` _MASKED counts only the cells whose block
     ``blocks[iy >> shift, ix >> shift]`` is marked. ``box`` (ix0, iy0, ix1, iy1, half-open) is set to
     the cells visited (a beam's span is its first and last cell). With a summed-area table ``sat`` of
     the blocks (not 1 x 1), _MASKED skips every beam whose ends' box meets no marked block, and ``box``
-    then holds the other beams' cells only."""
+    then holds the other beams' cells only.
+
+    Returns (cells voted on, ``kx``). With a non-empty ``packed`` (room for every cell), the votes are
+    written there as :func:`_pack_vote` packs them against ``box`` with ``kx`` bits for a column
+    (-1: the box is too big for 16 bits, nothing written)."""
     h, w = logodds.shape
     l_hit, l_miss, l_min, l_max, hit_offset, hit_weight = vote[0], vote[1], vote[2], vote[3], vote[4], vote[5]
     pass_mask = (1 << _COUNT_BITS) - 1
@@ -103,22 +112,115 @@ def _scan(
                 break
         bx0, by0 = min(bx0, lx), min(by0, ly)
         bx1, by1 = max(bx1, lx), max(by1, ly)
+    kx = _column_bits(bx1 + 1 - bx0, by1 + 1 - by0) if packed.shape[0] > 0 and bx1 >= 0 else -1
     for i in range(n_touched):
         iy = touched[i] // w
         ix = touched[i] - iy * w
         s = state[iy, ix]
         n_hit = (s >> _COUNT_BITS) & pass_mask
         n_pass = s & pass_mask
-        if n_hit > 0 and hit_weight * n_hit >= n_pass:
+        hit = n_hit > 0 and hit_weight * n_hit >= n_pass
+        if hit:
             v = logodds[iy, ix] + l_hit
             logodds[iy, ix] = l_max if v > l_max else v
         else:
             v = logodds[iy, ix] + l_miss
             logodds[iy, ix] = l_min if v < l_min else v
+        if kx >= 0:
+            packed[i] = _pack_vote(ix - bx0, iy - by0, kx, hit)
     if bx1 < 0:
         box[0], box[1], box[2], box[3] = _BIG, _BIG, -1, -1
     else:
         box[0], box[1], box[2], box[3] = bx0, by0, bx1 + 1, by1 + 1
+    return n_touched, kx
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _column_bits(bw: int, bh: int) -> int:
+    """Bits for a column offset in a ``bw`` x ``bh`` box, or -1 when a packed vote of it would not
+    fit in 16 bits."""
+    kx = 0
+    while (1 << kx) < bw:
+        kx += 1
+    return kx if ((bh - 1) << kx) < (1 << 15) else -1
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _pack_vote(dx: int, dy: int, kx: int, hit: bool) -> np.uint16:
+    """A scan's vote on the cell (dx, dy) of its box: (dy << kx | dx) << 1 | hit."""
+    return np.uint16((((dy << kx) | dx) << 1) | (1 if hit else 0))
+
+
+@nb.njit(cache=True, nogil=True)
+def _reserve(buf: np.ndarray, used: int, n: int) -> np.ndarray:
+    """``buf`` with room for ``n`` more after ``used`` (a copy, twice as big or more, when full)."""
+    if used + n <= buf.shape[0]:
+        return buf
+    out = np.empty(max(2 * buf.shape[0], used + n), dtype=buf.dtype)
+    out[:used] = buf[:used]
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _keep_votes(
+    packed: np.ndarray, n: int, kx: int, buf: np.ndarray, used: int, meta: np.ndarray
+) -> tuple[np.ndarray, int]:
+    """A scan's ``n`` packed votes appended to ``buf`` (after ``used``) and ``meta`` (offset, count,
+    kx) set to them; count -1 when they could not be packed (``kx`` -1)."""
+    if kx < 0 and n > 0:
+        meta[0], meta[1], meta[2] = used, -1, 0
+        return buf, used
+    buf = _reserve(buf, used, n)
+    buf[used : used + n] = packed[:n]
+    meta[0], meta[1], meta[2] = used, n, max(kx, 0)
+    return buf, used + n
+
+
+@nb.njit(cache=True, nogil=True)
+def _replay(
+    logodds: np.ndarray,
+    buf: np.ndarray,
+    meta: np.ndarray,
+    box: np.ndarray,
+    vote: np.ndarray,
+    blocks: np.ndarray,
+    shift: int,
+) -> None:
+    """A scan's kept votes (``meta``: offset, count, kx; packed against ``box``) cast again on the
+    cells of marked blocks: what :func:`_scan` at the pose they were kept at gives those cells, with
+    no beam traced."""
+    l_hit, l_miss, l_min, l_max = vote[0], vote[1], vote[2], vote[3]
+    off, n, kx = meta[0], meta[1], meta[2]
+    mx = (1 << kx) - 1
+    x0, y0 = box[0], box[1]
+    for i in range(off, off + n):
+        p = np.int64(buf[i])
+        ix = x0 + ((p >> 1) & mx)
+        iy = y0 + (p >> (kx + 1))
+        if blocks[iy >> shift, ix >> shift]:
+            if p & 1:
+                v = logodds[iy, ix] + l_hit
+                logodds[iy, ix] = l_max if v > l_max else v
+            else:
+                v = logodds[iy, ix] + l_miss
+                logodds[iy, ix] = l_min if v < l_min else v
+
+
+@nb.njit(cache=True, nogil=True)
+def compact_votes(buf: np.ndarray, meta: np.ndarray) -> tuple[np.ndarray, int]:
+    """The kept votes of every scan in ``meta`` (offset, count, kx) copied into a new buffer in scan
+    order, ``meta``'s offsets moved with them (the votes of scans that moved since stay behind)."""
+    live = 0
+    for s in range(meta.shape[0]):
+        live += max(meta[s, 1], 0)
+    out = np.empty(max(live, 1024), dtype=buf.dtype)
+    used = 0
+    for s in range(meta.shape[0]):
+        n = max(meta[s, 1], 0)
+        out[used : used + n] = buf[meta[s, 0] : meta[s, 0] + n]
+        meta[s, 0] = used
+        used += n
+    return out, used
 
 
 @nb.njit(cache=True, nogil=True)
@@ -147,24 +249,32 @@ def integrate_scans(
     vote: np.ndarray,
     boxes: np.ndarray,
     union: np.ndarray,
-) -> int:
-    """Integrate scans in order; returns the next stamp. ``boxes[k]`` is set to the cells scan ``k``
-    visits, ``union`` grows to hold them all.
+    buf: np.ndarray,
+    used: int,
+    meta: np.ndarray,
+) -> tuple[int, np.ndarray, int]:
+    """Integrate scans in order; returns the next stamp, and ``buf`` and ``used`` after the scans' votes
+    are kept (:func:`_keep_votes`, ``meta[k]`` for scan ``k``; none with an empty ``meta``).
+    ``boxes[k]`` is set to the cells scan ``k`` visits, ``union`` grows to hold them all.
 
     ``state`` packs what a scan counts in a cell into one int64 (one memory access per visited cell):
     the stamp of the last scan that touched it (high 32 bits), that scan's hits (next 16) and passes
     (low 16); a stamp other than the current scan's reads as zero counts."""
     touched = _touched_buffer(ranges, angles.shape[0], inv_res, vote[4])
     no_blocks = np.zeros((1, 1), dtype=np.int64)
+    keep = meta.shape[0] > 0
+    packed = np.empty(touched.shape[0] if keep else 0, dtype=np.uint16)
     for k in range(poses.shape[0]):
-        _scan(
+        n, kx = _scan(
             logodds, state, np.int64(stamp0 + k) << 32, inv_res, ox, oy, poses[k], angles, ranges[k],
-            hits[k], vote, no_blocks, 0, _ALL, no_blocks, touched, boxes[k],
+            hits[k], vote, no_blocks, 0, _ALL, no_blocks, touched, boxes[k], packed,
         )  # fmt: skip
+        if keep:
+            buf, used = _keep_votes(packed, n, kx, buf, used, meta[k])
         if boxes[k, 2] > boxes[k, 0]:
             union[0], union[1] = min(union[0], boxes[k, 0]), min(union[1], boxes[k, 1])
             union[2], union[3] = max(union[2], boxes[k, 2]), max(union[3], boxes[k, 3])
-    return stamp0 + poses.shape[0]
+    return stamp0 + poses.shape[0], buf, used
 
 
 @nb.njit(cache=True, nogil=True)
@@ -221,19 +331,27 @@ def reintegrate_moved(
     boxes: np.ndarray,
     shift: int,
     region: np.ndarray,
-) -> int:
+    buf: np.ndarray,
+    used: int,
+    meta: np.ndarray,
+) -> tuple[int, np.ndarray, int]:
     """The map with every scan at ``poses``, given it holds them at ``old_poses`` (equal but where
     ``moved``) and ``boxes`` are their visited cells. The blocks (``2**shift`` cells square) that a
     moved scan's box meets, at its old pose or its new one (a superset of the cells it visits, cheaper
     to find), are cleared and re-integrated from every scan that meets them, in order: each of their
     cells gets the same sequence of votes as in a whole rebuild, and every other cell keeps its value.
-    Returns the next stamp (``region``: the blocks' cell box), or -1, changing nothing, when more than
-    half the scans moved or the replay would cost more than a whole rebuild."""
+
+    ``meta`` (offset, count, kx) [S, 3] is where each scan's votes are kept in ``buf`` (none with an
+    empty ``meta``, or count -1): a scan that did not move casts its kept votes again
+    (:func:`_replay`, about a sixth of a trace), the others are traced and their new votes kept.
+    Returns the next stamp, ``buf`` and ``used`` (``region``: the blocks' cell box), or stamp -1,
+    changing nothing, when the replay would cost more than a whole rebuild."""
     h, w = logodds.shape
     n = poses.shape[0]
     n_moved = int(np.count_nonzero(moved))
-    if 2 * n_moved > n:
-        return -1
+    keep = meta.shape[0] > 0
+    if n_moved == n or (not keep and 2 * n_moved > n):
+        return -1, buf, used
     bh = ((h - 1) >> shift) + 1
     bw = ((w - 1) >> shift) + 1
     blocks = np.zeros((bh, bw), dtype=np.int64)
@@ -255,7 +373,7 @@ def reintegrate_moved(
                 bx1, by1 = max(bx1, bx), max(by1, by)
             sat[by + 1, bx + 1] = sat[by, bx + 1] + row
     sel = np.zeros(n, dtype=np.bool_)
-    n_sel = 0
+    n_traced, n_replayed = 0, 0
     for s in range(n):
         x0, y0, x1, y1 = boxes[s, 0], boxes[s, 1], boxes[s, 2], boxes[s, 3]
         if not moved[s]:
@@ -266,30 +384,43 @@ def reintegrate_moved(
             if sat[b1, a1] - sat[b0, a1] - sat[b1, a0] + sat[b0, a0] == 0:
                 continue
         sel[s] = True
-        n_sel += 1
-    if n_sel + n_moved > n:
-        return -1
+        if not moved[s] and keep and meta[s, 1] >= 0:
+            n_replayed += 1
+        else:
+            n_traced += 1
+    if n_traced + n_replayed // _REPLAY_PER_TRACE > n:
+        return -1, buf, used
     for by in range(by0, by1 + 1):
         for bx in range(bx0, bx1 + 1):
             if blocks[by, bx]:
                 y0, x0 = by << shift, bx << shift
                 logodds[y0 : min(h, y0 + (1 << shift)), x0 : min(w, x0 + (1 << shift))] = 0.0
     no_sat = np.zeros((1, 1), dtype=np.int64)
+    packed = np.empty(touched.shape[0] if keep else 0, dtype=np.uint16)
+    no_pack = packed[:0]
     k = 0
     for s in range(n):
         if not sel[s]:
             continue
-        _scan(
+        if not moved[s] and keep and meta[s, 1] >= 0:
+            _replay(logodds, buf, meta[s], boxes[s], vote, blocks, shift)
+            k += 1  # a stamp left unused: the stamps count the scans re-integrated
+            continue
+        # a moved scan's cells all lie in marked blocks (its new reach box is marked): its votes are
+        # all counted, and kept for the next rebuild
+        m, kx = _scan(
             logodds, state, np.int64(stamp0 + k) << 32, inv_res, ox, oy, poses[s], angles, ranges[s],
             hits[s], vote, blocks, shift, _MASKED, no_sat if moved[s] else sat,
-            touched, box,
+            touched, box, packed if moved[s] else no_pack,
         )  # fmt: skip
         if moved[s]:
             boxes[s] = box
+            if keep:
+                buf, used = _keep_votes(packed, m, kx, buf, used, meta[s])
         k += 1
     region[0], region[1] = bx0 << shift, by0 << shift
     region[2], region[3] = min(w, (bx1 + 1) << shift), min(h, (by1 + 1) << shift)
-    return stamp0 + k
+    return stamp0 + k, buf, used
 
 
 @nb.njit(cache=True, nogil=True)
