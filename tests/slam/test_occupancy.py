@@ -14,7 +14,7 @@ from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.slam_drive import run_slam_drive
 from explorl.slam.keyframe_scans import KeyframeScans, beam_displacement
 from explorl.slam.metrics import map_accuracy, truth_on_grid
-from explorl.slam.occupancy import OccupancyGrid
+from explorl.slam.occupancy import OccupancyGrid, ScanVotes
 from explorl.world.gridmap import GridMap
 from explorl.world.registry import load_world
 
@@ -134,10 +134,12 @@ def test_the_known_area_kept_as_cells_are_classified_is_the_maps_count() -> None
     assert occ.known_area_m2() == 0.0 == occ.to_gridmap().known_area_m2()
 
 
+@pytest.mark.parametrize("keep", [False, True], ids=["traced", "with kept votes"])
 @pytest.mark.parametrize(
     "which", ["none", "one", "a few here and there", "the newest fifth", "most (a whole rebuild)"]
 )
-def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(which: str) -> None:
+def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(which: str, keep: bool) -> None:
+    """Bit for bit, whether the scans that did not move are traced again or cast their kept votes."""
     poses, angles, ranges, hits = _scans(300, 3)
     rng = np.random.default_rng(4)
     moved = {
@@ -151,11 +153,12 @@ def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(whi
     new[moved] += rng.normal(0.0, 0.05, (int(moved.sum()), 3))
     cfg = OccupancyConfig()
     a = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
-    boxes = a.integrate(poses, angles, ranges, hits)
+    votes = ScanVotes() if keep else None
+    boxes = a.integrate(poses, angles, ranges, hits, votes)
     before = a.to_gridmap().data.copy()
     version = a.version
     at = poses.copy()
-    n = a.rebuild(new, angles, ranges, hits, at, boxes)
+    n = a.rebuild(new, angles, ranges, hits, at, boxes, votes)
 
     b = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
     fresh_boxes = b.integrate(new, angles, ranges, hits)
@@ -167,14 +170,78 @@ def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(whi
     # only the part the moved scans meet was re-integrated, and the change log covers what changed
     if which == "none":
         assert n == 0 and a.version == version
-    elif which == "most (a whole rebuild)":
+    elif which == "most (a whole rebuild)" and not keep:
         assert n == 300
+    elif which == "most (a whole rebuild)":  # kept votes make a part cheaper than the whole
+        assert moved.sum() <= n <= 300
     else:
         assert moved.sum() <= n < 300
+    if votes is not None:  # the votes kept are the fresh scans' votes
+        fresh_votes = ScanVotes()
+        OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg).integrate(new, angles, ranges, hits, fresh_votes)
+        assert len(votes) == 300
+        for s in range(300):
+            (o, c, kx), (fo, fc, fkx) = votes.meta[s], fresh_votes.meta[s]
+            assert c == fc >= 0 and kx == fkx
+            kept, fresh_kept = votes.buf[o : o + c], fresh_votes.buf[fo : fo + fc]
+            np.testing.assert_array_equal(np.sort(kept), np.sort(fresh_kept))
     rows = np.flatnonzero((a.to_gridmap().data != before).any(axis=1))
     span = a.changed_rows(version)
     assert span is not None
     assert len(rows) == 0 or (span[0] <= rows[0] and rows[-1] < span[1])
+
+
+def test_rebuild_after_rebuild_with_kept_votes_holds_the_map_and_drops_the_votes_left_behind() -> None:
+    """Eight loop closures in a row, each moving a random part of the scans (the votes of a moved
+    scan are kept anew where it now is): after each the map is that of every scan integrated afresh,
+    and the votes left behind are dropped once they outnumber the live ones."""
+    poses, angles, ranges, hits = _scans(200, 8)
+    rng = np.random.default_rng(9)
+    cfg = OccupancyConfig()
+    occ, votes = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg), ScanVotes()
+    boxes, at = occ.integrate(poses, angles, ranges, hits, votes), poses.copy()
+    used, shrank = [votes.used], False
+    for _ in range(8):
+        new = at.copy()
+        move = rng.random(200) < rng.uniform(0.05, 0.7)
+        new[move] += rng.normal(0.0, 0.1, (int(move.sum()), 3))
+        occ.rebuild(new, angles, ranges, hits, at, boxes, votes)
+        fresh = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+        fresh.integrate(new, angles, ranges, hits)
+        np.testing.assert_array_equal(occ.logodds, fresh.logodds)
+        np.testing.assert_array_equal(at, new)
+        assert votes.used <= 2 * votes.live + (1 << 16)
+        shrank |= votes.used < used[-1]
+        used.append(votes.used)
+    assert shrank, used  # the compaction ran
+
+
+def test_scans_whose_votes_do_not_fit_16_bits_are_traced_in_a_rebuild() -> None:
+    """At 2 cm cells a 4 m beam's box is ~400 cells a side, too big to pack a vote in 16 bits: those
+    scans keep no votes (count -1), and a rebuild traces them, with the same map."""
+    poses, angles, ranges, hits = _scans(60, 10)
+    ranges[::2] *= 0.15  # every other scan within 0.6 m: its box fits
+    cfg = OccupancyConfig(resolution_m=0.02)
+    occ, votes = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg), ScanVotes()
+    boxes = occ.integrate(poses, angles, ranges, hits, votes)
+    counts = votes.meta[:, 1]
+    assert np.any(counts == -1) and np.any(counts > 0)  # both kinds (short scans still fit)
+    new = poses.copy()
+    new[::9] += 0.05
+    at = poses.copy()
+    occ.rebuild(new, angles, ranges, hits, at, boxes, votes)
+    fresh = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+    fresh.integrate(new, angles, ranges, hits)
+    np.testing.assert_array_equal(occ.logodds, fresh.logodds)
+
+
+def test_a_rebuild_with_votes_of_other_scans_is_refused() -> None:
+    poses, angles, ranges, hits = _scans(20, 11)
+    occ, votes = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), OccupancyConfig()), ScanVotes()
+    boxes = occ.integrate(poses[:10], angles, ranges[:10], hits[:10], votes)
+    boxes = np.vstack([boxes, occ.integrate(poses[10:], angles, ranges[10:], hits[10:])])
+    with pytest.raises(ValueError, match="votes of 10 scans for 20 scans"):
+        occ.rebuild(poses + 0.1, angles, ranges, hits, poses.copy(), boxes, votes)
 
 
 @pytest.mark.slow
