@@ -12,6 +12,7 @@ from explorl.core.types import CellState, Pose2, compose_poses
 from explorl.sensors.scans import DepthCamera, Scan
 from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.slam_drive import run_slam_drive
+from explorl.slam import occupancy as occupancy_module
 from explorl.slam.keyframe_scans import KeyframeScans, beam_displacement
 from explorl.slam.metrics import map_accuracy, truth_on_grid
 from explorl.slam.occupancy import OccupancyGrid, ScanVotes
@@ -181,10 +182,9 @@ def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(whi
         OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg).integrate(new, angles, ranges, hits, fresh_votes)
         assert len(votes) == 300
         for s in range(300):
-            (o, c, kx), (fo, fc, fkx) = votes.meta[s], fresh_votes.meta[s]
+            (_, c, kx), (_, fc, fkx) = votes.meta[s], fresh_votes.meta[s]
             assert c == fc >= 0 and kx == fkx
-            kept, fresh_kept = votes.buf[o : o + c], fresh_votes.buf[fo : fo + fc]
-            np.testing.assert_array_equal(np.sort(kept), np.sort(fresh_kept))
+            np.testing.assert_array_equal(np.sort(votes.votes(s)), np.sort(fresh_votes.votes(s)))
     rows = np.flatnonzero((a.to_gridmap().data != before).any(axis=1))
     span = a.changed_rows(version)
     assert span is not None
@@ -194,7 +194,7 @@ def test_a_rebuild_where_some_scans_moved_equals_integrating_them_all_afresh(whi
 def test_rebuild_after_rebuild_with_kept_votes_holds_the_map_and_drops_the_votes_left_behind() -> None:
     """Eight loop closures in a row, each moving a random part of the scans (the votes of a moved
     scan are kept anew where it now is): after each the map is that of every scan integrated afresh,
-    and the votes left behind are dropped once they outnumber the live ones."""
+    and the votes left behind are dropped once they pass a quarter of the live ones."""
     poses, angles, ranges, hits = _scans(200, 8)
     rng = np.random.default_rng(9)
     cfg = OccupancyConfig()
@@ -210,10 +210,50 @@ def test_rebuild_after_rebuild_with_kept_votes_holds_the_map_and_drops_the_votes
         fresh.integrate(new, angles, ranges, hits)
         np.testing.assert_array_equal(occ.logodds, fresh.logodds)
         np.testing.assert_array_equal(at, new)
-        assert votes.used <= 2 * votes.live + (1 << 16)
+        assert votes.used <= votes.live + votes.live // 4 + (1 << 16)
+        assert votes.capacity <= votes.used + votes.used // 4 + (1 << 16)  # grown and shrunk in place
         shrank |= votes.used < used[-1]
         used.append(votes.used)
     assert shrank, used  # the compaction ran
+    for s in range(200):  # and every scan keeps the votes a fresh integration casts
+        fresh_votes = ScanVotes()
+        OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg).integrate(
+            new[s : s + 1], angles, ranges[s : s + 1], hits[s : s + 1], fresh_votes
+        )
+        np.testing.assert_array_equal(np.sort(votes.votes(s)), np.sort(fresh_votes.votes(0)))
+
+
+def test_votes_kept_in_one_call_of_many_scans_equal_those_kept_scan_by_scan(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """``integrate`` of many scans with ``votes`` makes room at the votes a scan so far: after ten
+    short scans, 200 long ones overrun it, the kernel stops where the room runs out and is called
+    again from there; the map and every scan's votes are those of integrating one scan at a time."""
+    poses, angles, ranges, hits = _scans(210, 12)
+    ranges[:10] *= 0.1
+    cfg = OccupancyConfig()
+    calls: list[int] = []
+    kernel = occupancy_module.integrate_scans
+
+    def spy(*args: object) -> tuple[int, int, int]:
+        out = kernel(*args)
+        calls.append(out[2])
+        return out
+
+    a, va = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg), ScanVotes()
+    a.integrate(poses[:10], angles, ranges[:10], hits[:10], va)
+    monkeypatch.setattr(occupancy_module, "integrate_scans", spy)
+    a.integrate(poses[10:], angles, ranges[10:], hits[10:], va)
+    monkeypatch.undo()
+    assert len(calls) > 1 and sum(calls) == 200, calls  # it stopped and went on
+    b, vb = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg), ScanVotes()
+    for k in range(210):
+        b.integrate(poses[k : k + 1], angles, ranges[k : k + 1], hits[k : k + 1], vb)
+    np.testing.assert_array_equal(a.logodds, b.logodds)
+    assert len(va) == len(vb) == 210 and va.used == vb.used
+    for k in range(210):
+        np.testing.assert_array_equal(va.votes(k), vb.votes(k))
+    assert va.capacity <= va.used + va.used // 8 + (1 << 16)  # the room left over given back
 
 
 def test_scans_whose_votes_do_not_fit_16_bits_are_traced_in_a_rebuild() -> None:

@@ -26,6 +26,7 @@ from explorl.slam.occupancy_kernels import (
     compact_votes,
     integrate_scans,
     reintegrate_moved,
+    vote_room,
 )
 from explorl.world.gridmap import GridMap
 
@@ -141,16 +142,25 @@ class OccupancyGrid:
         if len(poses) == 0:
             return boxes
         touched = _empty_box()
+        inv_res = 1.0 / self.resolution
         if votes is None:
-            buf, used, meta = _NO_VOTES, 0, _NO_META
-        else:
-            buf, used, meta = votes.buf, votes.used, votes.extend(len(poses))
-        self._next_stamp, buf, used = integrate_scans(
-            self.logodds, self._state, self._next_stamp, 1.0 / self.resolution, self.origin[0],
-            self.origin[1], poses, angles, ranges, hits, self._vote, boxes, touched, buf, used, meta,
-        )  # fmt: skip
-        if votes is not None:
-            votes.buf, votes.used = buf, used
+            self._next_stamp, _, _ = integrate_scans(
+                self.logodds, self._state, self._next_stamp, inv_res, self.origin[0], self.origin[1],
+                poses, angles, ranges, hits, self._vote, boxes, touched, _NO_VOTES, 0, _NO_META, 0,
+            )  # fmt: skip
+        else:  # the kernel stops where the room runs out: room for the rest, at the votes a scan so far
+            room = vote_room(ranges, len(angles), inv_res, self.config.hit_offset_m)
+            meta = votes.extend(len(poses))
+            k = 0
+            while k < len(poses):
+                buf = votes.reserve(room + votes.expected(len(poses) - k))
+                self._next_stamp, votes.used, done = integrate_scans(
+                    self.logodds, self._state, self._next_stamp, inv_res, self.origin[0], self.origin[1],
+                    poses[k:], angles, ranges[k:], hits[k:], self._vote, boxes[k:], touched, buf,
+                    votes.used, meta[k:], room,
+                )  # fmt: skip
+                k += done
+            votes.trim()
         _grow(self._box, touched)
         self._changed(touched)
         return boxes
@@ -183,14 +193,11 @@ class OccupancyGrid:
             return 0
         poses, angles, ranges, hits = self._inputs(poses, angles, ranges, hits)
         region = _empty_box()
-        if votes is None:
-            buf, used, meta = _NO_VOTES, 0, _NO_META
-        else:
-            buf, used, meta = votes.buf, votes.used, votes.meta
-        stamp, buf, used = reintegrate_moved(
+        buf, meta = (_NO_VOTES, _NO_META) if votes is None else (votes.reserve(0), votes.meta)
+        stamp, fresh, n_fresh = reintegrate_moved(
             self.logodds, self._state, self._next_stamp, 1.0 / self.resolution, self.origin[0],
             self.origin[1], poses, np.ascontiguousarray(at, dtype=np.float64), moved, angles, ranges, hits,
-            self._vote, boxes, REBUILD_BLOCK.bit_length() - 1, region, buf, used, meta,
+            self._vote, boxes, REBUILD_BLOCK.bit_length() - 1, region, buf, meta,
         )  # fmt: skip
         at[moved] = poses[moved]
         if stamp < 0:
@@ -200,8 +207,7 @@ class OccupancyGrid:
             boxes[:] = self.integrate(poses, angles, ranges, hits, votes)
             return len(poses)
         if votes is not None:
-            votes.buf, votes.used = buf, used
-            votes.compact_if_sparse()
+            votes.append_moved(moved, fresh, n_fresh)
         n = stamp - self._next_stamp
         self._next_stamp = stamp
         self._box = _union(boxes)
@@ -261,11 +267,15 @@ class ScanVotes:
 
     A vote is 16 bits, the cell's offset in the scan's visited box and whether it was a hit
     (``occupancy_kernels._pack_vote``): about 1.7 kB a scan of 128 beams to 4 m at 0.1 m cells. A
-    scan whose box is too big for 16 bits keeps none (count -1) and is traced."""
+    scan whose box is too big for 16 bits keeps none (count -1) and is traced. The buffer grows and
+    shrinks in place (``ndarray.resize``: a big one is remapped, not copied), and a moved scan's old
+    votes, left behind, are dropped in place once they pass a quarter of the live ones, so the store
+    stays within about 1.4x its live votes (a second buffer at each growth or compaction would double
+    it: 1.7 kB a scan is the biggest store of a long episode, above the scans' own 1.2 kB)."""
 
     def __init__(self) -> None:
-        self.buf = np.empty(1 << 16, dtype=np.uint16)
-        """the packed votes; a moved scan's new ones are appended, its old ones left behind"""
+        self._buf = np.empty(1 << 16, dtype=np.uint16)
+        """the packed votes (never handed out: a resize may move them)"""
         self.used = 0
         self._meta = np.zeros((64, 3), dtype=np.int64)
         self.n = 0
@@ -275,8 +285,17 @@ class ScanVotes:
 
     @property
     def meta(self) -> np.ndarray:
-        """[S, 3] each scan's (offset in :attr:`buf`, count or -1, column bits), in integration order."""
+        """[S, 3] each scan's (offset, count or -1, column bits), in integration order."""
         return self._meta[: self.n]
+
+    def votes(self, s: int) -> np.ndarray:
+        """A copy of scan ``s``'s packed votes (empty when it keeps none)."""
+        o, c, _ = self._meta[s]
+        return self._buf[o : o + max(c, 0)].copy()
+
+    @property
+    def capacity(self) -> int:
+        return len(self._buf)
 
     def extend(self, k: int) -> np.ndarray:
         """Room for ``k`` more scans: their rows of :attr:`meta`."""
@@ -287,18 +306,45 @@ class ScanVotes:
         self.n += k
         return self._meta[self.n - k : self.n]
 
+    def reserve(self, n: int) -> np.ndarray:
+        """The buffer, with room for ``n`` more votes (grown by an eighth or more)."""
+        need = self.used + n
+        if need > len(self._buf):
+            self._buf.resize(max(need, len(self._buf) + len(self._buf) // 8), refcheck=False)
+        return self._buf
+
     def clear(self) -> None:
         self.used, self.n = 0, 0
+
+    def expected(self, k: int) -> int:
+        """About the votes the last ``k`` scans (not integrated yet) will cast: a quarter more than
+        those before them cast a scan, or 1,024 a scan."""
+        before = self.n - k
+        per = self.used / before if before > 0 and self.used > 0 else 1024.0
+        return int(1.25 * per * k)
 
     @property
     def live(self) -> int:
         """votes of the scans as they are now (the rest of :attr:`used` is left behind by moves)"""
         return int(np.maximum(self.meta[:, 1], 0).sum())
 
-    def compact_if_sparse(self) -> None:
-        """Drop the votes left behind once they are more than the live ones."""
-        if self.used > 2 * self.live + (1 << 16):
-            self.buf, self.used = compact_votes(self.buf, self.meta)
+    def append_moved(self, moved: np.ndarray, fresh: np.ndarray, n_fresh: int) -> None:
+        """After a rebuild: the moved scans' new votes (``fresh``, their ``meta`` rows pointing into it)
+        appended; then the votes left behind dropped once they pass a quarter of the live ones."""
+        buf = self.reserve(n_fresh)
+        buf[self.used : self.used + n_fresh] = fresh[:n_fresh]
+        self._meta[: self.n][moved, 0] += self.used
+        self.used += n_fresh
+        live = self.live
+        if self.used > live + live // 4 + (1 << 16):
+            order = np.argsort(self.meta[:, 0], kind="stable")
+            self.used = compact_votes(self._buf, self.meta, order)
+            self.trim()
+
+    def trim(self) -> None:
+        """Give back the room beyond an eighth more than the votes (a batch's worst case, a compaction)."""
+        if len(self._buf) > self.used + self.used // 8 + (1 << 16):
+            self._buf.resize(self.used + self.used // 16 + (1 << 16), refcheck=False)
 
 
 def _empty_box() -> np.ndarray:

@@ -152,28 +152,18 @@ def _pack_vote(dx: int, dy: int, kx: int, hit: bool) -> np.uint16:
 
 
 @nb.njit(cache=True, nogil=True)
-def _reserve(buf: np.ndarray, used: int, n: int) -> np.ndarray:
-    """``buf`` with room for ``n`` more after ``used`` (a copy, twice as big or more, when full)."""
-    if used + n <= buf.shape[0]:
-        return buf
-    out = np.empty(max(2 * buf.shape[0], used + n), dtype=buf.dtype)
-    out[:used] = buf[:used]
-    return out
-
-
-@nb.njit(cache=True, nogil=True)
-def _keep_votes(
-    packed: np.ndarray, n: int, kx: int, buf: np.ndarray, used: int, meta: np.ndarray
-) -> tuple[np.ndarray, int]:
-    """A scan's ``n`` packed votes appended to ``buf`` (after ``used``) and ``meta`` (offset, count,
-    kx) set to them; count -1 when they could not be packed (``kx`` -1)."""
+def _keep_votes(packed: np.ndarray, n: int, kx: int, buf: np.ndarray, used: int, meta: np.ndarray) -> int:
+    """A scan's ``n`` packed votes appended to ``buf`` (after ``used``; the caller made room) and
+    ``meta`` (offset, count, kx) set to them; count -1 when they could not be packed (``kx`` -1).
+    Returns the new ``used``."""
     if kx < 0 and n > 0:
         meta[0], meta[1], meta[2] = used, -1, 0
-        return buf, used
-    buf = _reserve(buf, used, n)
+        return used
+    if used + n > buf.shape[0]:
+        raise ValueError("ScanVotes: no room for a scan's votes")
     buf[used : used + n] = packed[:n]
     meta[0], meta[1], meta[2] = used, n, max(kx, 0)
-    return buf, used + n
+    return used + n
 
 
 @nb.njit(cache=True, nogil=True)
@@ -207,31 +197,38 @@ def _replay(
 
 
 @nb.njit(cache=True, nogil=True)
-def compact_votes(buf: np.ndarray, meta: np.ndarray) -> tuple[np.ndarray, int]:
-    """The kept votes of every scan in ``meta`` (offset, count, kx) copied into a new buffer in scan
-    order, ``meta``'s offsets moved with them (the votes of scans that moved since stay behind)."""
-    live = 0
-    for s in range(meta.shape[0]):
-        live += max(meta[s, 1], 0)
-    out = np.empty(max(live, 1024), dtype=buf.dtype)
+def compact_votes(buf: np.ndarray, meta: np.ndarray, order: np.ndarray) -> int:
+    """The kept votes of every scan in ``meta`` (offset, count, kx) moved down in ``buf`` over the
+    votes left behind, in place; ``order``: the scans by ascending offset, so no scan's votes are
+    overwritten before they are moved. Returns the votes kept."""
     used = 0
-    for s in range(meta.shape[0]):
+    for j in range(order.shape[0]):
+        s = order[j]
         n = max(meta[s, 1], 0)
-        out[used : used + n] = buf[meta[s, 0] : meta[s, 0] + n]
+        o = meta[s, 0]
+        if o != used:
+            for i in range(n):  # forwards: the destination lies below the source
+                buf[used + i] = buf[o + i]
         meta[s, 0] = used
         used += n
-    return out, used
+    return used
 
 
 @nb.njit(cache=True, nogil=True)
-def _touched_buffer(ranges: np.ndarray, n_beams: int, inv_res: float, hit_offset: float) -> np.ndarray:
-    """Room for the cells one of these scans touches (a beam visits at most 2 t + 2 cells)."""
+def vote_room(ranges: np.ndarray, n_beams: int, inv_res: float, hit_offset: float) -> int:
+    """The most cells one of these scans can touch (a beam visits at most 2 t + 2 cells)."""
     max_t = 0.0
     for k in range(ranges.shape[0]):
         for b in range(ranges.shape[1]):
             if ranges[k, b] > max_t:
                 max_t = ranges[k, b]
-    return np.empty(n_beams * (int(2.0 * (max_t + hit_offset) * inv_res) + 4), dtype=np.int64)
+    return n_beams * (int(2.0 * (max_t + hit_offset) * inv_res) + 4)
+
+
+@nb.njit(cache=True, nogil=True)
+def _touched_buffer(ranges: np.ndarray, n_beams: int, inv_res: float, hit_offset: float) -> np.ndarray:
+    """Room for the cells one of these scans touches."""
+    return np.empty(vote_room(ranges, n_beams, inv_res, hit_offset), dtype=np.int64)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -252,9 +249,12 @@ def integrate_scans(
     buf: np.ndarray,
     used: int,
     meta: np.ndarray,
-) -> tuple[int, np.ndarray, int]:
-    """Integrate scans in order; returns the next stamp, and ``buf`` and ``used`` after the scans' votes
-    are kept (:func:`_keep_votes`, ``meta[k]`` for scan ``k``; none with an empty ``meta``).
+    room: int,
+) -> tuple[int, int, int]:
+    """Integrate scans in order; returns the next stamp, ``used`` after the scans' votes are kept in
+    ``buf`` (:func:`_keep_votes`, ``meta[k]`` for scan ``k``; none with an empty ``meta``), and how many
+    scans were integrated: it stops before a scan when ``buf`` has no ``room`` (:func:`vote_room`) left
+    for its votes.
     ``boxes[k]`` is set to the cells scan ``k`` visits, ``union`` grows to hold them all.
 
     ``state`` packs what a scan counts in a cell into one int64 (one memory access per visited cell):
@@ -265,16 +265,18 @@ def integrate_scans(
     keep = meta.shape[0] > 0
     packed = np.empty(touched.shape[0] if keep else 0, dtype=np.uint16)
     for k in range(poses.shape[0]):
+        if keep and used + room > buf.shape[0]:
+            return stamp0 + k, used, k
         n, kx = _scan(
             logodds, state, np.int64(stamp0 + k) << 32, inv_res, ox, oy, poses[k], angles, ranges[k],
             hits[k], vote, no_blocks, 0, _ALL, no_blocks, touched, boxes[k], packed,
         )  # fmt: skip
         if keep:
-            buf, used = _keep_votes(packed, n, kx, buf, used, meta[k])
+            used = _keep_votes(packed, n, kx, buf, used, meta[k])
         if boxes[k, 2] > boxes[k, 0]:
             union[0], union[1] = min(union[0], boxes[k, 0]), min(union[1], boxes[k, 1])
             union[2], union[3] = max(union[2], boxes[k, 2]), max(union[3], boxes[k, 3])
-    return stamp0 + poses.shape[0], buf, used
+    return stamp0 + poses.shape[0], used, poses.shape[0]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -332,7 +334,6 @@ def reintegrate_moved(
     shift: int,
     region: np.ndarray,
     buf: np.ndarray,
-    used: int,
     meta: np.ndarray,
 ) -> tuple[int, np.ndarray, int]:
     """The map with every scan at ``poses``, given it holds them at ``old_poses`` (equal but where
@@ -343,15 +344,18 @@ def reintegrate_moved(
 
     ``meta`` (offset, count, kx) [S, 3] is where each scan's votes are kept in ``buf`` (none with an
     empty ``meta``, or count -1): a scan that did not move casts its kept votes again
-    (:func:`_replay`, about a sixth of a trace), the others are traced and their new votes kept.
-    Returns the next stamp, ``buf`` and ``used`` (``region``: the blocks' cell box), or stamp -1,
-    changing nothing, when the replay would cost more than a whole rebuild."""
+    (:func:`_replay`, about a sixth of a trace), the others are traced and their new votes kept in a
+    new buffer, their ``meta`` rows pointing into it. Returns the next stamp, that buffer and its
+    votes (``region``: the blocks' cell box), or stamp -1, changing nothing, when the replay would cost
+    more than a whole rebuild."""
     h, w = logodds.shape
     n = poses.shape[0]
     n_moved = int(np.count_nonzero(moved))
     keep = meta.shape[0] > 0
+    fresh = np.empty(max(n_moved, 1) * 1024 if keep else 0, dtype=np.uint16)
+    fused = 0
     if n_moved == n or (not keep and 2 * n_moved > n):
-        return -1, buf, used
+        return -1, fresh, fused
     bh = ((h - 1) >> shift) + 1
     bw = ((w - 1) >> shift) + 1
     blocks = np.zeros((bh, bw), dtype=np.int64)
@@ -389,7 +393,7 @@ def reintegrate_moved(
         else:
             n_traced += 1
     if n_traced + n_replayed // _REPLAY_PER_TRACE > n:
-        return -1, buf, used
+        return -1, fresh, fused
     for by in range(by0, by1 + 1):
         for bx in range(bx0, bx1 + 1):
             if blocks[by, bx]:
@@ -416,11 +420,15 @@ def reintegrate_moved(
         if moved[s]:
             boxes[s] = box
             if keep:
-                buf, used = _keep_votes(packed, m, kx, buf, used, meta[s])
+                if fused + m > fresh.shape[0]:
+                    grown = np.empty(2 * fresh.shape[0] + m, dtype=np.uint16)
+                    grown[:fused] = fresh[:fused]
+                    fresh = grown
+                fused = _keep_votes(packed, m, kx, fresh, fused, meta[s])
         k += 1
     region[0], region[1] = bx0 << shift, by0 << shift
     region[2], region[3] = min(w, (bx1 + 1) << shift), min(h, (by1 + 1) << shift)
-    return stamp0 + k, buf, used
+    return stamp0 + k, fresh, fused
 
 
 @nb.njit(cache=True, nogil=True)
