@@ -392,7 +392,8 @@ def reintegrate_moved(
             n_replayed += 1
         else:
             n_traced += 1
-    if n_traced + n_replayed // _REPLAY_PER_TRACE > n:
+    # (without kept votes, the criterion the traced replay has always had: its scans and the moved)
+    if n_traced + n_replayed // _REPLAY_PER_TRACE + (0 if keep else n_moved) > n:
         return -1, fresh, fused
     for by in range(by0, by1 + 1):
         for bx in range(bx0, bx1 + 1):
