@@ -120,12 +120,7 @@ def _scan(
         n_hit = (s >> _COUNT_BITS) & pass_mask
         n_pass = s & pass_mask
         hit = n_hit > 0 and hit_weight * n_hit >= n_pass
-        if hit:
-            v = logodds[iy, ix] + l_hit
-            logodds[iy, ix] = l_max if v > l_max else v
-        else:
-            v = logodds[iy, ix] + l_miss
-            logodds[iy, ix] = l_min if v < l_min else v
+        _cast(logodds, iy, ix, hit, l_hit, l_miss, l_min, l_max)
         if kx >= 0:
             packed[i] = _pack_vote(ix - bx0, iy - by0, kx, hit)
     if bx1 < 0:
@@ -133,6 +128,19 @@ def _scan(
     else:
         box[0], box[1], box[2], box[3] = bx0, by0, bx1 + 1, by1 + 1
     return n_touched, kx
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _cast(
+    logodds: np.ndarray, iy: int, ix: int, hit: bool, l_hit: float, l_miss: float, l_min: float, l_max: float
+) -> None:
+    """One scan's vote on a cell: ``l_hit`` up to ``l_max`` for a hit, else ``l_miss`` down to ``l_min``."""
+    if hit:
+        v = logodds[iy, ix] + l_hit
+        logodds[iy, ix] = l_max if v > l_max else v
+    else:
+        v = logodds[iy, ix] + l_miss
+        logodds[iy, ix] = l_min if v < l_min else v
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -188,12 +196,7 @@ def _replay(
         ix = x0 + ((p >> 1) & mx)
         iy = y0 + (p >> (kx + 1))
         if blocks[iy >> shift, ix >> shift]:
-            if p & 1:
-                v = logodds[iy, ix] + l_hit
-                logodds[iy, ix] = l_max if v > l_max else v
-            else:
-                v = logodds[iy, ix] + l_miss
-                logodds[iy, ix] = l_min if v < l_min else v
+            _cast(logodds, iy, ix, (p & 1) != 0, l_hit, l_miss, l_min, l_max)
 
 
 @nb.njit(cache=True, nogil=True)
