@@ -256,6 +256,42 @@ def test_votes_kept_in_one_call_of_many_scans_equal_those_kept_scan_by_scan(
     assert va.capacity <= va.used + va.used // 8 + (1 << 16)  # the room left over given back
 
 
+@pytest.mark.parametrize("keep", [False, True])
+def test_one_scan_at_a_time_by_its_own_path_equals_integrate(keep: bool) -> None:
+    """``integrate_scan`` (the per-depth-scan path, its bookkeeping in the kernel) gives what
+    ``integrate`` of the same scan gives: cells, scan state, boxes, kept votes, the known box, the
+    change log and the classified map, across short scans then long ones (its scratch grows), at 2 cm
+    cells too (scans too big to pack), and with the stamps passing their limit."""
+    poses, angles, ranges, hits = _scans(120, 13)
+    ranges[:15] *= 0.1
+    for res in (0.1, 0.02):
+        cfg = OccupancyConfig(resolution_m=res)
+        a, b = OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg), OccupancyGrid((-12.0, -12.0, 12.0, 12.0), cfg)
+        va, vb = (ScanVotes(), ScanVotes()) if keep else (None, None)
+        a._next_stamp = b._next_stamp = occupancy_module._STAMP_LIMIT - 60
+        for k in range(120):
+            box_a = a.integrate(poses[k : k + 1], angles, ranges[k : k + 1], hits[k : k + 1], va)[0]
+            box_b = b.integrate_scan(poses[k], angles, ranges[k], hits[k], vb)
+            np.testing.assert_array_equal(box_a, box_b)
+            if k % 40 == 0:
+                np.testing.assert_array_equal(a.to_gridmap().data, b.to_gridmap().data)
+        np.testing.assert_array_equal(a.logodds, b.logodds)
+        np.testing.assert_array_equal(a._state, b._state)
+        assert a._next_stamp == b._next_stamp < 100  # both cleared the state at the limit
+        assert a.known_box == b.known_box and a.changed_rows(50) == b.changed_rows(50)
+        assert a.version == b.version and a._changes == b._changes
+        np.testing.assert_array_equal(a.to_gridmap().data, b.to_gridmap().data)
+        if va is not None and vb is not None:
+            assert len(va) == len(vb) == 120 and va.used == vb.used
+            np.testing.assert_array_equal(va.meta, vb.meta)
+            for k in range(120):
+                np.testing.assert_array_equal(va.votes(k), vb.votes(k))
+            if res == 0.02:
+                assert np.any(vb.meta[:, 1] == -1)  # some scans too big to pack
+    with pytest.raises(ValueError, match="beams a scan"):
+        a.integrate_scan(poses[0], np.zeros(1 << 16), np.ones(1 << 16), np.ones(1 << 16, bool))
+
+
 def test_scans_whose_votes_do_not_fit_16_bits_are_traced_in_a_rebuild() -> None:
     """At 2 cm cells a 4 m beam's box is ~400 cells a side, too big to pack a vote in 16 bits: those
     scans keep no votes (count -1), and a rebuild traces them, with the same map."""

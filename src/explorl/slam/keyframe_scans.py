@@ -47,7 +47,7 @@ class KeyframeScans:
         self.ranges.append(scan.ranges)
         self.hits.append(scan.hit)
         self.at.append(at)
-        self.box.append(occupancy.integrate(at[None, :], self.angles, scan.ranges, scan.hit, self.votes)[0])
+        self.box.append(occupancy.integrate_scan(at, self.angles, scan.ranges, scan.hit, self.votes))
 
     def poses(self, keyframes: np.ndarray) -> np.ndarray:
         """[S, 3] the scans' poses (map frame) given the keyframes' estimates [K, 3]."""

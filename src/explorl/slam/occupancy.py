@@ -24,6 +24,7 @@ from explorl.slam.occupancy_kernels import (
     _STAMP_LIMIT,
     classify_cells,
     compact_votes,
+    integrate_scan,
     integrate_scans,
     reintegrate_moved,
     vote_room,
@@ -67,6 +68,9 @@ class OccupancyGrid:
             [c.log_odds_hit, c.log_odds_miss, c.log_odds_min, c.log_odds_max, c.hit_offset_m, c.hit_weight]
         )
         """the kernels' per-scan vote parameters (see :mod:`explorl.slam.occupancy_kernels`)"""
+        self._touched = np.empty(0, dtype=np.int64)
+        self._packed = np.empty(0, dtype=np.uint16)
+        """:meth:`integrate_scan`'s scratch, kept between scans (grown to the longest scan's room)"""
 
     def reset(self) -> None:
         x0, y0, x1, y1 = (int(v) for v in self._box)
@@ -165,6 +169,54 @@ class OccupancyGrid:
         self._changed(touched)
         return boxes
 
+    def integrate_scan(
+        self,
+        pose: np.ndarray,
+        angles: np.ndarray,
+        ranges: np.ndarray,
+        hits: np.ndarray,
+        votes: ScanVotes | None = None,
+    ) -> np.ndarray:
+        """:meth:`integrate` of one scan, ``pose`` [3], ``ranges``/``hits`` [B]: the same cells, votes
+        and state, with the bookkeeping in the kernel (the per-scan path of a depth scan, where
+        :meth:`integrate`'s Python around the kernel cost about as much as the kernel). Returns the
+        scan's cell box [4]."""
+        if angles.shape[-1] >= 1 << _COUNT_BITS:
+            raise ValueError(
+                f"OccupancyGrid.integrate: {angles.shape[-1]} beams a scan; at most {(1 << _COUNT_BITS) - 1}"
+            )
+        if self._next_stamp + 1 >= _STAMP_LIMIT:
+            self._state = lazy_zeros(self._state.shape, np.int64)
+            self._next_stamp = 1
+        f64 = np.float64
+        pose, angles = np.ascontiguousarray(pose, f64), np.ascontiguousarray(angles, f64)
+        ranges, hits = np.ascontiguousarray(ranges, f64), np.ascontiguousarray(hits, np.bool_)
+        box = np.empty(4, dtype=np.int64)
+        if votes is None:
+            buf, used, row = _NO_VOTES, 0, _NO_ROW
+        else:
+            buf, used, row = votes.reserve(0), votes.used, votes.extend(1)[0]
+        while True:
+            used, need = integrate_scan(
+                self.logodds, self._state, self._next_stamp, 1.0 / self.resolution, self.origin[0],
+                self.origin[1], pose, angles, ranges, hits, self._vote, box, self._box, self._dirty,
+                self._touched, self._packed, buf, used, row, votes is not None,
+            )  # fmt: skip
+            if not need:
+                break
+            if len(self._touched) < need:
+                self._touched = np.empty(need, dtype=np.int64)
+                self._packed = np.empty(need, dtype=np.uint16)
+            if votes is not None:
+                buf = votes.reserve(need)
+        self._next_stamp += 1
+        if votes is not None:
+            votes.used = used
+            votes.trim()
+        self.version += 1
+        self._log_change(box if box[2] > box[0] else _EMPTY_BOX)
+        return box
+
     def rebuild(
         self,
         poses: np.ndarray,
@@ -257,6 +309,7 @@ REBUILD_BLOCK = 8
 _EMPTY_BOX = np.array([_BIG, _BIG, -1, -1], dtype=np.int64)
 _NO_VOTES = np.empty(0, dtype=np.uint16)
 _NO_META = np.empty((0, 3), dtype=np.int64)
+_NO_ROW = np.zeros(3, dtype=np.int64)
 
 
 class ScanVotes:

@@ -283,6 +283,56 @@ def integrate_scans(
 
 
 @nb.njit(cache=True, nogil=True)
+def integrate_scan(
+    logodds: np.ndarray,
+    state: np.ndarray,
+    stamp: int,
+    inv_res: float,
+    ox: float,
+    oy: float,
+    pose: np.ndarray,
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    hits: np.ndarray,
+    vote: np.ndarray,
+    box: np.ndarray,
+    grid_box: np.ndarray,
+    dirty: np.ndarray,
+    touched: np.ndarray,
+    packed: np.ndarray,
+    buf: np.ndarray,
+    used: int,
+    meta: np.ndarray,
+    keep: bool,
+) -> tuple[int, int]:
+    """:func:`integrate_scans` of one scan (stamp ``stamp``), into the caller's scratch ``touched``
+    and ``packed`` (kept between calls, where that kernel allocates them at each call), growing
+    ``grid_box`` and ``dirty`` by the visited ``box`` as the grid's Python did: the same cells, votes
+    and boxes. Returns (``used`` after its votes, 0), or (``used``, the room it needs) having done
+    nothing when the scratch or ``buf`` (with ``keep``) is short of it: the caller grows them and
+    calls again."""
+    max_t = 0.0
+    for b in range(ranges.shape[0]):
+        if ranges[b] > max_t:
+            max_t = ranges[b]
+    room = angles.shape[0] * (int(2.0 * (max_t + vote[4]) * inv_res) + 4)  # vote_room's
+    if touched.shape[0] < room or (keep and (packed.shape[0] < room or used + room > buf.shape[0])):
+        return used, room
+    no_blocks = np.zeros((1, 1), dtype=np.int64)
+    n, kx = _scan(
+        logodds, state, np.int64(stamp) << 32, inv_res, ox, oy, pose, angles, ranges, hits, vote,
+        no_blocks, 0, _ALL, no_blocks, touched, box, packed if keep else packed[:0],
+    )  # fmt: skip
+    if keep:
+        used = _keep_votes(packed, n, kx, buf, used, meta)
+    if box[2] > box[0] and box[3] > box[1]:
+        for g in (grid_box, dirty):
+            g[0], g[1] = min(g[0], box[0]), min(g[1], box[1])
+            g[2], g[3] = max(g[2], box[2]), max(g[3], box[3])
+    return used, 0
+
+
+@nb.njit(cache=True, nogil=True)
 def _reach_box(
     pose: np.ndarray,
     angles: np.ndarray,
