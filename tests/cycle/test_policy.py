@@ -318,3 +318,27 @@ def test_a_goal_ends_when_its_frontier_is_seen_only_with_end_when_seen() -> None
         policy.outcome(Outcome.SEEN, pose, 3.0)
         # a goal that went because it was seen is neither a failure nor a visit: nothing is blacklisted
         assert policy.failures == [] and policy.stats.aborted == 0 and policy.stats.reached == 0
+
+
+def test_the_clearing_fallback_is_read_only_when_every_candidate_was_unreachable() -> None:
+    """A wall of obstacle points across the room cuts the robot off its one frontier: the candidates
+    are rebuilt on the fallback obstacles (the clearing recovery), which are then read, whether given
+    as points or as the function giving them (the same set); with the way open they are not read."""
+    grid, pose = _room_with_unknown_strip(), Pose2(0.0, 0.0, 0.0)
+    wall = np.column_stack([np.full(41, 2.0), np.linspace(-2.0, 2.0, 41)])
+    reads: list[int] = []
+
+    def fallback() -> np.ndarray:
+        reads.append(1)
+        return np.zeros((0, 2))
+
+    sets = []
+    for given in (fallback, np.zeros((0, 2))):
+        policy = ExplorationPolicy()
+        cset, cleared = policy.candidates(grid, pose, wall, given)
+        assert cleared and len(cset.candidates) == 1 and policy.stats.costmap_clearings == 1
+        sets.append(cset.candidates[0])
+    assert reads == [1]
+    np.testing.assert_array_equal(sets[0].path, sets[1].path)
+    _, cleared = ExplorationPolicy().candidates(grid, pose, None, fallback)
+    assert not cleared and reads == [1]  # the way was open: the fallback was not read

@@ -217,14 +217,15 @@ class ExplorationPolicy:
         grid: GridMap,
         pose: Pose2,
         obstacles: np.ndarray | None = None,
-        fallback_obstacles: np.ndarray | None = None,
+        fallback_obstacles: np.ndarray | Callable[[], np.ndarray] | None = None,
         detector_points: np.ndarray | None = None,
     ) -> tuple[CandidateSet, bool]:
         """The decision's candidate set and whether the bumper layer was cleared to get it.
 
         Blacklisted and excluded centroids are left out; when that leaves nothing, the blacklisted ones
         with sweeps left are offered (the final sweep). When every candidate was unreachable and
-        ``fallback_obstacles`` is given, the set is rebuilt on those with ``clearing_escape_m``
+        ``fallback_obstacles`` is given (or a function giving them, called only then), the set is
+        rebuilt on those with ``clearing_escape_m``
         (move_base's clearing recovery); the caller then drops what only ``obstacles`` held. When
         they are still all unreachable, the robot is boxed in (a doorway whose jambs were mapped a cell
         thick): the set is rebuilt on the map alone with the bare robot radius, without the footprint
@@ -237,7 +238,8 @@ class ExplorationPolicy:
         cleared = False
         boxed_in = not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0)
         if boxed_in and fallback_obstacles is not None:
-            cset = self._find(grid, pose, fallback_obstacles, self.clearing_escape_m, discs, detector_points)
+            fallback = fallback_obstacles() if callable(fallback_obstacles) else fallback_obstacles
+            cset = self._find(grid, pose, fallback, self.clearing_escape_m, discs, detector_points)
             cleared = True
             self.stats.costmap_clearings += 1
             boxed_in = not cset.candidates and not cset.blacklisted and cset.dropped.get("unreachable", 0)

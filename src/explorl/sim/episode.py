@@ -170,7 +170,7 @@ def episode_steps(
                 with stage("map read (read-back, rebuilds, grid)"):
                     grid = slam.occupancy_map()
                 cset, cleared = policy.candidates(
-                    grid, pose, plant.obstacles(), plant.clearing_obstacles(), rrt.points(t) if rrt else None
+                    grid, pose, plant.obstacles(), plant.clearing_obstacles, rrt.points(t) if rrt else None
                 )
                 if cleared:
                     plant.clear_costmaps()
