@@ -110,10 +110,7 @@ class OccupancyGrid:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The kernels' arrays; clears the scan state when the stamps of ``len(poses)`` more scans
         would pass their limit (stamps only need to differ from the scan's)."""
-        if angles.shape[-1] >= 1 << _COUNT_BITS:
-            raise ValueError(
-                f"OccupancyGrid.integrate: {angles.shape[-1]} beams a scan; at most {(1 << _COUNT_BITS) - 1}"
-            )
+        _check_beams(angles)
         poses = np.ascontiguousarray(np.atleast_2d(poses), dtype=np.float64)
         if self._next_stamp + len(poses) >= _STAMP_LIMIT:
             self._state = lazy_zeros(self._state.shape, np.int64)
@@ -181,10 +178,7 @@ class OccupancyGrid:
         and state, with the bookkeeping in the kernel (the per-scan path of a depth scan, where
         :meth:`integrate`'s Python around the kernel cost about as much as the kernel). Returns the
         scan's cell box [4]."""
-        if angles.shape[-1] >= 1 << _COUNT_BITS:
-            raise ValueError(
-                f"OccupancyGrid.integrate: {angles.shape[-1]} beams a scan; at most {(1 << _COUNT_BITS) - 1}"
-            )
+        _check_beams(angles)
         if self._next_stamp + 1 >= _STAMP_LIMIT:
             self._state = lazy_zeros(self._state.shape, np.int64)
             self._next_stamp = 1
@@ -398,6 +392,14 @@ class ScanVotes:
         """Give back the room beyond an eighth more than the votes (a batch's worst case, a compaction)."""
         if len(self._buf) > self.used + self.used // 8 + (1 << 16):
             self._buf.resize(self.used + self.used // 16 + (1 << 16), refcheck=False)
+
+
+def _check_beams(angles: np.ndarray) -> None:
+    """The per-cell counts hold at most ``2**_COUNT_BITS - 1`` beams a scan."""
+    if angles.shape[-1] >= 1 << _COUNT_BITS:
+        raise ValueError(
+            f"OccupancyGrid.integrate: {angles.shape[-1]} beams a scan; at most {(1 << _COUNT_BITS) - 1}"
+        )
 
 
 def _empty_box() -> np.ndarray:
