@@ -235,6 +235,56 @@ def _touched_buffer(ranges: np.ndarray, n_beams: int, inv_res: float, hit_offset
 
 
 @nb.njit(cache=True, nogil=True)
+def integrate_scan(
+    logodds: np.ndarray,
+    state: np.ndarray,
+    stamp: int,
+    inv_res: float,
+    ox: float,
+    oy: float,
+    pose: np.ndarray,
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    hits: np.ndarray,
+    vote: np.ndarray,
+    box: np.ndarray,
+    grid_box: np.ndarray,
+    dirty: np.ndarray,
+    touched: np.ndarray,
+    packed: np.ndarray,
+    buf: np.ndarray,
+    used: int,
+    meta: np.ndarray,
+    keep: bool,
+) -> tuple[int, int]:
+    """One scan (stamp ``stamp``) integrated into the caller's scratch ``touched`` and ``packed``
+    (:meth:`OccupancyGrid.integrate_scan` keeps them between scans), its votes kept in ``buf`` with
+    ``keep`` (``meta`` its row), ``box`` set to the cells it visits and ``grid_box`` and ``dirty``
+    grown to hold them. Returns (``used`` after its votes, 0), or (``used``, the room it needs)
+    having done nothing when the scratch or ``buf`` (with ``keep``) is short of it: the caller grows
+    them and calls again. :func:`integrate_scans` calls it scan by scan."""
+    max_t = 0.0
+    for b in range(ranges.shape[0]):
+        if ranges[b] > max_t:
+            max_t = ranges[b]
+    room = angles.shape[0] * (int(2.0 * (max_t + vote[4]) * inv_res) + 4)  # vote_room's
+    if touched.shape[0] < room or (keep and (packed.shape[0] < room or used + room > buf.shape[0])):
+        return used, room
+    no_blocks = np.zeros((1, 1), dtype=np.int64)
+    n, kx = _scan(
+        logodds, state, np.int64(stamp) << 32, inv_res, ox, oy, pose, angles, ranges, hits, vote,
+        no_blocks, 0, _ALL, no_blocks, touched, box, packed if keep else packed[:0],
+    )  # fmt: skip
+    if keep:
+        used = _keep_votes(packed, n, kx, buf, used, meta)
+    if box[2] > box[0] and box[3] > box[1]:
+        for g in (grid_box, dirty):
+            g[0], g[1] = min(g[0], box[0]), min(g[1], box[1])
+            g[2], g[3] = max(g[2], box[2]), max(g[3], box[3])
+    return used, 0
+
+
+@nb.njit(cache=True, nogil=True)
 def integrate_scans(
     logodds: np.ndarray,
     state: np.ndarray,
@@ -263,73 +313,18 @@ def integrate_scans(
     ``state`` packs what a scan counts in a cell into one int64 (one memory access per visited cell):
     the stamp of the last scan that touched it (high 32 bits), that scan's hits (next 16) and passes
     (low 16); a stamp other than the current scan's reads as zero counts."""
-    touched = _touched_buffer(ranges, angles.shape[0], inv_res, vote[4])
-    no_blocks = np.zeros((1, 1), dtype=np.int64)
+    touched = _touched_buffer(ranges, angles.shape[0], inv_res, vote[4])  # every scan's room
     keep = meta.shape[0] > 0
     packed = np.empty(touched.shape[0] if keep else 0, dtype=np.uint16)
+    no_row = np.zeros(3, dtype=np.int64)
     for k in range(poses.shape[0]):
         if keep and used + room > buf.shape[0]:
             return stamp0 + k, used, k
-        n, kx = _scan(
-            logodds, state, np.int64(stamp0 + k) << 32, inv_res, ox, oy, poses[k], angles, ranges[k],
-            hits[k], vote, no_blocks, 0, _ALL, no_blocks, touched, boxes[k], packed,
+        used, _ = integrate_scan(
+            logodds, state, stamp0 + k, inv_res, ox, oy, poses[k], angles, ranges[k], hits[k], vote,
+            boxes[k], union, union, touched, packed, buf, used, meta[k] if keep else no_row, keep,
         )  # fmt: skip
-        if keep:
-            used = _keep_votes(packed, n, kx, buf, used, meta[k])
-        if boxes[k, 2] > boxes[k, 0]:
-            union[0], union[1] = min(union[0], boxes[k, 0]), min(union[1], boxes[k, 1])
-            union[2], union[3] = max(union[2], boxes[k, 2]), max(union[3], boxes[k, 3])
     return stamp0 + poses.shape[0], used, poses.shape[0]
-
-
-@nb.njit(cache=True, nogil=True)
-def integrate_scan(
-    logodds: np.ndarray,
-    state: np.ndarray,
-    stamp: int,
-    inv_res: float,
-    ox: float,
-    oy: float,
-    pose: np.ndarray,
-    angles: np.ndarray,
-    ranges: np.ndarray,
-    hits: np.ndarray,
-    vote: np.ndarray,
-    box: np.ndarray,
-    grid_box: np.ndarray,
-    dirty: np.ndarray,
-    touched: np.ndarray,
-    packed: np.ndarray,
-    buf: np.ndarray,
-    used: int,
-    meta: np.ndarray,
-    keep: bool,
-) -> tuple[int, int]:
-    """:func:`integrate_scans` of one scan (stamp ``stamp``), into the caller's scratch ``touched``
-    and ``packed`` (kept between calls, where that kernel allocates them at each call), growing
-    ``grid_box`` and ``dirty`` by the visited ``box`` as the grid's Python did: the same cells, votes
-    and boxes. Returns (``used`` after its votes, 0), or (``used``, the room it needs) having done
-    nothing when the scratch or ``buf`` (with ``keep``) is short of it: the caller grows them and
-    calls again."""
-    max_t = 0.0
-    for b in range(ranges.shape[0]):
-        if ranges[b] > max_t:
-            max_t = ranges[b]
-    room = angles.shape[0] * (int(2.0 * (max_t + vote[4]) * inv_res) + 4)  # vote_room's
-    if touched.shape[0] < room or (keep and (packed.shape[0] < room or used + room > buf.shape[0])):
-        return used, room
-    no_blocks = np.zeros((1, 1), dtype=np.int64)
-    n, kx = _scan(
-        logodds, state, np.int64(stamp) << 32, inv_res, ox, oy, pose, angles, ranges, hits, vote,
-        no_blocks, 0, _ALL, no_blocks, touched, box, packed if keep else packed[:0],
-    )  # fmt: skip
-    if keep:
-        used = _keep_votes(packed, n, kx, buf, used, meta)
-    if box[2] > box[0] and box[3] > box[1]:
-        for g in (grid_box, dirty):
-            g[0], g[1] = min(g[0], box[0]), min(g[1], box[1])
-            g[2], g[3] = max(g[2], box[2]), max(g[3], box[3])
-    return used, 0
 
 
 @nb.njit(cache=True, nogil=True)
