@@ -456,7 +456,7 @@ def test_a_boxed_replan_is_the_whole_maps_replan_or_none(seed: int) -> None:
     whole = Planner(build_costmap(g, None, cfg), escape_m=0.3)
     free = np.argwhere(whole.costmap.cost < 200)
     near = np.argwhere((whole.costmap.cost >= 253) & (whole.costmap.cost < 254))  # inscribed goals
-    shown = tolerance_shown = 0
+    shown = tolerance_shown = widened = 0
     for k in range(60):
         sy, sx = free[rng.integers(len(free))]
         pool = near if k % 4 == 0 else free
@@ -471,12 +471,116 @@ def test_a_boxed_replan_is_the_whole_maps_replan_or_none(seed: int) -> None:
         for grow in (0.5, 2.0):
             boxed = planner_mod.plan_boxed(g, None, cfg, start, goal, 0.3, 0.5, grow=grow)
             full = whole.plan_near(start, goal, 0.5)
-            if boxed is not None:
-                assert full is not None and np.array_equal(boxed, full)
+            if boxed.shown:
+                assert full is not None and boxed.path is not None and np.array_equal(boxed.path, full)
                 shown += 1
                 tolerance_shown += whole.costmap.value_at(*goal) >= 253
+            elif boxed.wider:  # a box with the margin it asked for
+                wider = planner_mod.plan_boxed(g, None, cfg, start, goal, 0.3, 0.5, margin_cells=boxed.wider)
+                if wider.shown:
+                    assert full is not None and wider.path is not None and np.array_equal(wider.path, full)
+                    widened += 1
     assert shown >= 30  # of 120 (37-52 over these seeds; half the goals are anywhere on the map)
     assert tolerance_shown >= 3  # and some of the inscribed goals, through the tolerance's Dijkstra
+    assert widened >= 1  # and paths the boxes could not show, shown on the wider box they asked for
+
+
+def _pocket_map(seed: int) -> tuple[GridMap, np.ndarray]:
+    """The cluttered map with closed pockets (walled squares, their insides free or unknown, which the
+    planner may cross, and no door), and the cells [N, 2] (row, column) of their insides."""
+    g = _cluttered_map(seed)
+    data = g.data.copy()
+    rng = np.random.default_rng(50 + seed)
+    inside = np.zeros(data.shape, dtype=bool)
+    for _ in range(10):
+        y, x = int(rng.integers(4, 150)), int(rng.integers(4, 210))
+        n = int(rng.integers(9, 22))
+        data[y : y + n, x : x + n] = CellState.OCCUPIED
+        inner = CellState.FREE if rng.random() < 0.7 else CellState.UNKNOWN
+        data[y + 1 : y + n - 1, x + 1 : x + n - 1] = inner
+        inside[y : y + n, x : x + n] = False  # a pocket drawn over another's inside
+        inside[y + 1 : y + n - 1, x + 1 : x + n - 1] = True
+    return GridMap(data, g.resolution, g.origin), np.argwhere(inside)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_a_boxed_replan_to_a_walled_off_goal_is_shown_to_have_no_path(seed: int) -> None:
+    """Issue 16: a goal in a closed pocket (or on a cell no search enters) is shown to have no path
+    from its box, without the whole map's search; every answer a box shows, a path or none, is the
+    whole map's, for starts outside and inside the pockets and goals with the tolerance's Dijkstra."""
+    g, pockets = _pocket_map(seed)
+    rng = np.random.default_rng(200 + seed)
+    cfg = CostmapConfig()
+    whole = Planner(build_costmap(g, None, cfg), escape_m=0.3)
+    free = np.argwhere(whole.costmap.cost < 200)
+    near = np.argwhere((whole.costmap.cost >= 253) & (whole.costmap.cost < 254))
+    walled = walled_open = paths = 0
+    for k in range(80):
+        gy, gx = (near, pockets, free)[k % 3][rng.integers(len((near, pockets, free)[k % 3]))]
+        if k % 5 == 0:  # a start in a pocket
+            sy, sx = pockets[rng.integers(len(pockets))]
+        else:  # a start a few metres from the goal, as most replans are
+            by_goal = free[np.abs(free - (gy, gx)).max(axis=1) <= 40]
+            sy, sx = by_goal[rng.integers(len(by_goal))] if len(by_goal) else free[rng.integers(len(free))]
+        start = tuple(float(v) for v in g.cell_to_world(sx, sy))
+        goal = tuple(float(v) for v in g.cell_to_world(gx, gy))
+        full = whole.plan_near(start, goal, 0.5)  # type: ignore[arg-type]
+        for grow in (0.5, 2.0):
+            boxed = planner_mod.plan_boxed(g, None, cfg, start, goal, 0.3, 0.5, grow=grow)  # type: ignore[arg-type]
+            if not boxed.shown:
+                continue
+            if boxed.path is None:
+                assert full is None
+                walled += 1
+                whole.from_robot(*start)  # the start's side open: it reaches most of the map
+                walled_open += int(np.isfinite(whole.dist).sum()) > free.shape[0] // 2
+            else:
+                assert full is not None and np.array_equal(boxed.path, full)
+                paths += 1
+    assert walled >= 10 and walled_open >= 2 and paths >= 30  # 15-25, 3-24 and 42-53 over these seeds
+
+
+def test_a_walled_off_proof_rests_only_on_the_cells_it_is_given() -> None:
+    """The pocket proof answers True only from cells inside ``inner``: a pocket cut by ``inner``'s
+    edge, or opened by a door, proves nothing; a goal no search enters proves no way at once."""
+    from explorl.navigation.grid_search import _walled_off
+
+    cost = np.zeros((20, 20), dtype=np.uint8)
+    cost[5:13, 5:13] = 254
+    cost[6:12, 6:12] = 0  # a closed pocket
+    clearance = np.ones((20, 20))
+    start, goal = 2 * 20 + 2, 8 * 20 + 8
+
+    def walled(inner: tuple[int, int, int, int], c: np.ndarray = cost, target: int = goal) -> bool:
+        targets = np.array([target], dtype=np.int64)
+        return bool(_walled_off(c, start, 4.0, clearance, targets, np.array(inner, dtype=np.int64)))
+
+    assert walled((0, 0, 20, 20)) and walled((6, 6, 12, 12))  # its inside is all it takes
+    assert not walled((6, 6, 10, 12))  # a pocket that reaches past inner's edge proves nothing
+    door = cost.copy()
+    door[8, 5] = 0
+    assert not walled((0, 0, 20, 20), door) and not walled((4, 4, 14, 14), door)
+    assert walled((9, 9, 10, 10), target=5 * 20 + 8)  # a lethal goal: no search enters it
+    assert not walled((0, 0, 20, 20), target=start)
+
+
+def test_a_box_does_not_show_a_tolerance_cell_when_a_nearer_one_lies_past_its_edge() -> None:
+    """A goal against the far side of a wall, its own cell inscribed: the cell of its tolerance
+    nearest to it lies beyond the wall, reached only round the wall's end, outside every box; the
+    box's answer (the near side of the wall) is not the whole map's, and the boxes must not show it."""
+    data = np.zeros((100, 200), dtype=np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = CellState.OCCUPIED
+    data[1:90, 100] = CellState.OCCUPIED
+    g = GridMap(data, 0.1, (0.0, 0.0, 0.0))
+    cfg = CostmapConfig()
+    whole = Planner(build_costmap(g, None, cfg), escape_m=0.3)
+    start = tuple(float(v) for v in g.cell_to_world(96, 10))
+    goal = tuple(float(v) for v in g.cell_to_world(101, 10))
+    full = whole.plan_near(start, goal, 0.5)  # type: ignore[arg-type]
+    assert full is not None and full[-1][0] > 10.0 and len(full) > 150  # round the wall
+    for grow in (0.5, 2.0):
+        boxed = planner_mod.plan_boxed(g, None, cfg, start, goal, 0.3, 0.5, grow=grow)  # type: ignore[arg-type]
+        assert not boxed.shown or (boxed.path is not None and np.array_equal(boxed.path, full))
 
 
 def test_the_box_bound_is_a_lower_bound_of_the_keys_outside_the_box() -> None:
@@ -503,13 +607,13 @@ def test_a_replan_on_a_box_gives_the_episode_of_the_whole_known_map(monkeypatch:
     cfg = EpisodeConfig(world="two_rooms", budget_s=120.0, candidates="components")
     shown = []
 
-    def counted(*args: object, **kwargs: object) -> np.ndarray | None:
-        path = planner_mod.plan_boxed(*args, **kwargs)  # type: ignore[arg-type]
-        shown.append(path is not None)
-        return path
+    def counted(*args: object, **kwargs: object) -> planner_mod.BoxedPlan:
+        box = planner_mod.plan_boxed(*args, **kwargs)  # type: ignore[arg-type]
+        shown.append(box.shown)
+        return box
 
     monkeypatch.setattr(executor_mod, "plan_boxed", counted)
     boxed = run_episode(cfg, world=two_rooms())
     assert sum(shown) >= 3  # replans were planned on boxes
-    monkeypatch.setattr(executor_mod, "plan_boxed", lambda *a, **k: None)
+    monkeypatch.setattr(executor_mod, "plan_boxed", lambda *a, **k: planner_mod.BoxedPlan(False, None, 0))
     _assert_same_episode(boxed, run_episode(cfg, world=two_rooms()))

@@ -102,7 +102,8 @@ class NavigationConfig:
 
 BOX_GROWTH = (0.5, 2.0)
 """a replan's boxes (:func:`~explorl.navigation.planner.plan_boxed`), each margin this times the
-robot's distance to the goal, tried in turn before the whole known map"""
+robot's distance to the goal, tried in turn before the whole known map; a box whose path cost more
+than it could show is followed by one with the margin it asks for instead"""
 
 
 class GoalExecutor:
@@ -199,10 +200,15 @@ class GoalExecutor:
             pts.append(layer)
         grid = known_window(grid, margin, np.vstack(pts))  # the same path as on the whole map
         start, end = (pose.x, pose.y), (float(goal[0]), float(goal[1]))
-        for grow in BOX_GROWTH:  # the same path on a box round the robot and the goal, if shown
-            path = plan_boxed(grid, layer, c, start, end, self.nav.escape_m, tol, grow=grow)
-            if path is not None:
-                return path
+        wider = 0  # a margin [cells] the box before asked for: its path cost more than that box could show
+        for grow in (*BOX_GROWTH, 0.0):  # the same path on a box round the robot and the goal, if shown
+            if grow == 0.0 and not wider:
+                break
+            esc, grow = self.nav.escape_m, 0.0 if wider else grow
+            box = plan_boxed(grid, layer, c, start, end, esc, tol, grow=grow, margin_cells=wider)
+            if box.shown:
+                return box.path
+            wider = box.wider
         planner = Planner(build_costmap(grid, layer, c), escape_m=self.nav.escape_m)
         return planner.plan_near(start, end, tol)
 

@@ -268,6 +268,70 @@ def _dijkstra(
 
 
 @nb.njit(cache=True, nogil=True)
+def _walled_off(
+    cost: np.ndarray,
+    start: int,
+    escape2: float,
+    clearance: np.ndarray,
+    targets: np.ndarray,
+    inner: np.ndarray,
+) -> bool:
+    """Whether no search from ``start`` can reach a cell of ``targets`` (flat indices), on any map
+    that has these costs and clearances in the rectangle ``inner`` (x0, y0, x1, y1, half-open) and its
+    one-cell border: True when every cell from which a target can be reached (a step at a time
+    backwards, each step one that :func:`_search` would take forwards) lies inside ``inner`` and
+    ``start`` is not among them. False when that set reaches the border or holds ``start``, which
+    proves nothing. Its cost is that set's size: a goal walled off in a pocket costs the pocket."""
+    h, w = cost.shape
+    x0, y0, x1, y1 = inner[0], inner[1], inner[2], inner[3]
+    sx = start % w
+    sy = start // w
+    seen = np.zeros(h * w, dtype=np.uint8)
+    stack = np.empty(h * w, dtype=np.int64)
+    n = 0
+    for t in targets:
+        if t == start:
+            return False
+        if seen[t] == 0:
+            seen[t] = 1
+            stack[n] = t
+            n += 1
+    dxs = (1, -1, 0, 0, 1, 1, -1, -1)
+    dys = (0, 0, 1, -1, 1, -1, 1, -1)
+    while n > 0:
+        n -= 1
+        v = stack[n]
+        vx = v % w
+        vy = v // w
+        c = cost[vy, vx]
+        if c >= 254:
+            continue  # never entered: no search steps through it
+        if c >= 253 and (vx - sx) * (vx - sx) + (vy - sy) * (vy - sy) > escape2:
+            continue  # an inscribed cell beyond the start's escape: never entered either
+        if vx < x0 or vy < y0 or vx >= x1 or vy >= y1:
+            return False  # its neighbours' costs are not known to be the map's
+        for k in range(8):
+            ux = vx - dxs[k]
+            uy = vy - dys[k]
+            if ux < 0 or uy < 0 or ux >= w or uy >= h:
+                continue  # beyond the grid's own edge (``inner`` meets it there)
+            u = uy * w + ux
+            if seen[u]:
+                continue
+            # the step u -> v, as _search takes it
+            if k >= 4 and cost[uy, vx] >= 254 and cost[vy, ux] >= 254:
+                continue
+            if c >= 253 and clearance[vy, vx] < clearance[uy, ux]:
+                continue
+            if u == start:
+                return False
+            seen[u] = 1
+            stack[n] = u
+            n += 1
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
 def _trace_cells(parent: np.ndarray, goal: int) -> np.ndarray:
     n = 1
     p = parent[goal]

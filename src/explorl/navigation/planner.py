@@ -15,11 +15,12 @@ The searches themselves are the compiled kernels of :mod:`explorl.navigation.gri
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from explorl.navigation.costmap import INSCRIBED, LETHAL, Costmap, CostmapConfig, build_costmap, reach_cells
-from explorl.navigation.grid_search import _dijkstra, _search, _trace_path
+from explorl.navigation.grid_search import _dijkstra, _search, _trace_path, _walled_off
 from explorl.world.frame_kernels import geometry
 from explorl.world.gridmap import GridMap
 
@@ -162,6 +163,30 @@ class Planner:
             path = self.plan(start, goal)
         if path is not None or tolerance_m <= 0 or value < INSCRIBED:
             return path
+        near = self._near_cells(goal, tolerance_m)
+        if near is None:
+            return None
+        yy, xx, d2, ok = near
+        if not ok.any():
+            return None
+        # one Dijkstra, stopped once every admissible cell within the tolerance is settled
+        g = self.costmap.grid
+        cx, cy = g.cell_to_world(xx[ok], yy[ok])
+        self.from_robot(*start, np.column_stack([cx, cy]))
+        dist = self.dist[yy, xx]
+        ok &= np.isfinite(dist)
+        if not ok.any():
+            return None
+        idx = (yy * g.width + xx)[ok]
+        best = np.lexsort((idx, dist[ok], d2[ok]))[0]
+        return self._trace(int(idx[best]))
+
+    def _near_cells(
+        self, goal: tuple[float, float], tolerance_m: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """The cells :meth:`plan_near`'s tolerance may end on: the square round ``goal``'s cell (rows,
+        columns, squared distances to it) and which of them are admissible (not inscribed, within the
+        tolerance); None when the goal is off the map."""
         g = self.costmap.grid
         cell = g.cell_index(*goal)
         if cell is None:
@@ -172,18 +197,35 @@ class Planner:
         yy, xx = np.mgrid[y0:y1, x0:x1]
         d2 = (xx - cell[0]) ** 2 + (yy - cell[1]) ** 2
         ok = (self.costmap.cost[y0:y1, x0:x1] < INSCRIBED) & (d2 <= r * r)
-        if not ok.any():
-            return None
-        # one Dijkstra, stopped once every admissible cell within the tolerance is settled
-        cx, cy = g.cell_to_world(xx[ok], yy[ok])
-        self.from_robot(*start, np.column_stack([cx, cy]))
-        dist = self.dist[y0:y1, x0:x1]
-        ok &= np.isfinite(dist)
-        if not ok.any():
-            return None
-        idx = (yy * g.width + xx)[ok]
-        best = np.lexsort((idx, dist[ok], d2[ok]))[0]
-        return self._trace(int(idx[best]))
+        return yy, xx, d2, ok
+
+    def walled_off(
+        self, start: tuple[float, float], goal: tuple[float, float], tolerance_m: float, inner: np.ndarray
+    ) -> bool:
+        """Whether :meth:`plan_near` finds no path from ``start`` to ``goal`` on every map that has this
+        costmap's costs in the cell rectangle ``inner`` (x0, y0, x1, y1) and its one-cell border
+        (:func:`~explorl.navigation.grid_search._walled_off`): the goal's cell, and the admissible cells
+        of its tolerance when the goal's own is inscribed, can be reached only from cells inside
+        ``inner``, and not from the start. False proves nothing."""
+        gcell = self._cell(*goal)
+        if gcell is None:
+            return False
+        targets = [np.array([gcell], dtype=np.int64)]
+        if tolerance_m > 0 and self.costmap.value_at(*goal) >= INSCRIBED:
+            near = self._near_cells(goal, tolerance_m)
+            if near is not None:
+                yy, xx, _, ok = near
+                targets.append((yy * self.costmap.grid.width + xx)[ok].astype(np.int64))
+        return self.walled_off_cells(start, np.concatenate(targets), inner)
+
+    def walled_off_cells(self, start: tuple[float, float], cells: np.ndarray, inner: np.ndarray) -> bool:
+        """:meth:`walled_off` for the flat cell indices ``cells``: no search from ``start`` reaches one
+        of them on any map with these costs in ``inner`` and its border."""
+        s = self._cell(*start)
+        if s is None:
+            return False
+        cells = np.ascontiguousarray(cells, dtype=np.int64)
+        return bool(_walled_off(self.costmap.cost, s, self._escape2, self._clear, cells, inner))
 
     def _unenterable(self, start: tuple[float, float], goal: tuple[float, float], value: int) -> bool:
         """Whether :meth:`plan` finds no path to ``goal`` whatever the map (its cell costs ``value``):
@@ -226,6 +268,17 @@ def _outside_bound(
     return best
 
 
+class BoxedPlan(NamedTuple):
+    """What :func:`plan_boxed` could show from its box."""
+
+    shown: bool
+    """``path`` is the whole grid's answer: a path, or None when the goal is walled off in the box"""
+    path: np.ndarray | None
+    wider: int
+    """when the box's path cost more than its box could show: a margin [cells] whose box might show it
+    (0: none)"""
+
+
 def plan_boxed(
     grid: GridMap,
     obstacles_xy: np.ndarray | None,
@@ -236,29 +289,33 @@ def plan_boxed(
     tolerance_m: float,
     grow: float = 0.5,
     min_margin_m: float = 1.0,
-) -> np.ndarray | None:
+    margin_cells: int = 0,
+) -> BoxedPlan:
     """``Planner(build_costmap(grid, obstacles_xy, config), escape_m=escape_m).plan_near(start, goal,
     tolerance_m)``, bit for bit, computed on a box round the start and the goal instead of the whole
-    grid; None when that cannot be shown (no path in the box, a box as large as the grid), and the
-    caller then plans on the whole grid.
+    grid, when the box can show it (``shown``); else the caller plans on the whole grid.
 
     The box is the cells of ``start`` and ``goal`` plus a margin of ``grow`` times their distance (at
-    least ``min_margin_m`` and the tolerance); the costmap is built on it plus the obstacles' reach
-    (:func:`~explorl.navigation.costmap.reach_cells`), so every cost and clearance in the box is the
-    whole grid's. The whole grid's search settles cells by (key, cell index), and every step costs at
-    least its length, so a cell outside the box has an A* key of at least :func:`_outside_bound` and a
-    Dijkstra distance of at least its distance from the start. When the box's A* path costs less than
-    the first, or the box's Dijkstra to the cells within the tolerance stops nearer than the second, the
-    whole grid's search settles the same cells in the same order up to there: the same path. On a big
-    map a replan then costs what its path's surroundings cost, not what the known map does.
+    least ``min_margin_m``, the tolerance and ``margin_cells``); the costmap is built on it plus the
+    obstacles' reach (:func:`~explorl.navigation.costmap.reach_cells`), so every cost and clearance in
+    the box is the whole grid's. The whole grid's search settles cells by (key, cell index), and every
+    step costs at least its length, so a cell outside the box has an A* key of at least
+    :func:`_outside_bound` and a Dijkstra distance of at least its distance from the start. When the
+    box's A* path costs less than the first, or the box's Dijkstra to the cells within the tolerance
+    stops nearer than the second, the whole grid's search settles the same cells in the same order up
+    to there: the same path. When the box has no path, the whole grid has none either if every cell
+    the goal (or its tolerance) can be reached from lies inside the box and the start is not one of them
+    (:meth:`Planner.walled_off`: a goal in a pocket). On a big map a replan then costs what its path's
+    surroundings cost, not what the known map does.
     """
+    no = BoxedPlan(False, None, 0)
     s = grid.cell_index(*start)
     g = grid.cell_index(*goal)
     if s is None or g is None:
-        return None
+        return no
     res = grid.resolution
     m = max(math.ceil(min_margin_m / res), math.ceil(grow * math.hypot(s[0] - g[0], s[1] - g[1])))
-    m = max(m, math.floor(tolerance_m / res) + 2)  # the cells within the tolerance lie in the box
+    m = max(m, math.floor(tolerance_m / res) + 2, margin_cells)  # the tolerance's cells lie in the box
     w, h = grid.width, grid.height
     box = (
         max(min(s[0], g[0]) - m, 0),
@@ -267,29 +324,59 @@ def plan_boxed(
         min(max(s[1], g[1]) + m + 1, h),
     )
     if 2 * (box[2] - box[0]) * (box[3] - box[1]) > w * h:
-        return None  # most of the grid: nothing to gain
+        return no  # most of the grid: nothing to gain
     ring = reach_cells(config, res) + 1
     x0, y0 = max(box[0] - ring, 0), max(box[1] - ring, 0)
     sub = grid.window(x0, y0, min(box[2] + ring, w), min(box[3] + ring, h))
     planner = Planner(build_costmap(sub, obstacles_xy, config), escape_m=escape_m)
     path = planner.plan_near(start, goal, tolerance_m)
+    # the box's cells whose neighbours all lie in the box: one in from every side but the grid's edge
+    inner = np.array(
+        [
+            box[0] - x0 + (box[0] > 0),
+            box[1] - y0 + (box[1] > 0),
+            box[2] - x0 - (box[2] < w),
+            box[3] - y0 - (box[3] < h),
+        ],
+        dtype=np.int64,
+    )
     if path is None:
-        return None
+        return BoxedPlan(True, None, 0) if planner.walled_off(start, goal, tolerance_m, inner) else no
     if planner.searched_from is None:  # the A* found it
         cost = float(planner.dist[g[1] - y0, g[0] - x0])
         bound = _outside_bound(s, g, box, w, h)
+        need = math.ceil(cost / 2) + 1  # a margin m puts every side's bound at >= 2 (m + 1) cells
     else:  # the Dijkstra to the cells within the tolerance, stopped once it settled them all
-        if not planner._unenterable(start, goal, planner.costmap.value_at(*goal)):
-            return None  # the whole grid's A* might have found a way in round the box
+        if not planner._unenterable(start, goal, planner.costmap.value_at(*goal)) and not planner.walled_off(
+            start, goal, 0.0, inner
+        ):
+            return no  # the whole grid's A* might have found a way in round the box
         cost = planner.settled_to
+        if not math.isfinite(cost):
+            # the Dijkstra ran to its end. The tolerance's cells it reached have their distances. One it
+            # did not reach is at least the bound away on the whole grid (its path leaves the box), so it
+            # is chosen over them only when nearer the goal: such cells must be walled off
+            near = planner._near_cells(goal, tolerance_m)
+            assert near is not None  # the goal is on the box's grid
+            yy, xx, d2, ok = near
+            dist = planner.dist[yy, xx]
+            reached = ok & np.isfinite(dist)
+            left = ok & ~reached & (d2 < d2[reached].min())
+            if left.any() and not planner.walled_off_cells(start, (yy * sub.width + xx)[left], inner):
+                return no
+            cost = float(dist[reached].max())
         bound = min(
             s[0] - box[0] + 1 if box[0] > 0 else math.inf,
             box[2] - s[0] if box[2] < w else math.inf,
             s[1] - box[1] + 1 if box[1] > 0 else math.inf,
             box[3] - s[1] if box[3] < h else math.inf,
         )
+        # a margin m puts every side's bound at >= m + 1 cells (cost is inf after a whole search)
+        need = math.ceil(cost) + 1 if math.isfinite(cost) else 0
     # the margin covers the keys' rounding (relative ~1e-15 a step)
-    return path if cost < bound - 1e-9 * max(bound, 1.0) else None
+    if cost < bound - 1e-9 * max(bound, 1.0):
+        return BoxedPlan(True, path, 0)
+    return BoxedPlan(False, None, need if need > m else 0)
 
 
 def path_length(path: np.ndarray) -> float:
@@ -298,4 +385,4 @@ def path_length(path: np.ndarray) -> float:
     return float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
 
 
-__all__ = ["INSCRIBED", "LETHAL", "Planner", "path_length", "plan_boxed"]
+__all__ = ["INSCRIBED", "LETHAL", "BoxedPlan", "Planner", "path_length", "plan_boxed"]
