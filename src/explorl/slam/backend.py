@@ -137,7 +137,13 @@ class GtsamBackend:
         self._sorted_ids = np.zeros(0, dtype=np.int64)
         """the landmark ids in ascending order (``_lin_ids[_by_id]``)"""
         self._pose_keys: list[int] = []
-        self._lm_keys: list[int] = []
+        self._lm_base = int(L(0))
+        """the key of landmark 0: landmark ``i``'s is this plus ``i`` (GTSAM's symbol: the letter in the top
+        byte, the index below), so ascending ids are ascending keys"""
+        self._lm_keyvec: Any = None
+        """the landmarks' keys in ascending id as a ``KeyVector`` (None: to be built, after new ones):
+        the delta is read in that order, which walks iSAM2's key-ordered delta in order (1.6 -> 1.0 ms
+        for 9,500 landmarks, against reading them in the order they were added)"""
         self._staged_pose: list[tuple[float, float, float, float]] = []
         self._staged_ids: list[int] = []
         self._staged_xy: list[tuple[float, float]] = []
@@ -253,10 +259,12 @@ class GtsamBackend:
         return dt
 
     def _delta(self) -> tuple[np.ndarray, np.ndarray]:
-        """iSAM2's delta (brought up to date) of the landmarks [M, 2] and keyframes [K, 3], in the order
-        they were added."""
+        """iSAM2's delta (brought up to date) of the landmarks [M, 2] in ascending id and of the
+        keyframes [K, 3] in the order they were added."""
         delta = self._isam.getDelta()
-        d_xy = np.asarray(delta.vector(self._lm_keys), dtype=np.float64).reshape(-1, 2)
+        if self._lm_keyvec is None:
+            self._lm_keyvec = gtsam.KeyVector((self._lm_base + self._sorted_ids).tolist())
+        d_xy = np.asarray(delta.vector(self._lm_keyvec), dtype=np.float64).reshape(-1, 2)
         d_pose = np.asarray(delta.vector(self._pose_keys), dtype=np.float64).reshape(-1, 3)
         return d_xy, d_pose
 
@@ -264,16 +272,17 @@ class GtsamBackend:
         """What iSAM2's update just did to its linearisation point: every variable whose delta (before
         the update) reached the threshold in a component is retracted by it."""
         thr = self._relin_threshold
-        lm = np.flatnonzero(np.max(np.abs(d_xy), axis=1) >= thr)
+        rows = np.flatnonzero(np.max(np.abs(d_xy), axis=1) >= thr)  # in ascending id, as d_xy
+        lm = self._by_id[rows]  # their rows in the order added
         if len(lm):
-            self._lin_xy[lm] += d_xy[lm]
+            self._lin_xy[lm] += d_xy[rows]
         kf = np.flatnonzero(np.max(np.abs(d_pose), axis=1) >= thr)
         if len(kf):
             out = np.empty((len(kf), 4))
             retract_pose2(self._lin_pose[kf], np.ascontiguousarray(d_pose[kf]), out)
             self._lin_pose[kf] = out
         if len(kf) or len(lm):
-            self._watch = (int(kf[0]) if len(kf) else -1, int(lm[0]) if len(lm) else -1)
+            self._watch = (int(kf[0]) if len(kf) else -1, int(lm.min()) if len(lm) else -1)
 
     def _add_staged(self) -> None:
         if self._staged_pose:
@@ -282,7 +291,7 @@ class GtsamBackend:
             self._lin_pose = np.concatenate([self._lin_pose, np.asarray(self._staged_pose)])
             self._staged_pose = []
         if self._staged_ids:
-            self._lm_keys.extend(L(i) for i in self._staged_ids)
+            self._lm_keyvec = None
             self._lin_xy = np.concatenate([self._lin_xy, np.asarray(self._staged_xy)])
             new = np.asarray(self._staged_ids, dtype=np.int64)
             n_old = len(self._lin_ids)
@@ -318,7 +327,7 @@ class GtsamBackend:
         against iSAM2's own estimate of them; a mismatch turns the fast path off for good (with a
         warning) and answers from ``calculateEstimate``."""
         d_xy, d_pose = self._delta()
-        points = (self._lin_xy + d_xy)[self._by_id]
+        points = self._lin_xy[self._by_id] + d_xy
         poses = np.empty((len(self._lin_pose), 3))
         _pose_rows(self._lin_pose, np.ascontiguousarray(d_pose), poses)
         kf, lm = self._watch
@@ -329,7 +338,8 @@ class GtsamBackend:
         )
         if ok and lm >= 0:
             ref = np.asarray(self._isam.calculateEstimatePoint2(L(int(self._lin_ids[lm]))), dtype=np.float64)
-            ok = bool(np.array_equal(ref.reshape(-1), self._lin_xy[lm] + d_xy[lm]))
+            rank = np.searchsorted(self._sorted_ids, self._lin_ids[lm])  # its row in ascending id
+            ok = bool(np.array_equal(ref.reshape(-1), points[rank]))
         if not ok:
             _log.warning("iSAM2 read-back: the kept linearisation point disagrees; using calculateEstimate")
             self._fast = False
