@@ -6,7 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from explorl.bench.pair import geometric_mean_speedup, pair_rounds, source_root, this_root
+from explorl.bench.pair import (
+    PairRound,
+    by_start_order,
+    geometric_mean_speedup,
+    pair_rounds,
+    source_root,
+    this_root,
+)
 from explorl.core.errors import ExplorlError
 
 
@@ -35,3 +42,14 @@ def test_a_failing_version_is_named_in_one_line(tmp_path: Path) -> None:
     (broken / "__init__.py").write_text("raise RuntimeError('broken checkout')\n")
     with pytest.raises(ExplorlError, match=r"the episodes of .*src failed: RuntimeError: broken checkout"):
         pair_rounds(tmp_path, "aws_house", "nearest", [0], 1, budget_s=5.0)
+
+
+def test_the_rounds_are_summed_up_by_which_version_started_first() -> None:
+    def rnd(this_wall: float, other_first: bool) -> PairRound:
+        return PairRound(this_wall, 600.0, 2.0, 600.0, other_first)
+
+    rounds = [rnd(2.5, False), rnd(1.6, True), rnd(2.5, False), rnd(1.6, True)]
+    orders = by_start_order(rounds)
+    assert orders["this"] == (pytest.approx(0.8), 2) and orders["other"] == (pytest.approx(1.25), 2)
+    assert geometric_mean_speedup(rounds) == pytest.approx(1.0)  # balanced orders cancel
+    assert set(by_start_order(rounds[:1])) == {"this"}

@@ -151,7 +151,7 @@ def pair(
     compares two runs one after the other badly). Each process warms up 30 s, then runs the seeds in a
     row; wall time per 600 s simulated (the versions' episodes may differ). Needs 2 free cores."""
     with user_errors():
-        from explorl.bench.pair import geometric_mean_speedup, pair_rounds, source_root
+        from explorl.bench.pair import by_start_order, geometric_mean_speedup, pair_rounds, source_root
         from explorl.cli.common import console
 
         ks = parse_seeds(seeds)
@@ -183,6 +183,12 @@ def pair(
             f"(geometric mean; faster in {faster} of {len(out)} rounds)",
             header,
             rows,
+        )
+        orders = by_start_order(out)
+        console.print(
+            "by start order: "
+            + ", ".join(f"{k} first {g_k:.3f}x ({n} round{'s' * (n != 1)})" for k, (g_k, n) in orders.items())
+            + ("" if len(out) % 2 == 0 else "; an odd number of rounds leaves the start order unbalanced")
         )
         if json_out is not None:
             write_json(
