@@ -200,11 +200,12 @@ class GoalExecutor:
             pts.append(layer)
         grid = known_window(grid, margin, np.vstack(pts))  # the same path as on the whole map
         start, end = (pose.x, pose.y), (float(goal[0]), float(goal[1]))
-        wider = 0  # a margin [cells] the box before asked for: its path cost more than that box could show
+        esc, wider = self.nav.escape_m, 0  # wider: a margin [cells] the box before asked for
         for grow in (*BOX_GROWTH, 0.0):  # the same path on a box round the robot and the goal, if shown
-            if grow == 0.0 and not wider:
+            if wider:  # that box's path cost more than it could show: the margin it asked for instead
+                grow = 0.0
+            elif grow == 0.0:
                 break
-            esc, grow = self.nav.escape_m, 0.0 if wider else grow
             box = plan_boxed(grid, layer, c, start, end, esc, tol, grow=grow, margin_cells=wider)
             if box.shown:
                 return box.path
