@@ -137,11 +137,11 @@ def geometric_mean_speedup(rounds: list[PairRound]) -> float:
 
 def by_start_order(rounds: list[PairRound]) -> dict[str, tuple[float, int]]:
     """The geometric mean speedup and the number of rounds, of the rounds that started this version
-    first and of those that started the other first. On this project's 2-core machines the version
-    started first has read 7-16 % slower in every round of two nearly equal versions (2026-12-24; the
-    cause was not found: a barrier that made both processes start timing at the same moment, after
-    both warm-ups, did not remove it and was not kept), so only rounds balanced between the two orders
-    cancel it."""
+    first and of those that started the other first. On this project's 2-core machines, in two pairs
+    of four rounds between nearly equal versions, the version started first read 3-16 % slower in
+    every round (2026-12-24; not in two other pairs; the cause was not found: a barrier that made both
+    processes start timing at the same moment, after both warm-ups, did not remove it and was not
+    kept), so only rounds balanced between the two orders cancel such an effect."""
     out = {}
     for key, first in (("this", False), ("other", True)):
         rs = [r for r in rounds if r.other_first is first]
