@@ -270,7 +270,13 @@ def _metric_rows(m: EpisodeMetrics, threshold: float, gif: bool, folder: Path) -
             "decisions",
             f"{m.decisions} ({m.goals_reached} goals reached, {m.aborts} aborted, "
             f"{m.sweeps} sweeps), "
-            f"median {m.decision_ms_median or 0:.1f} ms",
+            f"median {m.decision_ms_median or 0:.1f} ms"
+            + ("" if m.artefact_goal_s is None else f"; {m.artefact_goal_s:.0f} s toward artefacts")
+            + (
+                ""
+                if m.artefact_goal_after_t95_s is None
+                else f" ({m.artefact_goal_after_t95_s:.0f} s after t95)"
+            ),
         ),
         (
             "SLAM",

@@ -38,6 +38,9 @@ class SelectorSummary:
     wall_per_600s: float
     turning_mean_s: float | None = None
     """mean time turning in place (``turning_in_place_s``; None when a run lacks it)"""
+    artefact_mean_s: float | None = None
+    """mean time toward artefact goals (``artefact_goal_s``: frontiers in front of wall faces the lidar
+    never hit; None when a run lacks it)"""
 
     def row(self) -> tuple[str, ...]:
         return (
@@ -48,6 +51,7 @@ class SelectorSummary:
             f"{100 * self.coverage_mean:.1f}",
             f"{self.path_mean_m:.0f}",
             "-" if self.turning_mean_s is None else f"{self.turning_mean_s:.0f}",
+            "-" if self.artefact_mean_s is None else f"{self.artefact_mean_s:.0f}",
             "-" if self.t95_mean_s is None else f"{self.t95_mean_s:.0f}",
             f"{self.wall_per_600s:.2f}",
         )
@@ -61,6 +65,7 @@ HEADER = [
     "coverage_free %",
     "path [m]",
     "turning [s]",
+    "to artefacts [s]",
     "t95 [s]",
     "wall/600 s",
 ]
@@ -76,6 +81,7 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
         t95 = [m["t95"] for m in ms if m["t95"] is not None]
         wall = sum(m["wall_time"] for m in ms) / max(sum(m["exploration_time"] for m in ms), 1e-9) * 600
         turning = [float(m["turning_in_place_s"]) for m in ms if m.get("turning_in_place_s") is not None]
+        artefact = [float(m["artefact_goal_s"]) for m in ms if m.get("artefact_goal_s") is not None]
         out.append(
             SelectorSummary(
                 world,
@@ -89,6 +95,7 @@ def summarise(results: list[dict[str, Any]]) -> list[SelectorSummary]:
                 float(np.mean(t95)) if len(t95) == len(ms) else None,
                 wall,
                 float(np.mean(turning)) if len(turning) == len(ms) else None,
+                float(np.mean(artefact)) if len(artefact) == len(ms) else None,
             )
         )
     return out

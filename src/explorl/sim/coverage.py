@@ -57,6 +57,7 @@ class CoverageMeter:
         tgeo, ggeo = geometry(world.truth), geometry(grid)
         count_centres(packed, tw, tgeo, pose_rotation(*inv), ggeo, weights)
         self._known_ref = _Cells.from_dense(weights)
+        self._width = grid.width
         del weights
         trim()  # the dense weights
         # the reference cells of coverage_free: map cells wholly free in the truth, reachable (centre)
@@ -91,6 +92,21 @@ class CoverageMeter:
         free = self._free_ref.update(grid.data, box, rows)[0]
         known = self._known_ref.update(grid.data, box, rows)[1]
         return free / self.n_reference, known / self.n_reachable
+
+    def reachable_share(self, grid: GridMap, x: float, y: float, radius_m: float) -> float | None:
+        """The share of ``grid``'s unknown cells within ``radius_m`` of (x, y) (map frame; cells whose
+        centre lies in the disc about the point's cell) that hold free space reachable from the start in
+        the truth (``coverage_known``'s reference cells); None when none is unknown. A diagnosis of the
+        goals a selector chose: near 0 for a frontier in front of a wall face the lidar never hit, whose
+        unknown cells are solid in the truth or outside it. ``grid`` has the frame and shape it had at
+        construction."""
+        if grid.data.shape != (len(self._known_ref.row_start) - 1, self._width):
+            raise ValueError(f"reachable_share: a {grid.data.shape} grid, the meter's is another")
+        ix, iy = grid.world_to_cell(x, y)
+        rc = max(1, round(radius_m / grid.resolution))
+        ref = self._known_ref
+        unknown, real = _disc_share(grid.data, ref.row_start, ref.ix, int(ix), int(iy), rc)
+        return real / unknown if unknown else None
 
 
 class _Cells:
@@ -263,3 +279,25 @@ def _count_in(mask: np.ndarray, row_start: np.ndarray, ix: np.ndarray) -> int:
             if mask[r, ix[k]]:
                 n += 1
     return n
+
+
+@nb.njit(cache=True, nogil=True)
+def _disc_share(
+    data: np.ndarray, row_start: np.ndarray, ix: np.ndarray, cx: int, cy: int, rc: int
+) -> tuple[int, int]:
+    """(unknown cells within ``rc`` cells of (cx, cy), those of them among the reference cells)."""
+    h, w = data.shape
+    unknown = 0
+    real = 0
+    for r in range(max(cy - rc, 0), min(cy + rc + 1, h)):
+        a = row_start[r]
+        b = row_start[r + 1]
+        for c in range(max(cx - rc, 0), min(cx + rc + 1, w)):
+            if (r - cy) ** 2 + (c - cx) ** 2 > rc * rc or data[r, c] != -1:
+                continue
+            unknown += 1
+            if a < b:
+                k = a + np.searchsorted(ix[a:b], c)
+                if k < b and ix[k] == c:
+                    real += 1
+    return unknown, real

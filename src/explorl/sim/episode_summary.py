@@ -14,7 +14,7 @@ from explorl.core.rng import make_rng
 from explorl.cycle.executor import GoalExecutor
 from explorl.cycle.policy import ExplorationPolicy
 from explorl.cycle.recovery import LostRecovery
-from explorl.decision.base import FrontierSelector
+from explorl.decision.base import Candidate, FrontierSelector
 from explorl.decision.candidates import CandidateSet
 from explorl.frontiers.rrt import RrtDetector
 from explorl.sim.coverage import CoverageMeter
@@ -23,7 +23,12 @@ from explorl.sim.episode_metrics import STOPPED_BY_ITSELF, EpisodeMetrics
 from explorl.sim.episode_records import EpisodeResult, Frame
 from explorl.sim.plant import Plant
 from explorl.slam.metrics import ate, map_accuracy, rigid_fit
+from explorl.world.gridmap import GridMap
 from explorl.world.world import World
+
+ARTEFACT_SHARE = 0.1
+"""a goal whose unknown cells within the gain radius hold less reachable free space in the truth than
+this share is toward an artefact (:attr:`~explorl.sim.episode_metrics.EpisodeMetrics.artefact_goal_s`)"""
 
 
 class RrtFeed:
@@ -83,9 +88,20 @@ class TraceLog:
         self.true: list[np.ndarray] = []
         self.est: list[np.ndarray] = []
         self.last_cset: CandidateSet | None = None
+        self.goal_shares: list[tuple[float, float | None]] = []
+        """(decision time, :meth:`CoverageMeter.reachable_share` behind its goal); None for a decision
+        without a goal, or a goal with no unknown cell near it"""
         self._next_k = 1
         self._next_frame_t = 0.0
         self._measured_version: int | None = None
+
+    def note_goal(self, t: float, grid: GridMap, goal: Candidate | None, radius_m: float) -> None:
+        """A decision's goal (None: an empty cycle) for the time toward artefacts (evaluation only)."""
+        share = None
+        if goal is not None:
+            x, y = (float(v) for v in goal.centroid)
+            share = self.meter.reachable_share(grid, x, y, radius_m)
+        self.goal_shares.append((t, share))
 
     def record(self, plant: Plant) -> None:
         t0 = time.perf_counter()
@@ -162,6 +178,8 @@ def summarise(
     if finished and free[-1] < cfg.coverage_threshold and fit is not None and not slam.config.perfect:
         fitted_free = CoverageMeter(world, grid, frame=fit.frame).measure(grid)[0]
     st = policy.stats
+    t95 = _first_time(ts, free, 0.95)
+    artefact_s, artefact_late_s = toward_artefacts(log.goal_shares, end_t, t95)
     metrics = EpisodeMetrics(
         world=world.name,
         selector=selector.name,
@@ -178,7 +196,7 @@ def summarise(
         reachable_area_m2=log.meter.reachable_area_m2,
         beyond_radius_m2=round(log.meter.beyond_radius_m2, 2),
         t90=_first_time(ts, free, 0.90),
-        t95=_first_time(ts, free, 0.95),
+        t95=t95,
         t99=_first_time(ts, free, 0.99),
         path_length=plant.robot.state.odometer_m,
         map_iou={"free": acc.free_iou, "occupied": acc.occupied_iou},
@@ -187,6 +205,8 @@ def summarise(
         map_rotation_deg=math.degrees(fit.rotation_rad) if fit is not None else None,
         coverage_free_fitted=fitted_free,
         turning_in_place_s=round(plant.turn_in_place_steps * cfg.sim.dt_s, 6),
+        artefact_goal_s=round(artefact_s, 6),
+        artefact_goal_after_t95_s=None if t95 is None else round(artefact_late_s, 6),
         loop_closures=slam.loop_closures,
         tracking_lost=sum(e.kind == "lost" for e in slam.events),
         keyframes=slam.n_keyframes,
@@ -224,3 +244,19 @@ def summarise(
         slam,
         cfg,
     )
+
+
+def toward_artefacts(
+    shares: list[tuple[float, float | None]], end_t: float, t95: float | None
+) -> tuple[float, float]:
+    """Simulated time from each decision whose goal is toward an artefact (share under
+    :data:`ARTEFACT_SHARE`) to the next decision or the end, in all and after ``t95`` (0 without one)."""
+    total = late = 0.0
+    for k, (t, share) in enumerate(shares):
+        if share is None or share >= ARTEFACT_SHARE:
+            continue
+        t1 = shares[k + 1][0] if k + 1 < len(shares) else end_t
+        total += t1 - t
+        if t95 is not None:
+            late += max(0.0, t1 - max(t, t95))
+    return total, late
