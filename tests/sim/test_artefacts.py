@@ -17,7 +17,7 @@ from ..worlds import two_rooms
 
 
 def _brute_share(meter: CoverageMeter, grid: GridMap, x: float, y: float, radius_m: float) -> float | None:
-    ref = meter._known_ref
+    ref = meter._free_ref
     holds = set(zip(ref.iy.tolist(), ref.ix.tolist(), strict=True))
     cx, cy = (int(v) for v in grid.world_to_cell(x, y))
     rc = round(radius_m / grid.resolution)
@@ -47,6 +47,7 @@ def test_the_share_behind_a_goal_is_the_unknown_cells_holding_reachable_truth() 
     assert checked > 0  # some discs straddle the known and the truth's edges
     unknown = GridMap.filled(grid.width, grid.height, grid.resolution, grid.origin)
     assert meter.reachable_share(unknown, 1.0, 0.0, 0.5) == 1.0  # open floor in the first room
+    assert 0.0 < meter.reachable_share(unknown, 2.8, 1.0, 0.3) < 1.0  # beside the wall: its cells are not
     assert meter.reachable_share(unknown, 5.0, 0.0, 0.2) == 0.0  # inside the table
     known = GridMap(np.zeros_like(grid.data), grid.resolution, grid.origin)
     assert meter.reachable_share(known, 1.0, 0.0, 1.0) is None  # nothing unknown near it

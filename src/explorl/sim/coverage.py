@@ -95,16 +95,17 @@ class CoverageMeter:
 
     def reachable_share(self, grid: GridMap, x: float, y: float, radius_m: float) -> float | None:
         """The share of ``grid``'s unknown cells within ``radius_m`` of (x, y) (map frame; cells whose
-        centre lies in the disc about the point's cell) that hold free space reachable from the start in
-        the truth (``coverage_known``'s reference cells); None when none is unknown. A diagnosis of the
-        goals a selector chose: near 0 for a frontier in front of a wall face the lidar never hit, whose
-        unknown cells are solid in the truth or outside it. ``grid`` has the frame and shape it had at
-        construction."""
-        if grid.data.shape != (len(self._known_ref.row_start) - 1, self._width):
+        centre lies in the disc about the point's cell) that are ``coverage_free``'s reference cells
+        (wholly free in the truth with their 8 neighbours, reachable from the start); None when none is
+        unknown. A diagnosis of the goals a selector chose: near 0 for a frontier in front of a wall face
+        the lidar never hit, whose unknown cells are solid in the truth, straddle its walls or lie
+        outside it, so that mapping them adds nothing to ``coverage_free``. ``grid`` has the frame and
+        shape it had at construction."""
+        ref = self._free_ref
+        if grid.data.shape != (len(ref.row_start) - 1, self._width):
             raise ValueError(f"reachable_share: a {grid.data.shape} grid, the meter's is another")
         ix, iy = grid.world_to_cell(x, y)
         rc = max(1, round(radius_m / grid.resolution))
-        ref = self._known_ref
         unknown, real = _disc_share(grid.data, ref.row_start, ref.ix, int(ix), int(iy), rc)
         return real / unknown if unknown else None
 

@@ -85,10 +85,10 @@ class EpisodeMetrics:
     more than 0.6 rad off its heading, the arrival and look-around turns, turns while blocked (None in
     files written before it was counted)"""
     artefact_goal_s: float | None = None
-    """simulated time toward goals whose unknown cells within the gain radius (1 m) are under 10 % free
-    space reachable in the truth, from each such decision to the next [s]: frontiers in front of wall
-    faces the lidar never hit, which add nothing to ``coverage_free`` (evaluation only; None in files
-    written before it was counted)"""
+    """simulated time toward goals whose unknown cells within the gain radius (1 m) are under 10 %
+    ``coverage_free``'s reference cells, from each such decision to the next [s]: frontiers in front of
+    wall faces the lidar never hit, which add nothing to ``coverage_free`` (evaluation only; None in
+    files written before it was counted)"""
     artefact_goal_after_t95_s: float | None = None
     """the part of ``artefact_goal_s`` after ``t95`` [s] (None without a t95)"""
     config: dict[str, Any] = field(default_factory=dict)

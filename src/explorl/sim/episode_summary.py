@@ -27,8 +27,9 @@ from explorl.world.gridmap import GridMap
 from explorl.world.world import World
 
 ARTEFACT_SHARE = 0.1
-"""a goal whose unknown cells within the gain radius hold less reachable free space in the truth than
-this share is toward an artefact (:attr:`~explorl.sim.episode_metrics.EpisodeMetrics.artefact_goal_s`)"""
+"""a goal with fewer of ``coverage_free``'s reference cells among its unknown cells within the gain
+radius than this share is toward an artefact
+(:attr:`~explorl.sim.episode_metrics.EpisodeMetrics.artefact_goal_s`)"""
 
 
 class RrtFeed:
