@@ -1,7 +1,9 @@
-"""The time toward artefacts: goals whose unknown cells hold no reachable free space in the truth
+"""The time toward artefacts: goals whose unknown cells are hardly any of coverage_free's reference cells
 (frontiers in front of wall faces the lidar never hit), an evaluation-only figure of every episode."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,17 +44,17 @@ def test_the_share_behind_a_goal_is_the_unknown_cells_holding_reachable_truth() 
     checked = 0
     for x, y in zip(rng.uniform(x0 + 0.5, x1 - 0.5, 60), rng.uniform(y0 + 0.5, y1 - 0.5, 60), strict=True):
         want = _brute_share(meter, grid, x, y, 1.0)
-        assert meter.reachable_share(grid, x, y, 1.0) == want
+        assert meter.reference_share(grid, x, y, 1.0) == want
         checked += want is not None and 0.0 < want < 1.0
     assert checked > 0  # some discs straddle the known and the truth's edges
     unknown = GridMap.filled(grid.width, grid.height, grid.resolution, grid.origin)
-    assert meter.reachable_share(unknown, 1.0, 0.0, 0.5) == 1.0  # open floor in the first room
-    assert 0.0 < meter.reachable_share(unknown, 2.8, 1.0, 0.3) < 1.0  # beside the wall: its cells are not
-    assert meter.reachable_share(unknown, 5.0, 0.0, 0.2) == 0.0  # inside the table
+    assert meter.reference_share(unknown, 1.0, 0.0, 0.5) == 1.0  # open floor in the first room
+    assert 0.0 < meter.reference_share(unknown, 2.8, 1.0, 0.3) < 1.0  # beside the wall: its cells are not
+    assert meter.reference_share(unknown, 5.0, 0.0, 0.2) == 0.0  # inside the table
     known = GridMap(np.zeros_like(grid.data), grid.resolution, grid.origin)
-    assert meter.reachable_share(known, 1.0, 0.0, 1.0) is None  # nothing unknown near it
-    with pytest.raises(ValueError, match="reachable_share"):
-        meter.reachable_share(GridMap.filled(10, 10, grid.resolution, grid.origin), 0.0, 0.0, 1.0)
+    assert meter.reference_share(known, 1.0, 0.0, 1.0) is None  # nothing unknown near it
+    with pytest.raises(ValueError, match="reference_share"):
+        meter.reference_share(GridMap.filled(10, 10, grid.resolution, grid.origin), 0.0, 0.0, 1.0)
     m = res.metrics
     assert m.artefact_goal_s is not None and 0.0 <= m.artefact_goal_s <= m.exploration_time
 
@@ -82,3 +84,24 @@ def test_the_summary_shows_the_mean_time_toward_artefacts_or_a_dash_for_older_ru
     assert rows["a"].artefact_mean_s == pytest.approx(20.0)
     assert rows["a"].row()[col] == "20" and rows["b"].row()[col] == "-"
     assert len(rows["a"].row()) == len(HEADER)
+
+
+def test_bench_explore_draws_the_split_per_world_and_leaves_out_worlds_without_it(tmp_path: Path) -> None:
+    from explorl.cli.bench_explore import _plot_time_split
+
+    def run(world: str, sel: str, t: float, art: float | None) -> dict:
+        m = {
+            "world": world, "selector": sel, "seed": 0, "exploration_time": t, "completed": True,
+            "coverage_free": 0.99, "path_length": 80.0, "t95": None, "wall_time": 2.0,
+        }  # fmt: skip
+        if art is not None:
+            m["artefact_goal_s"] = art
+        return m
+
+    summary = summarise(
+        [run("w1", "a", 500.0, 100.0), run("w1", "b", 400.0, 50.0), run("w2", "a", 500.0, None)]
+    )
+    _plot_time_split(summary, tmp_path, "0")
+    png = tmp_path / "time_split_w1.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    assert not (tmp_path / "time_split_w2.png").exists()  # older runs without the split

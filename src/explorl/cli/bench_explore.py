@@ -62,7 +62,7 @@ def _write_explore(
     results: list[dict],
     seeds: str,
 ) -> None:
-    """results.jsonl, summary.json and the coverage plots of ``bench explore``."""
+    """results.jsonl, summary.json, the coverage plots and the time splits of ``bench explore``."""
     from explorl.cli.common import console
     from explorl.core.fileio import atomic_write_text
 
@@ -78,8 +78,9 @@ def _write_explore(
     )
     try:
         _plot_coverage(results, folder, seeds)
+        _plot_time_split(summary, folder, seeds)
     except Exception as exc:  # plots are a bonus; the figures are printed and written above
-        console.print(f"(no coverage plot: {exc})")
+        console.print(f"(no plot: {exc})")
 
 
 def explore(
@@ -131,7 +132,7 @@ def explore(
         ),
     ] = None,
     out: Annotated[
-        Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage plots")
+        Path | None, typer.Option(help="folder for results.jsonl, summary.json, coverage and time plots")
     ] = None,
     paired: Annotated[
         str, typer.Option(help="also compare this selector seed by seed with every other one")
@@ -270,6 +271,27 @@ def _distance_score(results: list[dict], with_rows: list[tuple]) -> list:
         [d.row() for d in stats] + [tuple(original_row)],
     )
     return stats
+
+
+def _plot_time_split(summary: list[SelectorSummary], folder: Path, seeds: str) -> None:
+    """One figure per world: each selector's mean time, toward artefacts and the rest, fastest on top
+    (worlds whose runs lack the split are left out)."""
+    from explorl.core.fileio import slug
+    from explorl.viz.plots import plot_time_split
+
+    for w in sorted({s.world for s in summary}):
+        rows = sorted(
+            ((s.selector, s.time_mean_s, s.artefact_mean_s) for s in summary if s.world == w),
+            key=lambda r: r[1],
+        )
+        if any(a is None for _, _, a in rows):
+            continue
+        name = slug(w.removesuffix(".yaml")).strip("_.")
+        plot_time_split(
+            [(sel, t, float(a or 0.0)) for sel, t, a in rows],
+            folder / f"time_split_{name}.png",
+            title=f"{w}, seeds {seeds}: time toward artefacts (frontiers in front of unmapped walls)",
+        )
 
 
 def _plot_coverage(results: list[dict], folder: Path, seeds: str) -> None:

@@ -93,7 +93,7 @@ class CoverageMeter:
         known = self._known_ref.update(grid.data, box, rows)[1]
         return free / self.n_reference, known / self.n_reachable
 
-    def reachable_share(self, grid: GridMap, x: float, y: float, radius_m: float) -> float | None:
+    def reference_share(self, grid: GridMap, x: float, y: float, radius_m: float) -> float | None:
         """The share of ``grid``'s unknown cells within ``radius_m`` of (x, y) (map frame; cells whose
         centre lies in the disc about the point's cell) that are ``coverage_free``'s reference cells
         (wholly free in the truth with their 8 neighbours, reachable from the start); None when none is
@@ -103,7 +103,7 @@ class CoverageMeter:
         shape it had at construction."""
         ref = self._free_ref
         if grid.data.shape != (len(ref.row_start) - 1, self._width):
-            raise ValueError(f"reachable_share: a {grid.data.shape} grid, the meter's is another")
+            raise ValueError(f"reference_share: a {grid.data.shape} grid, the meter's is another")
         ix, iy = grid.world_to_cell(x, y)
         rc = max(1, round(radius_m / grid.resolution))
         unknown, real = _disc_share(grid.data, ref.row_start, ref.ix, int(ix), int(iy), rc)

@@ -90,7 +90,7 @@ class TraceLog:
         self.est: list[np.ndarray] = []
         self.last_cset: CandidateSet | None = None
         self.goal_shares: list[tuple[float, float | None]] = []
-        """(decision time, :meth:`CoverageMeter.reachable_share` behind its goal); None for a decision
+        """(decision time, :meth:`CoverageMeter.reference_share` behind its goal); None for a decision
         without a goal, or a goal with no unknown cell near it"""
         self._next_k = 1
         self._next_frame_t = 0.0
@@ -101,7 +101,7 @@ class TraceLog:
         share = None
         if goal is not None:
             x, y = (float(v) for v in goal.centroid)
-            share = self.meter.reachable_share(grid, x, y, radius_m)
+            share = self.meter.reference_share(grid, x, y, radius_m)
         self.goal_shares.append((t, share))
 
     def record(self, plant: Plant) -> None:

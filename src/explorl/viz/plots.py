@@ -70,6 +70,31 @@ def plot_coverage(
     return atomic_write_bytes(path, buf.getvalue())
 
 
+def plot_time_split(rows: list[tuple[str, float, float]], path: str | Path, title: str = "") -> Path:
+    """Each label's mean exploration time as a bar split into the time toward artefacts (goals whose
+    surroundings add next to nothing to coverage_free) and the rest; ``rows`` (label, time, artefacts)
+    [s], drawn top to bottom in the order given."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 0.9 + 0.32 * max(len(rows), 1)), dpi=110)
+    labels = [r[0] for r in rows]
+    art = np.array([r[2] for r in rows], float)
+    rest = np.array([r[1] for r in rows], float) - art
+    y = np.arange(len(rows))[::-1]
+    ax.barh(y, art, color="#d62728", alpha=0.8, label="toward artefacts")
+    ax.barh(y, rest, left=art, color="#1f77b4", alpha=0.8, label="the rest")
+    for yk, a, r in zip(y, art, rest, strict=True):
+        ax.text(a + r + 5, yk, f"{a + r:.0f} s ({100 * a / max(a + r, 1e-9):.0f} %)", va="center", fontsize=7)
+    ax.set_yticks(y, labels, fontsize=7)
+    ax.set_xlabel("mean exploration time [s]")
+    ax.set_xlim(0, max([r[1] for r in rows], default=1.0) * 1.25)
+    ax.grid(axis="x", alpha=0.3)
+    if title:
+        ax.set_title(title, fontsize=9)
+    if rows:
+        ax.legend(loc="upper right", fontsize=7)  # the fastest, shortest bars are on top
+    return save_figure(fig, path)
+
+
 def plot_losses(curves: dict[str, list[float]], path: str | Path, title: str = "") -> Path:
     """MSE loss per epoch, one curve per label (the paper's training figure)."""
     plt = _pyplot()
