@@ -100,21 +100,44 @@ def test_the_report_warns_on_small_sets_and_shows_censored_completion(tmp_path: 
     assert "Warning" not in md.read_text()
 
 
-def test_the_summary_shows_the_mean_time_turning_in_place_or_a_dash_for_older_runs() -> None:
+def _summary_run(sel: str, k: int, extra: dict | None = None, world: str = "w", t: float = 500.0) -> dict:
+    m = {
+        "world": world, "selector": sel, "seed": k, "exploration_time": t, "completed": True,
+        "coverage_free": 0.99, "path_length": 80.0, "t95": 400.0, "wall_time": 2.0,
+    }  # fmt: skip
+    return m | (extra or {})
+
+
+@pytest.mark.parametrize(
+    ("key", "column", "field"),
+    [
+        ("turning_in_place_s", "turning [s]", "turning_mean_s"),
+        ("artefact_goal_s", "to artefacts [s]", "artefact_mean_s"),
+    ],
+)
+def test_the_summary_shows_a_mean_time_or_a_dash_for_older_runs(key: str, column: str, field: str) -> None:
+    """The time turning in place and the time toward artefacts: a mean, or '-' when a run lacks it."""
     from explorl.experiments.stats import HEADER, summarise
 
-    def run(sel: str, k: int, turning: float | None) -> dict:
-        m = {
-            "world": "w", "selector": sel, "seed": k, "exploration_time": 500.0, "completed": True,
-            "coverage_free": 0.99, "path_length": 80.0, "t95": 400.0, "wall_time": 2.0,
-        }  # fmt: skip
-        if turning is not None:
-            m["turning_in_place_s"] = turning
-        return m
-
-    rows = {s.selector: s for s in summarise([run("a", 0, 40.0), run("a", 1, 60.0), run("b", 0, None)])}
-    assert rows["a"].turning_mean_s == pytest.approx(50.0)
-    assert rows["b"].turning_mean_s is None
-    col = HEADER.index("turning [s]")
+    runs = [_summary_run("a", 0, {key: 40.0}), _summary_run("a", 1, {key: 60.0}), _summary_run("b", 0)]
+    rows = {s.selector: s for s in summarise(runs)}
+    assert getattr(rows["a"], field) == pytest.approx(50.0)
+    assert getattr(rows["b"], field) is None
+    col = HEADER.index(column)
     assert rows["a"].row()[col] == "50" and rows["b"].row()[col] == "-"
     assert len(rows["a"].row()) == len(HEADER)
+
+
+def test_bench_explore_draws_the_time_split_per_world_but_not_for_worlds_without_it(tmp_path: Path) -> None:
+    from explorl.cli.bench_explore import _plot_time_split
+    from explorl.experiments.stats import summarise
+
+    runs = [
+        _summary_run("a", 0, {"artefact_goal_s": 100.0}, "w1"),
+        _summary_run("b", 0, {"artefact_goal_s": 50.0}, "w1", 400.0),
+        _summary_run("a", 0, None, "w2"),
+    ]
+    _plot_time_split(summarise(runs), tmp_path, "0")
+    png = tmp_path / "time_split_w1.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+    assert not (tmp_path / "time_split_w2.png").exists()  # older runs without the split

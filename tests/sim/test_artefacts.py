@@ -3,13 +3,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from explorl.core.types import CellState
-from explorl.experiments.stats import HEADER, summarise
 from explorl.sim.coverage import CoverageMeter
 from explorl.sim.episode import EpisodeConfig, run_episode
 from explorl.sim.episode_summary import ARTEFACT_SHARE, toward_artefacts
@@ -67,41 +64,3 @@ def test_the_time_toward_artefacts_runs_from_each_such_decision_to_the_next() ->
     assert toward_artefacts(shares, 50.0, None) == (20.0, 0.0)
     assert toward_artefacts([(0.0, 0.0)], 12.0, None) == (12.0, 0.0)  # the last goal runs to the end
     assert toward_artefacts([], 12.0, None) == (0.0, 0.0)
-
-
-def test_the_summary_shows_the_mean_time_toward_artefacts_or_a_dash_for_older_runs() -> None:
-    def run(sel: str, k: int, art: float | None) -> dict:
-        m = {
-            "world": "w", "selector": sel, "seed": k, "exploration_time": 500.0, "completed": True,
-            "coverage_free": 0.99, "path_length": 80.0, "t95": 400.0, "wall_time": 2.0,
-        }  # fmt: skip
-        if art is not None:
-            m["artefact_goal_s"] = art
-        return m
-
-    rows = {s.selector: s for s in summarise([run("a", 0, 10.0), run("a", 1, 30.0), run("b", 0, None)])}
-    col = HEADER.index("to artefacts [s]")
-    assert rows["a"].artefact_mean_s == pytest.approx(20.0)
-    assert rows["a"].row()[col] == "20" and rows["b"].row()[col] == "-"
-    assert len(rows["a"].row()) == len(HEADER)
-
-
-def test_bench_explore_draws_the_split_per_world_and_leaves_out_worlds_without_it(tmp_path: Path) -> None:
-    from explorl.cli.bench_explore import _plot_time_split
-
-    def run(world: str, sel: str, t: float, art: float | None) -> dict:
-        m = {
-            "world": world, "selector": sel, "seed": 0, "exploration_time": t, "completed": True,
-            "coverage_free": 0.99, "path_length": 80.0, "t95": None, "wall_time": 2.0,
-        }  # fmt: skip
-        if art is not None:
-            m["artefact_goal_s"] = art
-        return m
-
-    summary = summarise(
-        [run("w1", "a", 500.0, 100.0), run("w1", "b", 400.0, 50.0), run("w2", "a", 500.0, None)]
-    )
-    _plot_time_split(summary, tmp_path, "0")
-    png = tmp_path / "time_split_w1.png"
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
-    assert not (tmp_path / "time_split_w2.png").exists()  # older runs without the split
