@@ -195,8 +195,7 @@ def episode_steps(
                     t, pose, cset, choice, (t2 - t0) * 1e3, (t2 - t1) * 1e3, slam.occupancy.known_area_m2()
                 )
                 plant.add_time("decisions", t2 - t0)
-                log.last_cset = cset
-                log.note_goal(t, grid, cand, cfg.frontiers.gain_radius_m)
+                log.note_decision(t, grid, cset, cand, cfg.frontiers.gain_radius_m)
                 if cand is None:
                     if periodic:  # the goal under way is given up for nothing: its record closes
                         policy.outcome(Outcome.REPLACED, pose, t, slam.occupancy.known_area_m2())

@@ -96,8 +96,12 @@ class TraceLog:
         self._next_frame_t = 0.0
         self._measured_version: int | None = None
 
-    def note_goal(self, t: float, grid: GridMap, goal: Candidate | None, radius_m: float) -> None:
-        """A decision's goal (None: an empty cycle) for the time toward artefacts (evaluation only)."""
+    def note_decision(
+        self, t: float, grid: GridMap, cset: CandidateSet, goal: Candidate | None, radius_m: float
+    ) -> None:
+        """A decision's candidates (for the frames) and its goal (None: an empty cycle) for the time
+        toward artefacts (evaluation only)."""
+        self.last_cset = cset
         share = None
         if goal is not None:
             x, y = (float(v) for v in goal.centroid)
