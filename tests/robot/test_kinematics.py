@@ -112,3 +112,44 @@ def test_drift_does_not_depend_on_step_size():
     expected = 0.05 * math.sqrt(10.0)
     assert coarse == pytest.approx(expected, rel=0.15)
     assert fine == pytest.approx(expected, rel=0.15)
+
+
+@pytest.mark.parametrize("spec", ["maze:4", "office:3", "rotated"])
+def test_compiled_step_is_the_python_step(spec, box_grid):
+    """The compiled step of a robot on a World (collision test included) gives the Python step's
+    states bit for bit, for random commands that drive into walls, turn and (allowed) reverse; the
+    disc test is ``World.clearance_at >= radius`` at random points in and around the map."""
+    from explorl.world.footprint import disc_clear
+    from explorl.world.frame_kernels import geometry
+    from explorl.world.registry import load_world
+    from explorl.world.world import CLEARANCE_CAP_M
+
+    if spec == "rotated":  # a map whose frame is turned, with clutter of every size
+        data = box_grid.data.copy()
+        data[10:14, 10:12] = data[40:41, 20:60] = data[5, 70] = 100
+        grid = box_grid.__class__(data, 0.05, (-1.0, -1.5, 0.4))
+        world = World("rotated", grid, place_landmarks(grid, 0), Pose2(0.0, 0.0, 0.0))
+        start = Pose2(*grid.cell_to_world(30, 15), 0.0)
+    else:
+        world = load_world(spec)
+        start = world.spawn
+    rng = np.random.default_rng(7)
+    for cfg in (RobotConfig(), RobotConfig(radius_m=0.3, allow_reverse=True)):
+        py = DiffDriveRobot(cfg, world.clearance_at, start)
+        comp = DiffDriveRobot(cfg, world.clearance_at, start, world=world)
+        assert comp._compiled is not None and py._compiled is None
+        collided = 0
+        for _ in range(4000):
+            v, w = float(rng.normal(0.1, 0.3)), float(rng.normal(0.0, 0.6))
+            assert py.step(v, w, 0.1) == comp.step(v, w, 0.1)
+            collided += py.state.collided
+        assert collided > 50  # the walk did run into walls
+    t, geo = world.truth, geometry(world.truth)
+    corners = np.array([t.cell_to_world(0, 0), t.cell_to_world(t.width - 1, t.height - 1)])
+    pts = rng.uniform(corners.min(axis=0) - 0.5, corners.max(axis=0) + 0.5, size=(4000, 2))
+    for r in (0.05, 0.15, 0.3, CLEARANCE_CAP_M):
+        got = [disc_clear(world.solid, geo, x, y, r, CLEARANCE_CAP_M) for x, y in pts]
+        want = [world.clearance_at(x, y) >= r for x, y in pts]
+        assert got == want
+        if r < 0.5:  # (a 1 m clearance may not exist in the small rotated room)
+            assert 0 < sum(want) < len(want)

@@ -129,7 +129,7 @@ def scripted_drive(
     if not route:
         raise ValueError(f"{world.name}: no route to drive (give one or use a world with a scripted route)")
     sensors = SensorSuite(world, sensors_config)
-    robot = DiffDriveRobot(rcfg, world.clearance_at, world.spawn)
+    robot = DiffDriveRobot(rcfg, world.clearance_at, world.spawn, world=world)
     odom = Odometry(odometry_config or OdometryNoiseConfig(), world.spawn, make_rng(seed, "odometry"))
     feed = LiveSensors(sensors, make_rng(seed, "sensors"))
     n_max = round(duration_s / sim.dt_s)

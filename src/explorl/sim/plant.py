@@ -39,7 +39,7 @@ class Plant:
         cfg = config
         self.config, self.world = cfg, world
         self.suite = SensorSuite(world, cfg.sensors)
-        self.robot = DiffDriveRobot(cfg.robot, world.clearance_at, world.spawn)
+        self.robot = DiffDriveRobot(cfg.robot, world.clearance_at, world.spawn, world=world)
         self.odom = Odometry(cfg.odometry, world.spawn, make_rng(cfg.seed, "odometry"))
         self.feed = LiveSensors(self.suite, make_rng(cfg.seed, "sensors"))
         slam_cfg = (

@@ -57,13 +57,14 @@ class World:
         key = (ix // CLEARANCE_TILE, iy // CLEARANCE_TILE)
         tile = self._clearance_tiles.get(key)
         if tile is None:
-            if not self._has_solid:  # no solid cell anywhere: scipy's EDT of it, as :attr:`clearance`
+            if not self.has_solid:  # no solid cell anywhere: scipy's EDT of it, as :attr:`clearance`
                 return float(min(self.clearance[iy, ix], CLEARANCE_CAP_M))
             tile = self._clearance_tiles[key] = _clearance_tile(self.truth, *key)
         return float(tile[iy - key[1] * CLEARANCE_TILE, ix - key[0] * CLEARANCE_TILE])
 
     @cached_property
-    def _has_solid(self) -> bool:
+    def has_solid(self) -> bool:
+        """whether any cell of the truth is not free"""
         return bool((self.truth.data != CellState.FREE).any())
 
     def reachable_free(self, robot_radius_m: float = 0.0) -> np.ndarray:
