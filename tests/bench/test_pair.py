@@ -12,6 +12,7 @@ from explorl.bench.pair import (
     geometric_mean_speedup,
     pair_rounds,
     source_root,
+    speedup_interval,
     this_root,
 )
 from explorl.core.errors import ExplorlError
@@ -53,3 +54,19 @@ def test_the_rounds_are_summed_up_by_which_version_started_first() -> None:
     assert orders["this"] == (pytest.approx(0.8), 2) and orders["other"] == (pytest.approx(1.25), 2)
     assert geometric_mean_speedup(rounds) == pytest.approx(1.0)  # balanced orders cancel
     assert set(by_start_order(rounds[:1])) == {"this"}
+
+
+def test_the_interval_is_students_t_over_the_rounds_log_speedups() -> None:
+    import math
+
+    from scipy import stats
+
+    speedups = [1.143, 1.531, 1.137, 1.426]  # a pair of this project's (explorb, 2026-12-25)
+    rounds = [PairRound(1.0, 600.0, x, 600.0, i % 2 == 1) for i, x in enumerate(speedups)]
+    logs = [math.log(x) for x in speedups]
+    lo, hi = stats.t.interval(0.95, 3, loc=sum(logs) / 4, scale=stats.sem(logs))
+    assert speedup_interval(rounds) == pytest.approx((math.exp(lo), math.exp(hi)))
+    assert speedup_interval(rounds)[0] < geometric_mean_speedup(rounds) < speedup_interval(rounds)[1]
+    assert speedup_interval(rounds[:1]) is None
+    same = [PairRound(1.0, 600.0, 1.2, 600.0, False)] * 3
+    assert speedup_interval(same) == pytest.approx((1.2, 1.2))

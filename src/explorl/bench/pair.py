@@ -135,6 +135,23 @@ def geometric_mean_speedup(rounds: list[PairRound]) -> float:
     return math.exp(sum(math.log(r.speedup) for r in rounds) / len(rounds))
 
 
+def speedup_interval(rounds: list[PairRound], level: float = 0.95) -> tuple[float, float] | None:
+    """The ``level`` confidence interval of the geometric mean speedup, Student's t over the rounds'
+    log speedups (None below two rounds). The rounds share the hour they ran in, so it says how well
+    the rounds agree, not how the figure would move on another hour: on this project's machines pairs
+    of the same two versions read 1.33x and 1.47x on different days."""
+    if len(rounds) < 2:
+        return None
+    from scipy import stats
+
+    logs = [math.log(r.speedup) for r in rounds]
+    n = len(logs)
+    mean = sum(logs) / n
+    sd = math.sqrt(sum((x - mean) ** 2 for x in logs) / (n - 1))
+    half = float(stats.t.ppf(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
+    return math.exp(mean - half), math.exp(mean + half)
+
+
 def by_start_order(rounds: list[PairRound]) -> dict[str, tuple[float, int]]:
     """The geometric mean speedup and the number of rounds, of the rounds that started this version
     first and of those that started the other first. On this project's 2-core machines, in two pairs

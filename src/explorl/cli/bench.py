@@ -151,7 +151,13 @@ def pair(
     compares two runs one after the other badly). Each process warms up 30 s, then runs the seeds in a
     row; wall time per 600 s simulated (the versions' episodes may differ). Needs 2 free cores."""
     with user_errors():
-        from explorl.bench.pair import by_start_order, geometric_mean_speedup, pair_rounds, source_root
+        from explorl.bench.pair import (
+            by_start_order,
+            geometric_mean_speedup,
+            pair_rounds,
+            source_root,
+            speedup_interval,
+        )
         from explorl.cli.common import console
 
         ks = parse_seeds(seeds)
@@ -176,11 +182,13 @@ def pair(
             for i, r in enumerate(out)
         ]
         g = geometric_mean_speedup(out)
+        ci = speedup_interval(out)
         faster = sum(r.speedup > 1.0 for r in out)
+        spread = "" if ci is None else f", 95 % interval {ci[0]:.3f}-{ci[1]:.3f}x over the rounds"
         header = ["round", "started first", "this [s per 600 s]", "other [s per 600 s]", "this is x faster"]
         print_table(
             f"{selector} on {world}, seeds {seeds}: this version is {g:.3f}x the other's speed "
-            f"(geometric mean; faster in {faster} of {len(out)} rounds)",
+            f"(geometric mean{spread}; faster in {faster} of {len(out)} rounds)",
             header,
             rows,
         )
@@ -200,6 +208,7 @@ def pair(
                     "selector": selector,
                     "seeds": ks,
                     "speedup_geometric_mean": g,
+                    "speedup_interval_95": None if ci is None else list(ci),
                     "rounds": [asdict(r) for r in out],
                 },
             )
