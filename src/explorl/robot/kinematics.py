@@ -7,7 +7,7 @@ taken (the robot stops, ``collided`` is set).
 
 A robot on a :class:`~explorl.world.world.World` takes its step in one compiled call (:func:`_drive`,
 with the collision test of :func:`~explorl.world.footprint.disc_clear`): the same operations in the same
-order as the Python step below, so the same bits, at ~1 us instead of ~10-15 us a step.
+order as the Python step below, so the same bits, at ~2 us instead of ~5-10 us a step.
 """
 
 from __future__ import annotations
