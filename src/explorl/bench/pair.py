@@ -138,8 +138,9 @@ def geometric_mean_speedup(rounds: list[PairRound]) -> float:
 def speedup_interval(rounds: list[PairRound], level: float = 0.95) -> tuple[float, float] | None:
     """The ``level`` confidence interval of the geometric mean speedup, Student's t over the rounds'
     log speedups (None below two rounds). The rounds share the hour they ran in, so it says how well
-    the rounds agree, not how the figure would move on another hour: on this project's machines pairs
-    of the same two versions read 1.33x and 1.47x on different days."""
+    the rounds agree, not how the figure would move on another hour: on this project's machines two
+    pairs against the same old version, by versions that differ by ~1 % in speed, read 1.47x and
+    1.33x on different days, each with rounds within 1.27-1.50x."""
     if len(rounds) < 2:
         return None
     from scipy import stats
