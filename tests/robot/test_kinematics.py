@@ -153,3 +153,27 @@ def test_compiled_step_is_the_python_step(spec, box_grid):
         assert got == want
         if r < 0.5:  # (a 1 m clearance may not exist in the small rotated room)
             assert 0 < sum(want) < len(want)
+
+
+def test_the_compiled_arc_has_the_python_arithmetics_bits():
+    """integrate_unicycle runs compiled; numba's sin, cos and float % give CPython's bits, so the arc
+    is the Python formula's bit for bit (straight steps, the 1e-6 rad switch and both signs)."""
+
+    def reference(p, v, w, dt):
+        wrap = lambda a: (a + math.pi) % (2.0 * math.pi) - math.pi  # noqa: E731
+        if abs(w * dt) < 1e-6:
+            mid = p.yaw + 0.5 * w * dt
+            return Pose2(p.x + v * dt * math.cos(mid), p.y + v * dt * math.sin(mid), wrap(p.yaw + w * dt))
+        r, yaw1 = v / w, p.yaw + w * dt
+        return Pose2(
+            p.x + r * (math.sin(yaw1) - math.sin(p.yaw)),
+            p.y - r * (math.cos(yaw1) - math.cos(p.yaw)),
+            wrap(yaw1),
+        )
+
+    rng = np.random.default_rng(3)
+    for _ in range(20000):
+        p = Pose2(*(float(a) for a in rng.normal(0.0, 20.0, 3)))
+        v, dt = float(rng.normal(0.0, 0.3)), float(rng.choice([0.1, 0.05, 1.0]))
+        w = float(rng.choice([rng.normal(0.0, 0.6), rng.normal(0.0, 1e-6), 0.0]))
+        assert integrate_unicycle(p, v, w, dt) == reference(p, v, w, dt)
