@@ -34,10 +34,6 @@ def integrate_unicycle(pose: Pose2, v: float, w: float, dt: float) -> Pose2:
     return Pose2(*_arc(pose.x, pose.y, pose.yaw, v, w, dt))
 
 
-def _approach(current: float, target: float, max_delta: float) -> float:
-    return current + max(-max_delta, min(max_delta, target - current))
-
-
 @nb.njit(cache=True, nogil=True, inline="always")
 def _pmin(a: float, b: float) -> float:
     """Python's ``min(a, b)`` (the first of equal values: the sign of a zero is kept)."""
@@ -70,18 +66,27 @@ def _arc(x: float, y: float, yaw: float, v: float, w: float, dt: float) -> tuple
     )
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _limits(
+    v0: float, w0: float, v_cmd: float, w_cmd: float, dt: float, lim: np.ndarray
+) -> tuple[float, float]:
+    """The command (v_cmd, w_cmd) clipped to the speed limits, then reached from (v0, w0) within the
+    acceleration limits over ``dt``. ``lim`` = (least v, most v, most |w|, linear and angular
+    acceleration)."""
+    v_target = _pmin(_pmax(v_cmd, lim[0]), lim[1])
+    w_target = _pmin(_pmax(w_cmd, -lim[2]), lim[2])
+    dv, dw = lim[3] * dt, lim[4] * dt
+    return v0 + _pmax(-dv, _pmin(dv, v_target - v0)), w0 + _pmax(-dw, _pmin(dw, w_target - w0))
+
+
 @nb.njit(cache=True, nogil=True)
 def _drive(
     x: float, y: float, yaw: float, v0: float, w0: float, v_cmd: float, w_cmd: float, dt: float,
     lim: np.ndarray, solid: np.ndarray, geo: np.ndarray, radius: float, cap: float,
 ) -> tuple[float, float, float, float, float, bool]:  # fmt: skip
     """:meth:`DiffDriveRobot.step` from pose (x, y, yaw) at speeds (v0, w0): the new pose, speeds and
-    whether it collided. ``lim`` = (least v, most v, most |w|, linear and angular acceleration)."""
-    v_target = _pmin(_pmax(v_cmd, lim[0]), lim[1])
-    w_target = _pmin(_pmax(w_cmd, -lim[2]), lim[2])
-    dv, dw = lim[3] * dt, lim[4] * dt
-    v = v0 + _pmax(-dv, _pmin(dv, v_target - v0))
-    w = w0 + _pmax(-dw, _pmin(dw, w_target - w0))
+    whether it collided (``lim`` as :func:`_limits` takes it)."""
+    v, w = _limits(v0, w0, v_cmd, w_cmd, dt, lim)
     nx, ny, nyaw = _arc(x, y, yaw, v, w, dt)
     if v != 0.0:
         free = disc_clear(solid, geo, nx, ny, radius, cap)
@@ -119,8 +124,15 @@ class DiffDriveRobot:
         self.config = config
         self.clearance_at = clearance_at
         self.state = RobotState(pose=start)
-        self._compiled: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None
-        """with ``world`` (whose ``clearance_at`` is the one given): what :func:`_drive` takes"""
+        c = config
+        self._lim = np.array([
+            -c.max_linear_speed_mps if c.allow_reverse else 0.0, c.max_linear_speed_mps,
+            c.max_angular_speed_rps, c.max_linear_accel_mps2, c.max_angular_accel_rps2,
+        ])  # fmt: skip
+        """the limits as :func:`_limits` takes them"""
+        self._compiled: tuple[np.ndarray, np.ndarray, float] | None = None
+        """with ``world`` (whose ``clearance_at`` is the one given): the truth, its frame and the
+        clearance cap, as :func:`_drive` takes them"""
         if world is not None:
             from explorl.world.frame_kernels import geometry
             from explorl.world.world import CLEARANCE_CAP_M
@@ -128,25 +140,15 @@ class DiffDriveRobot:
             # the compiled test is World.clearance_at's below its cap; a world without a solid cell
             # reads its whole-map transform there (World.clearance_at), so it keeps the Python step
             if config.radius_m <= CLEARANCE_CAP_M and world.has_solid:
-                c = config
-                lim = np.array([
-                    -c.max_linear_speed_mps if c.allow_reverse else 0.0, c.max_linear_speed_mps,
-                    c.max_angular_speed_rps, c.max_linear_accel_mps2, c.max_angular_accel_rps2,
-                ])  # fmt: skip
-                self._compiled = (lim, world.solid, geometry(world.truth), CLEARANCE_CAP_M)
+                self._compiled = (world.solid, geometry(world.truth), CLEARANCE_CAP_M)
 
     @property
     def pose(self) -> Pose2:
         return self.state.pose
 
     def limit_command(self, v_cmd: float, w_cmd: float, dt: float) -> tuple[float, float]:
-        cfg = self.config
-        v_min = -cfg.max_linear_speed_mps if cfg.allow_reverse else 0.0
-        v_target = min(max(v_cmd, v_min), cfg.max_linear_speed_mps)
-        w_target = min(max(w_cmd, -cfg.max_angular_speed_rps), cfg.max_angular_speed_rps)
-        v = _approach(self.state.v, v_target, cfg.max_linear_accel_mps2 * dt)
-        w = _approach(self.state.w, w_target, cfg.max_angular_accel_rps2 * dt)
-        return v, w
+        """(v, w) of this step: the command within the speed and acceleration limits."""
+        return _limits(self.state.v, self.state.w, v_cmd, w_cmd, dt, self._lim)
 
     def is_free(self, pose: Pose2) -> bool:
         """Whether the footprint at ``pose`` touches no solid cell."""
@@ -154,10 +156,11 @@ class DiffDriveRobot:
 
     def step(self, v_cmd: float, w_cmd: float, dt: float) -> RobotState:
         if self._compiled is not None:
-            lim, solid, geo, cap = self._compiled
+            solid, geo, cap = self._compiled
             st, p = self.state, self.state.pose
+            r, lim = self.config.radius_m, self._lim
             x, y, yaw, v, w, hit = _drive(
-                p.x, p.y, p.yaw, st.v, st.w, v_cmd, w_cmd, dt, lim, solid, geo, self.config.radius_m, cap
+                p.x, p.y, p.yaw, st.v, st.w, v_cmd, w_cmd, dt, lim, solid, geo, r, cap
             )
             if not hit:
                 st.odometer_m += abs(v) * dt
