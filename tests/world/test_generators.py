@@ -109,3 +109,46 @@ def test_a_kept_layout_is_the_one_a_fresh_generation_builds() -> None:
         bigger != kept
         and generate.__wrapped__("office", 3, GeneratorParams(width_m=30.0, height_m=24.0)) == bigger
     )
+
+
+def test_the_connectivity_check_without_a_spawn() -> None:
+    """``spawn=False`` (a plan whose spawn is not drawn yet): one configuration-space region, wherever."""
+    from explorl.core.types import Pose2
+    from explorl.world.generators import _cspace_connected
+    from explorl.world.layout import Item, Layout
+    from explorl.world.shapes import Rect
+
+    room = (Rect(-1.0, -1.0, 3.0, 2.0),)
+    outside = Pose2(-0.95, 0.0, 0.0)  # in the inflation: the spawn check fails, the spawn-free one does not
+    one = Layout("a", room, spawn=outside)
+    assert not _cspace_connected(one, 0.15, 0.05) and _cspace_connected(one, 0.15, 0.05, spawn=False)
+    cut = Layout("b", room, obstacles=(Item("wall", Rect(1.0, -1.0, 1.1, 2.0)),), spawn=outside)
+    assert not _cspace_connected(cut, 0.15, 0.05, spawn=False)
+    crumb = Layout("c", room, obstacles=(Item("box", Rect(2.4, 1.4, 2.7, 1.8)),), spawn=outside)
+    assert _cspace_connected(crumb, 0.15, 0.05, spawn=False)  # a crumb is not a second region
+
+
+def test_floorplan_is_an_open_plan_with_an_irregular_outline_and_clutter() -> None:
+    """What sets ``floorplan`` apart from the room-and-door generators, over 25 seeds: corners cut out
+    of the outline (so the floor fills less of its box), thin free-standing pieces at any angle
+    (polygons), table legs too small to block the robot's view, and now and then a turned plan."""
+    from explorl.world.generators import floorplan
+    from explorl.world.shapes import Circle, Polygon, Rect
+
+    layouts = [generate("floorplan", s) for s in SEEDS]
+    assert floorplan(7) == generate("floorplan", 7)  # a fresh build, not the kept one
+    assert floorplan(7) != floorplan(8)
+    fill = []
+    for lay in layouts:
+        world = world_from_layout(lay)
+        x0, y0, x1, y1 = lay.bbox()
+        fill.append(world.free_area_m2() / ((x1 - x0) * (y1 - y0)))
+    assert np.mean(fill) < 0.85 and min(fill) > 0.35  # house, office, maze: 0.93-0.95 at seeds 0-9
+    assert sum(bool(lay.walls) for lay in layouts) >= 15  # notches
+    shapes = [it.shape for lay in layouts for it in lay.obstacles]
+    assert sum(isinstance(s, Polygon) for s in shapes) >= 100
+    legs = [s for s in shapes if isinstance(s, Rect) and s.area() < 0.02]
+    assert len(legs) >= 40
+    assert any(isinstance(s, Circle) for s in shapes)
+    turned = [lay for lay in layouts if isinstance(lay.floor[0], Polygon)]
+    assert 2 <= len(turned) <= 15

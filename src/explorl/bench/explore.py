@@ -54,16 +54,16 @@ def run_one_with_records(cfg: EpisodeConfig) -> tuple[dict[str, Any], list[Any],
 
 
 HELDOUT = "heldout"
-"""world-set name: seed k explores the generated world GENERATORS[k % 4]:(1000 + k), outside the
+"""world-set name: seed k explores the generated world HELDOUT_KINDS[k % 4]:(1000 + k), outside the
 0-999 range the online trainer draws from"""
 HELDOUT_FIRST_SEED = 1000
+HELDOUT_KINDS = ("bookstore", "house", "maze", "office")
+"""the generators of the held-out set: the four the packaged model was trained on, fixed so that a
+new generator does not change the set (``floorplan`` came later)"""
 
 
 def heldout_world(seed: int) -> str:
-    from explorl.world.generators import GENERATORS
-
-    kinds = sorted(GENERATORS)
-    return f"{kinds[seed % len(kinds)]}:{HELDOUT_FIRST_SEED + seed}"
+    return f"{HELDOUT_KINDS[seed % len(HELDOUT_KINDS)]}:{HELDOUT_FIRST_SEED + seed}"
 
 
 def world_spec(name: str, seed: int) -> str:
