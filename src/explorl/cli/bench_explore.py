@@ -154,7 +154,7 @@ def explore(
     (mean and 95 % CI, unfinished runs counted at the budget), coverage, path length, wall time per
     600 s simulated; then every run that did not complete, with its closing state.
 
-    Two world names are sets: 'heldout' (seed k explores the generated world house|office|bookstore|maze
+    Two world names are sets: 'heldout' (seed k explores the generated world bookstore|house|maze|office
     (k mod 4) with generator seed 1000 + k, outside the online trainer's 0-999) and GENERATOR:SEED, e.g.
     house:SEED (seed k explores house:k)."""
     with user_errors():

@@ -171,7 +171,11 @@ def train_online_command(
     ] = 3.0,
     jobs: Annotated[int, typer.Option(help="search: episodes in parallel (0 = one per core)", min=0)] = 2,
     worlds: Annotated[
-        str, typer.Option(help="comma-separated generators or world specs")
+        str,
+        typer.Option(
+            help="comma-separated generators (bookstore, floorplan, house, maze, office; a name given"
+            " twice is drawn twice as often) or world specs"
+        ),
     ] = "bookstore,house,maze,office",
     world_seeds: Annotated[
         str, typer.Option(help="generator seeds for training, inclusive: LO-HI")
