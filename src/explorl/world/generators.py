@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -24,6 +25,10 @@ from explorl.world.world import flood_fill
 
 WALL_M = 0.12
 DOOR_M = 0.9
+PASSAGE_M = 0.7
+"""the narrowest way ``floorplan`` leaves between its pieces [m]: the planner's lethal radius is 0.2 m
+(robot and footprint padding), so a 0.3 m gap the robot fits through on the true map is closed on an
+estimated one; its pieces are checked at a 0.35 m radius (the other generators' ways are 0.9 m doors)"""
 
 
 @dataclass(frozen=True)
@@ -465,23 +470,37 @@ def floorplan(seed: int, params: GeneratorParams | None = None) -> Layout:
     outline with corners cut out (some diagonally), maybe a large block in the middle, partial walls
     from the outline, and scattered clutter (crosses and corners of thin walls, short walls, table
     legs, posts, boxes); now and then turned by a few degrees. Each structural piece and each piece of
-    clutter is kept only if the free space and the configuration space stay connected."""
+    clutter is kept only if the free space and the robot's configuration space stay connected and
+    every way through stays at least ``PASSAGE_M`` wide (the configuration space of a 0.35 m disc is
+    connected too)."""
     p = params or GeneratorParams(*DEFAULT_SIZES["floorplan"])
     rng = make_rng(seed, "generator", "floorplan")
     w, h = p.width_m, p.height_m
     outer = Rect(0.0, 0.0, w, h)
     walls: list[Shape] = [_notch(rng, c, w, h) for c in range(4) if rng.random() < 0.45]
-    base = Layout(name="floorplan", floor=(outer,), walls=tuple(walls))
     pieces: list[list[Shape]] = []
     if rng.random() < 0.5:
         pieces.append([_island(rng, w, h)])
     pieces += [_partition(rng, w, h) for _ in range(int(rng.integers(1, 6)))]
     n_clutter = int(rng.poisson(p.furniture * w * h / 12.0))
     pieces += [_clutter(rng, w, h) for _ in range(n_clutter)]
-    groups = [[Item(f"piece{i}_{j}", g) for j, g in enumerate(group)] for i, group in enumerate(pieces)]
+    # turned before the checks: a turned raster differs cell by cell from the plain one
+    angle = float(rng.uniform(-0.08, 0.08)) if rng.random() < 0.3 else 0.0
+    centre = (w / 2, h / 2)
+    floor = [rotate_shape(outer, angle, centre)]
+    walls = [rotate_shape(s, angle, centre) for s in walls]
+    base = Layout(name="floorplan", floor=tuple(floor), walls=tuple(walls))
+    groups = [
+        [Item(f"piece{i}_{j}", rotate_shape(g, angle, centre)) for j, g in enumerate(group)]
+        for i, group in enumerate(pieces)
+    ]
 
     def connected(items: list[Item]) -> bool:
-        return _cspace_connected(replace(base, obstacles=tuple(items)), p.robot_radius_m, p.resolution, False)
+        """No pocket the robot fits into is cut off, nor any place behind a way narrower than a passage."""
+        lay = replace(base, obstacles=tuple(items))
+        return all(
+            _cspace_connected(lay, r, p.resolution, False) for r in (p.robot_radius_m, PASSAGE_M / 2)
+        )
 
     kept: list[Item] = []
     if connected([it for g in groups for it in g]):  # the common case: one check
@@ -490,17 +509,12 @@ def floorplan(seed: int, params: GeneratorParams | None = None) -> Layout:
         for group in groups:
             if connected([*kept, *group]):
                 kept = [*kept, *group]
-    angle = float(rng.uniform(-0.08, 0.08)) if rng.random() < 0.3 else 0.0
-    centre = (w / 2, h / 2)
-    floor = [rotate_shape(outer, angle, centre)]
-    walls = [rotate_shape(s, angle, centre) for s in walls]
-    kept = [Item(it.name, rotate_shape(it.shape, angle, centre)) for it in kept]
-    spawn = _free_spawn(replace(base, floor=tuple(floor), walls=tuple(walls), obstacles=tuple(kept)), rng, p)
+    spawn = _free_spawn(replace(base, obstacles=tuple(kept)), rng, p)
     return _finish(f"floorplan:{seed}", floor, walls, kept, spawn, p)
 
 
 def _free_spawn(layout: Layout, rng: np.random.Generator, p: GeneratorParams) -> tuple[float, float]:
-    """A spawn drawn among the cells at least 0.5 m from anything solid."""
+    """A spawn drawn among the cells at least 0.5 m from anything solid (the corner of one)."""
     grid = rasterise(layout, p.resolution)
     ok = grid.clearance_m(cap_m=0.55, at_least=0.5)
     cells = np.flatnonzero(ok.ravel())
@@ -508,7 +522,9 @@ def _free_spawn(layout: Layout, rng: np.random.Generator, p: GeneratorParams) ->
         raise RuntimeError(f"generator {layout.name}: no cell 0.5 m clear of the walls")
     c = int(cells[int(rng.integers(cells.size))])
     x, y = grid.cell_to_world(c % grid.width, c // grid.width)
-    return round(float(x), 2), round(float(y), 2)
+    # on a grid line: shifting the plan by a whole number of cells leaves its raster as it was checked
+    res = p.resolution
+    return round(math.floor(float(x) / res) * res, 6), round(math.floor(float(y) / res) * res, 6)
 
 
 GENERATORS: dict[str, Callable[..., Layout]] = {
