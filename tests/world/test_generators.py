@@ -30,7 +30,7 @@ def test_generated_world_connected_with_free_spawn(kind, seed):
 @pytest.mark.parametrize("kind", list(GENERATORS))
 def test_generators_are_seeded(kind):
     a = generate(kind, 4)
-    b = generate(kind, 4)
+    b = generate.__wrapped__(kind, 4)  # a fresh build, not the kept layout
     c = generate(kind, 5)
     assert a == b
     assert a != c
@@ -152,3 +152,15 @@ def test_floorplan_is_an_open_plan_with_an_irregular_outline_and_clutter() -> No
     assert any(isinstance(s, Circle) for s in shapes)
     turned = [lay for lay in layouts if isinstance(lay.floor[0], Polygon)]
     assert 2 <= len(turned) <= 15
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_floorplan_leaves_ways_the_planner_can_pass(seed) -> None:
+    """Every place of a floorplan is reachable by a 0.35 m disc (ways of 0.7 m, beyond the planner's
+    0.2 m lethal radius and its noise), not only by the robot's 0.15 m: one region of that
+    configuration space, crumbs aside, and it holds the spawn's neighbourhood."""
+    world = world_from_layout(generate("floorplan", seed), seed=seed)
+    labels, n = ndimage.label(world.clearance >= 0.35)
+    sizes = np.bincount(labels.ravel())[1:] * world.truth.cell_area_m2
+    assert n >= 1 and np.count_nonzero(sizes > 0.05) == 1
+    assert world.clearance_at(world.spawn.x, world.spawn.y) >= 0.45
