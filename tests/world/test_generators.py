@@ -112,20 +112,28 @@ def test_a_kept_layout_is_the_one_a_fresh_generation_builds() -> None:
 
 
 def test_the_connectivity_check_without_a_spawn() -> None:
-    """``spawn=False`` (a plan whose spawn is not drawn yet): one configuration-space region, wherever."""
+    """A plan whose spawn is not drawn yet: one configuration-space region at each radius, wherever."""
     from explorl.core.types import Pose2
-    from explorl.world.generators import _cspace_connected
+    from explorl.world.generators import _cspace_connected, _one_region_at
     from explorl.world.layout import Item, Layout
     from explorl.world.shapes import Rect
 
     room = (Rect(-1.0, -1.0, 3.0, 2.0),)
     outside = Pose2(-0.95, 0.0, 0.0)  # in the inflation: the spawn check fails, the spawn-free one does not
     one = Layout("a", room, spawn=outside)
-    assert not _cspace_connected(one, 0.15, 0.05) and _cspace_connected(one, 0.15, 0.05, spawn=False)
+    assert not _cspace_connected(one, 0.15, 0.05) and _one_region_at(one, (0.15, 0.35), 0.05)
     cut = Layout("b", room, obstacles=(Item("wall", Rect(1.0, -1.0, 1.1, 2.0)),), spawn=outside)
-    assert not _cspace_connected(cut, 0.15, 0.05, spawn=False)
+    assert not _one_region_at(cut, (0.15,), 0.05)
     crumb = Layout("c", room, obstacles=(Item("box", Rect(2.4, 1.4, 2.7, 1.8)),), spawn=outside)
-    assert _cspace_connected(crumb, 0.15, 0.05, spawn=False)  # a crumb is not a second region
+    assert _one_region_at(crumb, (0.15,), 0.05)  # a crumb is not a second region
+    # a 0.5 m way into the room's east end: the robot passes, a 0.35 m disc does not
+    narrow = Layout(
+        "d",
+        room,
+        obstacles=(Item("w1", Rect(1.5, -1.0, 1.6, 0.25)), Item("w2", Rect(1.5, 0.75, 1.6, 2.0))),
+        spawn=outside,
+    )
+    assert _one_region_at(narrow, (0.15,), 0.05) and not _one_region_at(narrow, (0.15, 0.35), 0.05)
 
 
 def test_floorplan_is_an_open_plan_with_an_irregular_outline_and_clutter() -> None:

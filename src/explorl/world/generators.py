@@ -19,6 +19,7 @@ from scipy import ndimage
 from explorl.core.errors import ConfigError
 from explorl.core.rng import make_rng
 from explorl.core.types import CellState, Pose2
+from explorl.world.gridmap import GridMap
 from explorl.world.layout import Item, Layout, rasterise
 from explorl.world.shapes import Circle, Polygon, Rect, Shape, rotate_shape, rotated_rect, translate_shape
 from explorl.world.world import flood_fill
@@ -78,24 +79,23 @@ def _wall_with_doors(x0: float, y0: float, x1: float, y1: float, doors: list[flo
     return [Rect(x0 - h, p, x0 + h, q) for p, q in pieces]
 
 
-def _cspace_connected(layout: Layout, radius: float, resolution: float, spawn: bool = True) -> bool:
-    """Whether the free space is one 4-connected region and the robot's configuration space one region
-    (crumbs of <= 0.05 m^2 aside) that holds the spawn (``spawn=False``: any one region, for a layout
-    whose spawn is not chosen yet)."""
-    grid = rasterise(layout, resolution)
+def _free_one_piece(grid: GridMap) -> bool:
+    """Whether the free cells of ``grid`` are one 4-connected region (and there are some)."""
     free = grid.data == CellState.FREE
     n_free = int(np.count_nonzero(free))
     if n_free == 0:
         return False
     first = int(np.argmax(free.ravel()))
-    if int(np.count_nonzero(flood_fill(free, first % grid.width, first // grid.width))) != n_free:
-        return False  # the free space is not one 4-connected region
-    del free
+    return int(np.count_nonzero(flood_fill(free, first % grid.width, first // grid.width))) == n_free
+
+
+def _cspace_connected(layout: Layout, radius: float, resolution: float) -> bool:
+    """Whether the free space is one 4-connected region and the robot's configuration space one region
+    (crumbs of <= 0.05 m^2 aside) that holds the spawn."""
+    grid = rasterise(layout, resolution)
+    if not _free_one_piece(grid):
+        return False
     cspace = grid.clearance_m(cap_m=radius + resolution, at_least=radius)  # exact: the cap is above it
-    if not spawn:
-        labels, n = ndimage.label(cspace)
-        sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] * resolution**2
-        return int(np.count_nonzero(sizes > 0.05)) == 1
     cell = grid.cell_index(layout.spawn.x, layout.spawn.y)
     if cell is None or not cspace[cell[1], cell[0]]:
         return False
@@ -107,6 +107,22 @@ def _cspace_connected(layout: Layout, radius: float, resolution: float, spawn: b
     labels, n = ndimage.label(rest[rows[0] : rows[-1] + 1, cols[0] : cols[-1] + 1])
     sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] * resolution**2
     return not bool(sizes.max() > 0.05)
+
+
+def _one_region_at(layout: Layout, radii: tuple[float, ...], resolution: float) -> bool:
+    """For a layout whose spawn is not chosen yet: whether the free space is one 4-connected region and
+    the configuration space of a disc of each radius one region (crumbs of <= 0.05 m^2 aside). One
+    raster and one distance transform (capped above the largest radius) serve every radius."""
+    grid = rasterise(layout, resolution)
+    if not _free_one_piece(grid):
+        return False
+    clearance = grid.clearance_m(cap_m=max(radii) + resolution)  # exact below the cap
+    for r in radii:
+        labels, n = ndimage.label(clearance >= r)
+        sizes = np.bincount(labels.ravel(), minlength=n + 1)[1:] * resolution**2
+        if int(np.count_nonzero(sizes > 0.05)) != 1:
+            return False
+    return True
 
 
 def _finish(
@@ -497,18 +513,21 @@ def floorplan(seed: int, params: GeneratorParams | None = None) -> Layout:
 
     def connected(items: list[Item]) -> bool:
         """No pocket the robot fits into is cut off, nor any place behind a way narrower than a passage."""
-        lay = replace(base, obstacles=tuple(items))
-        return all(
-            _cspace_connected(lay, r, p.resolution, False) for r in (p.robot_radius_m, PASSAGE_M / 2)
-        )
+        radii = (p.robot_radius_m, PASSAGE_M / 2)
+        return _one_region_at(replace(base, obstacles=tuple(items)), radii, p.resolution)
 
-    kept: list[Item] = []
-    if connected([it for g in groups for it in g]):  # the common case: one check
-        kept = [it for g in groups for it in g]
-    else:
-        for group in groups:
-            if connected([*kept, *group]):
-                kept = [*kept, *group]
+    def keep(kept: list[Item], todo: list[list[Item]]) -> list[Item]:
+        """``kept`` plus the groups of ``todo`` kept in order: all at once if they pass together (the
+        common case: one check), else each half in turn; a group that fails alone is dropped."""
+        both = [*kept, *(it for g in todo for it in g)]
+        if connected(both):
+            return both
+        if len(todo) == 1:
+            return kept
+        half = len(todo) // 2
+        return keep(keep(kept, todo[:half]), todo[half:])
+
+    kept = keep([], groups) if groups else []
     spawn = _free_spawn(replace(base, obstacles=tuple(kept)), rng, p)
     return _finish(f"floorplan:{seed}", floor, walls, kept, spawn, p)
 
