@@ -192,6 +192,7 @@ def test_bench_explore_runs_every_selector_in_each_decision_cycle(tmp_path):
         "learned [components, every 3 s]",
     }, names
     assert {d["selector"] for d in out["paired"]} == {"learned [components]"}  # its own cycle
+    assert (tmp_path / "paired.png").read_bytes()[:4] == b"\x89PNG"  # the paired differences drawn
     runs = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
     decisions = {m["selector"]: m["decisions"] for m in runs}
     assert decisions["nearest [components, every 3 s]"] > decisions["nearest [components]"]

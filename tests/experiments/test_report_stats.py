@@ -141,3 +141,21 @@ def test_bench_explore_draws_the_time_split_per_world_but_not_for_worlds_without
     png = tmp_path / "time_split_w1.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
     assert not (tmp_path / "time_split_w2.png").exists()  # older runs without the split
+
+
+def test_bench_explore_draws_the_paired_differences_beside_the_goal(tmp_path: Path) -> None:
+    """One row per (world, baseline), as shares of the baseline's time; a single pair (no interval)
+    is drawn too."""
+    from explorl.cli.bench_explore import _plot_paired
+    from explorl.experiments.stats import paired_differences
+
+    def run(sel: str, seed: int, t: float) -> dict:
+        return {"world": "w", "selector": sel, "seed": seed, "exploration_time": t, "completed": True}
+
+    res = [run("a", k, 100.0 + k) for k in range(4)] + [run("b", k, 110.0 + 3 * k) for k in range(4)]
+    res += [run("c", 0, 120.0)]
+    diffs = paired_differences(res, "a")
+    assert {d.baseline for d in diffs} == {"b", "c"}
+    _plot_paired(diffs, tmp_path, "0-3")
+    png = tmp_path / "paired.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000

@@ -62,7 +62,8 @@ def _write_explore(
     results: list[dict],
     seeds: str,
 ) -> None:
-    """results.jsonl, summary.json, the coverage plots and the time splits of ``bench explore``."""
+    """results.jsonl, summary.json, the coverage plots, the time splits and (with ``--paired``) the
+    paired differences of ``bench explore``."""
     from explorl.cli.common import console
     from explorl.core.fileio import atomic_write_text
 
@@ -79,6 +80,8 @@ def _write_explore(
     try:
         _plot_coverage(results, folder, seeds)
         _plot_time_split(summary, folder, seeds)
+        if diffs:
+            _plot_paired(diffs, folder, seeds)
     except Exception as exc:  # plots are a bonus; the figures are printed and written above
         console.print(f"(no plot: {exc})")
 
@@ -292,6 +295,14 @@ def _plot_time_split(summary: list[SelectorSummary], folder: Path, seeds: str) -
             folder / f"time_split_{name}.png",
             title=f"{w}, seeds {seeds}: time toward artefacts (frontiers in front of unmapped walls)",
         )
+
+
+def _plot_paired(diffs: list[PairedDifference], folder: Path, seeds: str) -> None:
+    """``DIR/paired.png``: ``--paired``'s selector minus each other one, per world, with 95 % intervals."""
+    from explorl.viz.plots import plot_paired
+
+    rows = [(d.world, d.baseline, d.relative, d.diff_ci_s / d.baseline_mean_s) for d in diffs]
+    plot_paired(rows, folder / "paired.png", title=f"{diffs[0].selector} minus each, seeds {seeds}")
 
 
 def _plot_coverage(results: list[dict], folder: Path, seeds: str) -> None:

@@ -113,3 +113,32 @@ def plot_losses(curves: dict[str, list[float]], path: str | Path, title: str = "
     fig.savefig(buf, format="png")
     plt.close(fig)
     return atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_paired(
+    rows: list[tuple[str, str, float, float]], path: str | Path, title: str = "", goal: float | None = None
+) -> Path:
+    """Paired differences as dots with their 95 % intervals, one row per (world, baseline): ``rows``
+    (world, baseline, mean, half-width), each a share of the baseline's mean time [fraction];
+    negative: faster than the baseline. A dashed line at ``goal`` (e.g. -0.10) if given; rows whose
+    interval excludes 0 are filled."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 0.9 + 0.34 * max(len(rows), 1)), dpi=110)
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    bases = list(dict.fromkeys(r[1] for r in rows))
+    y = np.arange(len(rows))[::-1]
+    for yk, (_, base, mean, ci) in zip(y, rows, strict=True):
+        col = colors[bases.index(base) % len(colors)]
+        sig = mean + ci < 0 or mean - ci > 0
+        ax.errorbar(100 * mean, yk, xerr=100 * ci, fmt="o", color=col, mfc=col if sig else "white", capsize=3)
+        ax.text(100 * (mean + ci) + 0.5, yk, f"{100 * mean:+.1f} ± {100 * ci:.1f} %", va="center", fontsize=7)
+    ax.set_yticks(y, [f"{w}: vs {b}" for w, b, _, _ in rows], fontsize=7)
+    ax.axvline(0, color="0.3", lw=1)
+    if goal is not None:
+        ax.axvline(100 * goal, color="#d62728", ls="--", lw=1, label=f"goal {100 * goal:+.0f} %")
+        ax.legend(loc="lower right", fontsize=7)
+    ax.set_xlabel("paired difference, share of the baseline's mean time [%] (negative: faster)")
+    ax.grid(axis="x", alpha=0.3)
+    if title:
+        ax.set_title(title, fontsize=9)
+    return save_figure(fig, path)
