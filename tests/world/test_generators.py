@@ -172,3 +172,31 @@ def test_floorplan_leaves_ways_the_planner_can_pass(seed) -> None:
     sizes = np.bincount(labels.ravel())[1:] * world.truth.cell_area_m2
     assert n >= 1 and np.count_nonzero(sizes > 0.05) == 1
     assert world.clearance_at(world.spawn.x, world.spawn.y) >= 0.45
+
+
+def test_a_partial_wall_starts_on_its_side_and_its_pieces_lie_on_one_line() -> None:
+    """``_partition``: each piece of a wall (two around a door) on the one line from a point of the
+    outline, on every side and at every angle."""
+    from explorl.world.generators import _partition
+
+    w, h = 16.0, 12.0
+    rng = np.random.default_rng(3)
+    seen = set()
+    for _ in range(400):
+        pieces = _partition(rng, w, h)
+        pts = np.array([pt for poly in pieces for pt in poly.points])
+        centres = np.array([np.mean(poly.points, axis=0) for poly in pieces])
+        x, y = pts[:, 0], pts[:, 1]
+        gaps = [abs(x).min(), abs(x - w).min(), abs(y).min(), abs(y - h).min()]
+        side = int(np.argmin(gaps))
+        assert gaps[side] < 0.1  # the wall starts on the outline
+        # every piece's long axis passes through the others' centres
+        poly = pieces[0].points
+        axis = np.subtract(poly[1], poly[0])
+        axis /= np.linalg.norm(axis)
+        for c in centres[1:]:
+            off = np.subtract(c, centres[0])
+            assert abs(off[0] * axis[1] - off[1] * axis[0]) < 1e-9
+        folded = float(np.arctan2(axis[1], axis[0])) % (np.pi / 2)
+        seen.add((side, len(pieces) == 2, min(folded, np.pi / 2 - folded) > 1e-6))
+    assert {(s, True, True) for s in range(4)} <= seen  # doors and angles on every side were drawn

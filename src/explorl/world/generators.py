@@ -437,8 +437,8 @@ def _partition(rng: np.random.Generator, w: float, h: float) -> list[Shape]:
         x, y, direction = {
             0: (u, v, np.pi / 2 - angle),
             1: (u, h - v, -np.pi / 2 + angle),
-            2: (v, u, -angle),
-            3: (w - v, u, np.pi + angle),
+            2: (v, u, angle),
+            3: (w - v, u, np.pi - angle),
         }[side]
         out.append(rotated_rect(float(x), float(y), b - a, thick, float(direction)))
     return out
