@@ -114,7 +114,8 @@ def test_a_kept_layout_is_the_one_a_fresh_generation_builds() -> None:
 def test_the_connectivity_check_without_a_spawn() -> None:
     """A plan whose spawn is not drawn yet: one configuration-space region at each radius, wherever."""
     from explorl.core.types import Pose2
-    from explorl.world.generators import _cspace_connected, _one_region_at
+    from explorl.world.floorplan import _one_region_at
+    from explorl.world.generators import _cspace_connected
     from explorl.world.layout import Item, Layout
     from explorl.world.shapes import Rect
 
@@ -140,7 +141,7 @@ def test_floorplan_is_an_open_plan_with_an_irregular_outline_and_clutter() -> No
     """What sets ``floorplan`` apart from the room-and-door generators, over 25 seeds: corners cut out
     of the outline (so the floor fills less of its box), thin free-standing pieces at any angle
     (polygons), table legs too small to block the robot's view, and now and then a turned plan."""
-    from explorl.world.generators import floorplan
+    from explorl.world.floorplan import floorplan
     from explorl.world.shapes import Circle, Polygon, Rect
 
     layouts = [generate("floorplan", s) for s in SEEDS]
@@ -177,7 +178,7 @@ def test_floorplan_leaves_ways_the_planner_can_pass(seed) -> None:
 def test_a_partial_wall_starts_on_its_side_and_its_pieces_lie_on_one_line() -> None:
     """``_partition``: each piece of a wall (two around a door) on the one line from a point of the
     outline, on every side and at every angle."""
-    from explorl.world.generators import _partition
+    from explorl.world.floorplan import _partition
 
     w, h = 16.0, 12.0
     rng = np.random.default_rng(3)
