@@ -159,3 +159,32 @@ def test_bench_explore_draws_the_paired_differences_beside_the_goal(tmp_path: Pa
     _plot_paired(diffs, tmp_path, "0-3")
     png = tmp_path / "paired.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 5000
+
+
+def test_paired_differences_within_each_generator_of_a_world_set() -> None:
+    """``heldout`` mixes four generators: each gets its own pairs (seed k of the set explores one
+    generator only), named ``SET · GENERATOR``; a world of one kind (a map file, one generator's
+    worlds) is not split again."""
+    from explorl.experiments.stats import split_by_kind, world_kind
+
+    assert world_kind("house:1003") == "house" and world_kind("office:0@44x36") == "office"
+    assert world_kind("/maps/a:b/map.yaml") == "/maps/a:b/map.yaml" and world_kind("aws_house") == "aws_house"
+    assert world_kind("C:\\maps\\x.yaml") == "C:\\maps\\x.yaml"
+
+    def run(world: str, spec: str, sel: str, seed: int, t: float) -> dict:
+        return {"world": world, "world_spec": spec, "selector": sel, "seed": seed, "exploration_time": t,
+                "completed": True}
+
+    kinds = ["bookstore", "house", "maze", "office"]
+    res = []
+    for k in range(8):
+        spec = f"{kinds[k % 4]}:{1000 + k}"
+        res += [run("heldout", spec, "a", k, 300.0 + k), run("heldout", spec, "b", k, 300.0 + k + 10 * (k % 4))]
+        res += [run("house:SEED", f"house:{k}", s, k, 400.0) for s in "ab"]
+    split = split_by_kind(res)
+    assert len(split) == 16 and {m["world"] for m in split} == {f"heldout · {g}" for g in kinds}
+    diffs = {d.world: d for d in paired_differences(split, "a")}
+    assert [diffs[f"heldout · {g}"].pairs for g in kinds] == [2, 2, 2, 2]
+    # a minus b is -10 x (k mod 4) seed by seed: 0 s on the bookstore's seeds, -30 s on the office's
+    assert [diffs[f"heldout · {g}"].diff_mean_s for g in kinds] == pytest.approx([0.0, -10.0, -20.0, -30.0])
+    assert split_by_kind([m for m in res if m["world"] == "house:SEED"]) == []

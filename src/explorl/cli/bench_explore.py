@@ -61,9 +61,11 @@ def _write_explore(
     dist_stats: list,
     results: list[dict],
     seeds: str,
+    kind_diffs: list[PairedDifference] | None = None,
 ) -> None:
     """results.jsonl, summary.json, the coverage plots, the time splits and (with ``--paired``) the
-    paired differences of ``bench explore``."""
+    paired differences of ``bench explore``, over each world and (``paired_by_generator``) within each
+    generator of a world set."""
     from explorl.cli.common import console
     from explorl.core.fileio import atomic_write_text
 
@@ -74,6 +76,7 @@ def _write_explore(
             "benchmark": "explore",
             "summary": [asdict(s) for s in summary],
             "paired": [asdict(d) for d in diffs],
+            "paired_by_generator": [asdict(d) for d in kind_diffs or []],
             "distance_score": [asdict(d) for d in dist_stats],
         },
     )
@@ -177,6 +180,7 @@ def explore(
         )
         from explorl.cli.common import console, parse_candidates, parse_cycles, parse_start
         from explorl.cycle.executor import NavigationConfig
+        from explorl.experiments.stats import split_by_kind
         from explorl.cycle.policy import PolicyConfig
         from explorl.sim.episode import EpisodeConfig
 
@@ -223,12 +227,19 @@ def explore(
             print_table(
                 f"paired by seed: {paired} minus each other selector", PAIRED_HEADER, [d.row() for d in diffs]
             )
+        kind_diffs = paired_differences(split_by_kind(results), paired) if paired else []
+        if kind_diffs:
+            print_table(
+                f"the same within each generator of a world set ({paired} minus each other selector)",
+                PAIRED_HEADER,
+                [d.row() for d in kind_diffs],
+            )
         dist_stats = _distance_score(results, with_rows) if decisions else []
         console.print(
             "original on aws_house at 0.2 m/s: "
             + ", ".join(f"{k} {v:.0f} s" for k, v in ORIGINAL_TIMES_S.items())
         )
-        _write_explore(folder, lines, summary, diffs, dist_stats, results, seeds)
+        _write_explore(folder, lines, summary, diffs, dist_stats, results, seeds, kind_diffs)
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})

@@ -217,6 +217,26 @@ def paired_differences(results: list[dict[str, Any]], subject: str) -> list[Pair
     return out
 
 
+def world_kind(spec: str) -> str:
+    """The generator of a generated world's spec (``house:1003``, ``office:0@44x36`` -> its name before
+    the colon); any other spec (a map file, a named world) is its own kind."""
+    name, sep, rest = spec.partition(":")
+    plain = rest and not any(c in rest for c in "/\\")
+    return name if sep and plain and name.isidentifier() else spec
+
+
+def split_by_kind(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The runs of each world set whose runs explore more than one generator (``heldout``), each renamed
+    ``SET · GENERATOR``, for paired differences within one generator; [] when no world is such a set."""
+    kinds: dict[str, set[str]] = {}
+    for m in results:
+        kinds.setdefault(m["world"], set()).add(world_kind(str(m.get("world_spec", m["world"]))))
+    mixed = {w for w, k in kinds.items() if len(k) > 1}
+    return [
+        {**m, "world": f"{m['world']} · {world_kind(str(m['world_spec']))}"} for m in results if m["world"] in mixed
+    ]
+
+
 @dataclass(frozen=True)
 class CompletionCurve:
     """Kaplan-Meier estimate of the fraction of runs completed by time t, a run that did not complete
