@@ -172,14 +172,23 @@ def test_paired_differences_within_each_generator_of_a_world_set() -> None:
     assert world_kind("C:\\maps\\x.yaml") == "C:\\maps\\x.yaml"
 
     def run(world: str, spec: str, sel: str, seed: int, t: float) -> dict:
-        return {"world": world, "world_spec": spec, "selector": sel, "seed": seed, "exploration_time": t,
-                "completed": True}
+        return {
+            "world": world,
+            "world_spec": spec,
+            "selector": sel,
+            "seed": seed,
+            "exploration_time": t,
+            "completed": True,
+        }
 
     kinds = ["bookstore", "house", "maze", "office"]
     res = []
     for k in range(8):
         spec = f"{kinds[k % 4]}:{1000 + k}"
-        res += [run("heldout", spec, "a", k, 300.0 + k), run("heldout", spec, "b", k, 300.0 + k + 10 * (k % 4))]
+        res += [
+            run("heldout", spec, "a", k, 300.0 + k),
+            run("heldout", spec, "b", k, 300.0 + k + 10 * (k % 4)),
+        ]
         res += [run("house:SEED", f"house:{k}", s, k, 400.0) for s in "ab"]
     split = split_by_kind(res)
     assert len(split) == 16 and {m["world"] for m in split} == {f"heldout · {g}" for g in kinds}

@@ -180,8 +180,8 @@ def explore(
         )
         from explorl.cli.common import console, parse_candidates, parse_cycles, parse_start
         from explorl.cycle.executor import NavigationConfig
-        from explorl.experiments.stats import split_by_kind
         from explorl.cycle.policy import PolicyConfig
+        from explorl.experiments.stats import split_by_kind
         from explorl.sim.episode import EpisodeConfig
 
         start_pose = parse_start(start)

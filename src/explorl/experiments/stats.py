@@ -233,7 +233,9 @@ def split_by_kind(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
         kinds.setdefault(m["world"], set()).add(world_kind(str(m.get("world_spec", m["world"]))))
     mixed = {w for w, k in kinds.items() if len(k) > 1}
     return [
-        {**m, "world": f"{m['world']} · {world_kind(str(m['world_spec']))}"} for m in results if m["world"] in mixed
+        {**m, "world": f"{m['world']} · {world_kind(str(m['world_spec']))}"}
+        for m in results
+        if m["world"] in mixed
     ]
 
 
