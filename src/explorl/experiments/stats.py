@@ -228,15 +228,15 @@ def world_kind(spec: str) -> str:
 def split_by_kind(results: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The runs of each world set whose runs explore more than one generator (``heldout``), each renamed
     ``SET · GENERATOR``, for paired differences within one generator; [] when no world is such a set."""
+
+    def kind(m: dict[str, Any]) -> str:
+        return world_kind(str(m.get("world_spec", m["world"])))
+
     kinds: dict[str, set[str]] = {}
     for m in results:
-        kinds.setdefault(m["world"], set()).add(world_kind(str(m.get("world_spec", m["world"]))))
+        kinds.setdefault(m["world"], set()).add(kind(m))
     mixed = {w for w, k in kinds.items() if len(k) > 1}
-    return [
-        {**m, "world": f"{m['world']} · {world_kind(str(m['world_spec']))}"}
-        for m in results
-        if m["world"] in mixed
-    ]
+    return [{**m, "world": f"{m['world']} · {kind(m)}"} for m in results if m["world"] in mixed]
 
 
 @dataclass(frozen=True)
