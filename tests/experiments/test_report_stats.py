@@ -197,3 +197,37 @@ def test_paired_differences_within_each_generator_of_a_world_set() -> None:
     # a minus b is -10 x (k mod 4) seed by seed: 0 s on the bookstore's seeds, -30 s on the office's
     assert [diffs[f"heldout · {g}"].diff_mean_s for g in kinds] == pytest.approx([0.0, -10.0, -20.0, -30.0])
     assert split_by_kind([m for m in res if m["world"] == "house:SEED"]) == []
+
+
+def test_bench_explore_writes_the_per_generator_pairs(tmp_path: Path) -> None:
+    """summary.json holds them as ``paired_by_generator`` and they are drawn beside ``paired.png``."""
+    import json
+
+    from explorl.cli.bench_explore import _write_explore
+    from explorl.experiments.stats import split_by_kind
+
+    def run(spec: str, sel: str, seed: int, t: float) -> dict:
+        cc = {"t": [0.0, t], "coverage": [0.0, 0.96]}
+        return {
+            "world": "heldout",
+            "world_spec": spec,
+            "selector": sel,
+            "seed": seed,
+            "exploration_time": t,
+            "completed": True,
+            "budget": 900.0,
+            "coverage_curve": cc,
+        }
+
+    res = [
+        run(f"{g}:{1000 + k}", s, k, 300.0 + k + (5 if s == "b" else 0) * k)
+        for k, g in enumerate(["house", "maze"] * 3)
+        for s in "ab"
+    ]
+    kind = paired_differences(split_by_kind(res), "a")
+    _write_explore(tmp_path, ["{}"], [], paired_differences(res, "a"), [], res, "0-5", kind)
+    got = json.loads((tmp_path / "summary.json").read_text())["paired_by_generator"]
+    assert sorted(d["world"] for d in got) == ["heldout · house", "heldout · maze"]
+    assert [d["pairs"] for d in got] == [3, 3]
+    for name in ("paired.png", "paired_by_generator.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

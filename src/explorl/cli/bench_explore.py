@@ -64,8 +64,8 @@ def _write_explore(
     kind_diffs: list[PairedDifference] | None = None,
 ) -> None:
     """results.jsonl, summary.json, the coverage plots, the time splits and (with ``--paired``) the
-    paired differences of ``bench explore``, over each world and (``paired_by_generator``) within each
-    generator of a world set."""
+    paired differences of ``bench explore``, over each world and (``paired_by_generator``, in the JSON
+    and as a figure) within each generator of a world set."""
     from explorl.cli.common import console
     from explorl.core.fileio import atomic_write_text
 
@@ -85,6 +85,8 @@ def _write_explore(
         _plot_time_split(summary, folder, seeds)
         if diffs:
             _plot_paired(diffs, folder, seeds)
+        if kind_diffs:
+            _plot_paired(kind_diffs, folder, seeds, "paired_by_generator.png")
     except Exception as exc:  # plots are a bonus; the figures are printed and written above
         console.print(f"(no plot: {exc})")
 
@@ -308,12 +310,13 @@ def _plot_time_split(summary: list[SelectorSummary], folder: Path, seeds: str) -
         )
 
 
-def _plot_paired(diffs: list[PairedDifference], folder: Path, seeds: str) -> None:
-    """``DIR/paired.png``: ``--paired``'s selector minus each other one, per world, with 95 % intervals."""
+def _plot_paired(diffs: list[PairedDifference], folder: Path, seeds: str, name: str = "paired.png") -> None:
+    """``DIR/paired.png``: ``--paired``'s selector minus each other one, per world, with 95 % intervals
+    (``paired_by_generator.png``: per generator of a world set)."""
     from explorl.viz.plots import plot_paired
 
     rows = [(d.world, d.baseline, d.relative, d.diff_ci_s / d.baseline_mean_s) for d in diffs]
-    plot_paired(rows, folder / "paired.png", title=f"{diffs[0].selector} minus each, seeds {seeds}")
+    plot_paired(rows, folder / name, title=f"{diffs[0].selector} minus each, seeds {seeds}")
 
 
 def _plot_coverage(results: list[dict], folder: Path, seeds: str) -> None:
