@@ -171,9 +171,7 @@ def explore(
         from explorl.bench.explore import (
             HEADER,
             ORIGINAL_TIMES_S,
-            PAIRED_HEADER,
             SHORT_HEADER,
-            paired_differences,
             paired_name,
             run_grid,
             run_label,
@@ -183,7 +181,6 @@ def explore(
         from explorl.cli.common import console, parse_candidates, parse_cycles, parse_start
         from explorl.cycle.executor import NavigationConfig
         from explorl.cycle.policy import PolicyConfig
-        from explorl.experiments.stats import split_by_kind
         from explorl.sim.episode import EpisodeConfig
 
         start_pose = parse_start(start)
@@ -224,18 +221,7 @@ def explore(
         if short:
             title = f"{len(short)} of {len(results)} runs did not complete"
             print_table(title, SHORT_HEADER, short_rows(short))
-        diffs = paired_differences(results, paired) if paired else []
-        if diffs:
-            print_table(
-                f"paired by seed: {paired} minus each other selector", PAIRED_HEADER, [d.row() for d in diffs]
-            )
-        kind_diffs = paired_differences(split_by_kind(results), paired) if paired else []
-        if kind_diffs:
-            print_table(
-                f"the same within each generator of a world set ({paired} minus each other selector)",
-                PAIRED_HEADER,
-                [d.row() for d in kind_diffs],
-            )
+        diffs, kind_diffs = _paired_tables(results, paired)
         dist_stats = _distance_score(results, with_rows) if decisions else []
         console.print(
             "original on aws_house at 0.2 m/s: "
@@ -245,6 +231,25 @@ def explore(
         console.print(f"results in {folder}")
         if json_out is not None:
             write_json(json_out, {"benchmark": "explore", "summary": [asdict(s) for s in summary]})
+
+
+def _paired_tables(results: list[dict], paired: str) -> tuple[list[PairedDifference], list[PairedDifference]]:
+    """``--paired``'s selector minus each other one, per world and within each generator of a world set
+    (``heldout``), printed; both empty without ``--paired``."""
+    from explorl.bench.explore import PAIRED_HEADER, paired_differences
+    from explorl.experiments.stats import split_by_kind
+
+    if not paired:
+        return [], []
+    diffs = paired_differences(results, paired)
+    kind_diffs = paired_differences(split_by_kind(results), paired)
+    for title, rows in (
+        (f"paired by seed: {paired} minus each other selector", diffs),
+        (f"the same within each generator of a world set ({paired} minus each other selector)", kind_diffs),
+    ):
+        if rows:
+            print_table(title, PAIRED_HEADER, [d.row() for d in rows])
+    return diffs, kind_diffs
 
 
 def _run_episodes(configs: list, jobs: int, decisions: bool) -> tuple[list[dict], list[tuple]]:
