@@ -268,11 +268,11 @@ def test_a_pocket_behind_a_wall_is_not_counted_across_it() -> None:
 
 def test_a_search_can_go_on_from_the_packaged_model() -> None:
     from explorl.core.errors import ConfigError
-    from explorl.rl.search import SearchConfig, episodes_total, start_weights
+    from explorl.rl.search import SearchConfig, episodes_total, start_rules
 
     packaged = load_model(packaged_model_path()).weights
-    assert start_weights("learned") == {"learned": packaged}
-    assert set(start_weights("auto")) == set(START_WEIGHTS)
+    assert start_rules("learned") == {"learned": (packaged, None)}
+    assert set(start_rules("auto")) == set(START_WEIGHTS)
     cfg = SearchConfig(start="learned", generations=1, popsize=2, worlds_per_generation=3)
     assert episodes_total(cfg) == 3 * (1 + 1 * 4)
     with pytest.raises(ConfigError, match="learned"):
@@ -334,11 +334,118 @@ def test_unknown_counts_is_a_model_field_kept_by_the_file(tmp_path: Path) -> Non
         LinearModel({}, unknown_counts="ring")
     with pytest.raises(ConfigError, match=r"SearchConfig\.unknown_counts"):
         SearchConfig(unknown_counts="ring")
-    from explorl.rl.search import start_weights
+    from explorl.rl.search import start_rules
 
     start = f"learned:{tmp_path / 'm.json'}"
-    (name, weights), *_ = start_weights(start).items()
+    (name, (weights, _)), *_ = start_rules(start).items()
     assert name == start and weights["gain"] == 1.0 and sum(map(abs, weights.values())) == 1.0
     SearchConfig(start=start, unknown_counts="connected")
     with pytest.raises(ExplorlError, match=r"nowhere\.json"):
         SearchConfig(start=f"learned:{tmp_path / 'nowhere.json'}")
+
+
+def _residual(hidden: int = 2, seed: int = 0, scale: float = 1.0):
+    from explorl.rl.learned import RESIDUAL_INPUTS, Residual
+
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(hidden, len(RESIDUAL_INPUTS)))
+    return Residual(u, rng.normal(size=hidden), scale * rng.normal(size=hidden))
+
+
+def test_a_residual_at_zero_is_the_linear_rule_and_any_residual_ignores_the_candidates_order() -> None:
+    from explorl.rl.features import selector_features
+    from explorl.rl.learned import RESIDUAL_INPUTS, Residual
+
+    feats = selector_features(_ctx(CANDS))
+    w = {"size": 0.3, "heading_change": -0.5}
+    linear = LinearModel(w).scores(feats)
+    np.testing.assert_array_equal(LinearModel(w, residual=Residual.zeros(3)).scores(feats), linear)
+    r = _residual(scale=5.0)
+    with_r = LinearModel(w, residual=r).scores(feats)
+    assert np.abs(with_r - linear).max() > 0.1  # it moves the scores
+    # by the network's own sum, computed here by hand for the first candidate
+    z = r.inputs(feats)
+    assert z.shape == (3, len(RESIDUAL_INPUTS))
+    raw0 = [*feats[0, [0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 13, 14]], 2.0, np.log(4.0)]
+    mean = np.array([r.norm[k][0] for k in RESIDUAL_INPUTS])
+    std = np.array([r.norm[k][1] for k in RESIDUAL_INPUTS])
+    np.testing.assert_allclose(z[0], (np.array(raw0) - mean) / std)
+    assert with_r[0] - linear[0] == pytest.approx(float(np.tanh(r.u @ z[0] + r.b) @ r.a))
+    # the same function of every candidate: reversing them reverses the scores
+    rev = selector_features(_ctx(CANDS[::-1]))
+    np.testing.assert_allclose(LinearModel(w, residual=r).scores(rev), with_r[::-1])
+    assert LinearModel(w, residual=r).scores(feats[:0]).shape == (0,)
+
+
+def test_a_residual_model_file_round_trips_and_bad_fields_name_themselves(tmp_path, monkeypatch) -> None:
+    from explorl.rl.features import selector_features
+
+    feats = selector_features(_ctx(CANDS))
+    m = LinearModel({"pocket": -0.2}, residual=_residual(hidden=3, seed=1))
+    m.save(tmp_path / "r.json")
+    body = json.loads((tmp_path / "r.json").read_text())
+    assert body["version"] == 2 and len(body["residual"]["a"]) == 3
+    back = load_model(tmp_path / "r.json")
+    assert back.residual is not None and back.residual.hidden == 3
+    np.testing.assert_allclose(back.scores(feats), m.scores(feats), atol=1e-5)  # 6 decimals kept
+    sel = make_selector(f"learned:{tmp_path / 'r.json'}")
+    assert sel.select(_ctx(CANDS)).index == int(np.argmax(m.scores(feats)))
+    # a linear model's file stays version 1, without the field (the packaged model's bytes)
+    plain = json.loads(LinearModel({"size": 0.1}).to_json())
+    assert plain["version"] == 1 and "residual" not in plain
+    packaged = packaged_model_path()
+    assert load_model(packaged).to_json() == packaged.read_text()
+    monkeypatch.setenv("EXPLORL_TRUST_UNVERIFIED", "1")  # hand-edited files below, no checksums
+    for field, value, message in (
+        ("a", [1.0, 2.0], r"u must be \[2, 15\] and b \[2\]"),
+        ("u", [[1.0, "x"]], "norm, u, b and a must be numbers"),
+        ("inputs", ["size"], "inputs must be"),
+        ("b", [float("nan")] * 3, "b: every entry must be a finite number"),
+    ):
+        bad = dict(body, residual=dict(body["residual"], **{field: value}))
+        (tmp_path / "bad.json").write_text(json.dumps(bad))
+        with pytest.raises(ExplorlError, match=r"bad\.json: residual: " + message):
+            load_model(tmp_path / "bad.json")
+
+
+def test_the_search_vector_encodes_a_residual_and_a_start_must_match_its_size(tmp_path) -> None:
+    from explorl.core.errors import ConfigError
+    from explorl.rl.search import SearchConfig, decode, encode
+
+    w = {"size": 0.2, "tour_rest": -0.7}
+    r = _residual(hidden=2, seed=4)
+    x = encode((w, r), 2)
+    assert x.shape == (12 + 2 * 15 + 2 + 2,)
+    w2, r2 = decode(x, 2)
+    assert w2 == pytest.approx({k: w.get(k, 0.0) for k in w2})
+    assert r2 is not None
+    np.testing.assert_allclose(r2.u, r.u)
+    np.testing.assert_allclose(r2.b, r.b)
+    np.testing.assert_allclose(r2.a, r.a)
+    _, none = decode(encode((w, None), 0), 0)
+    assert none is None
+    zero = decode(encode((w, None), 2), 2)[1]
+    assert zero is not None and not zero.a.any()  # a start without a residual starts at 0
+    with pytest.raises(ConfigError, match="hidden"):
+        SearchConfig(hidden=9)
+    LinearModel(w, residual=r).save(tmp_path / "r.json")
+    with pytest.raises(ConfigError, match="hidden=2"):
+        SearchConfig(start=f"learned:{tmp_path / 'r.json'}", hidden=0)
+    SearchConfig(start=f"learned:{tmp_path / 'r.json'}", hidden=2)
+
+
+def test_a_search_with_a_residual_starts_at_the_starting_rule_and_writes_it(tmp_path) -> None:
+    pytest.importorskip("cma")
+    from explorl.rl.search import SearchConfig, search
+
+    cfg = SearchConfig(
+        generations=1, popsize=2, worlds_per_generation=1, worlds=("maze",), jobs=1, start="nearest",
+        hidden=1, budget_s=200.0,
+    )  # fmt: skip
+    res = search(cfg, tmp_path)
+    g0 = res.generations[0]
+    assert g0.mean_model_s == pytest.approx(g0.start_s)  # the residual starts at 0: the start exactly
+    assert res.model.residual is not None and res.model.residual.hidden == 1
+    assert g0.residual is not None and len(g0.residual["a"]) == 1
+    log = json.loads((tmp_path / "search.json").read_text())
+    assert len(log["residual"]["u"]) == 1

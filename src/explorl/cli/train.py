@@ -163,6 +163,13 @@ def train_online_command(
     perfect_slam: Annotated[
         bool, typer.Option("--perfect-slam/--slam", help="search: train with perfect localisation")
     ] = True,
+    hidden: Annotated[
+        int,
+        typer.Option(
+            help="search: hidden units of a tanh residual added to the linear score (0 = the linear rule)",
+            min=0,
+        ),
+    ] = 0,
     decide_every: Annotated[
         float,
         typer.Option(
@@ -223,6 +230,7 @@ def train_online_command(
                 unknown_counts=unknown_counts,
                 start=start,
                 perfect_slam=perfect_slam,
+                hidden=hidden,
                 decide_every_s=None if decide_every == 0 else decide_every,
                 budget_s=budget,
                 seed=seed,
@@ -299,9 +307,11 @@ def _train_search(cfg: Any, folder: Path) -> None:
         rows,
     )
     w = ", ".join(f"{k} {v:+.3f}" for k, v in res.model.weights.items())
+    r = res.model.residual
     console.print(
         f"{res.episodes} episodes, {res.decisions} decisions in {res.seconds:.0f} s "
         f"({res.decisions_per_second:.1f} decisions/s); weights: {w}"
+        + (f"; a residual of {r.hidden} tanh units" if r is not None else "")
     )
     model = folder / "model.json"
     console.print(f"model {model} (sha256 {digest[:12]}); use --selector learned:{model}")

@@ -5,6 +5,8 @@ so the rule does not depend on the order or the number of candidates::
 
     score = -path_distance + sum_j w_j * feature_j        (in metres of path; the highest wins)
 
+optionally plus a small network of the same features and two facts of the decision
+(:class:`Residual`, ``train-online --hidden H``), again the same function for every candidate.
 All weights 0 is ``nearest``; ``w_size = 1/3`` is explore_lite's cost. :mod:`explorl.rl.search`
 starts from the better of the two on the training worlds and moves the weights to lower the mean
 exploration time (the env's undiscounted return) with CMA-ES.
@@ -53,6 +55,118 @@ START_WEIGHTS = {"nearest": {}, "explore_lite": {"size": 1.0 / 3.0}}
 FORMAT = "explorl-learned-selector"
 PACKAGED = "learned.json"
 
+RESIDUAL_INPUTS = ("path_distance", *WEIGHTS, "nearest_distance", "log_candidates")
+"""what a residual reads of each candidate: its path distance, the weighed features, and two facts of
+the decision (the nearest candidate's path distance; log(1 + the number of candidates))"""
+RESIDUAL_NORM = {
+    "path_distance": (7.28, 4.47),
+    "size": (2.75, 2.07),
+    "gain": (1.71, 0.44),
+    "novelty": (0.533, 0.099),
+    "heading_change": (1.37, 1.03),
+    "arrival_turn": (0.092, 0.378),
+    "visits": (0.372, 0.578),
+    "isolation": (2.74, 2.61),
+    "detour": (1.38, 2.44),
+    "gain_rate": (0.261, 0.144),
+    "continuation": (0.125, 0.331),
+    "tour_rest": (24.7, 11.9),
+    "pocket": (15.6, 5.3),
+    "nearest_distance": (3.23, 2.10),
+    "log_candidates": (2.10, 0.49),
+}
+"""(mean, standard deviation) of every residual input over the 4,796 candidates of ``nearest``'s
+decisions, every 3 s on components with perfect localisation, on floorplan:11, house:12,
+floorplan:13, office:14, floorplan:15, bookstore:16, floorplan:17, maze:18 (episode seed 1): the
+residual reads ``(x - mean) / std``; a model file stores the values it was trained with"""
+
+
+@dataclass(frozen=True, eq=False)
+class Residual:
+    """A small network added to the linear score, the same for every candidate (so the rule stays
+    independent of the candidates' order and number): ``sum_k a_k tanh(u_k . z + b_k)`` metres of
+    path, ``z`` the :data:`RESIDUAL_INPUTS` standardised by ``norm``. All ``a`` at 0 is the linear
+    rule alone."""
+
+    u: np.ndarray
+    """``[hidden, len(RESIDUAL_INPUTS)]``"""
+    b: np.ndarray
+    """``[hidden]``"""
+    a: np.ndarray
+    """``[hidden]``, metres of path per unit of a hidden unit"""
+    norm: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(RESIDUAL_NORM))
+
+    def __post_init__(self) -> None:
+        from explorl.core.errors import ConfigError
+
+        h = len(self.a)
+        if np.shape(self.u) != (h, len(RESIDUAL_INPUTS)) or np.shape(self.b) != (h,):
+            raise ConfigError(
+                f"residual: u must be [{h}, {len(RESIDUAL_INPUTS)}] and b [{h}] for {h} hidden units, "
+                f"got {list(np.shape(self.u))} and {list(np.shape(self.b))}"
+            )
+        missing = [k for k in RESIDUAL_INPUTS if k not in self.norm]
+        if missing:
+            raise ConfigError(f"residual: norm: no (mean, std) for {missing[0]!r}")
+        if any(not float(self.norm[k][1]) > 0 for k in RESIDUAL_INPUTS):
+            raise ConfigError("residual: norm: every standard deviation must be > 0")
+        for name in ("u", "b", "a"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ConfigError(f"residual: {name}: every entry must be a finite number")
+
+    @property
+    def hidden(self) -> int:
+        return len(self.a)
+
+    @classmethod
+    def zeros(cls, hidden: int) -> Residual:
+        return cls(np.zeros((hidden, len(RESIDUAL_INPUTS))), np.zeros(hidden), np.zeros(hidden))
+
+    def inputs(self, feats: np.ndarray) -> np.ndarray:
+        """The standardised inputs ``z`` [n, len(RESIDUAL_INPUTS)] of a :func:`selector_features` matrix."""
+        n = len(feats)
+        cols = [SELECTOR_FEATURES.index(k) for k in RESIDUAL_INPUTS[:-2]]
+        d = feats[:, SELECTOR_FEATURES.index("path_distance")]
+        raw = np.empty((n, len(RESIDUAL_INPUTS)))
+        raw[:, :-2] = feats[:, cols]
+        raw[:, -2] = d.min() if n else 0.0
+        raw[:, -1] = np.log1p(n)
+        mean = np.array([self.norm[k][0] for k in RESIDUAL_INPUTS], float)
+        std = np.array([self.norm[k][1] for k in RESIDUAL_INPUTS], float)
+        out: np.ndarray = (raw - mean) / std
+        return out
+
+    def __call__(self, feats: np.ndarray) -> np.ndarray:
+        out: np.ndarray = np.tanh(self.inputs(feats) @ self.u.T + self.b) @ self.a
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "inputs": list(RESIDUAL_INPUTS),
+            "norm": {k: [float(v) for v in self.norm[k]] for k in RESIDUAL_INPUTS},
+            "u": [[round(float(x), 6) for x in row] for row in self.u],
+            "b": [round(float(x), 6) for x in self.b],
+            "a": [round(float(x), 6) for x in self.a],
+        }
+
+    @classmethod
+    def from_dict(cls, d: Any) -> Residual:
+        from explorl.core.errors import ConfigError
+
+        if not isinstance(d, dict):
+            raise ConfigError("residual: a mapping with inputs, norm, u, b and a is needed")
+        if list(d.get("inputs") or []) != list(RESIDUAL_INPUTS):
+            raise ConfigError(f"residual: inputs must be {list(RESIDUAL_INPUTS)} in this order")
+        try:
+            norm = {str(k): (float(v[0]), float(v[1])) for k, v in dict(d["norm"]).items()}
+            u, b, a = (np.array(d[k], dtype=float) for k in ("u", "b", "a"))
+        except (KeyError, TypeError, ValueError, IndexError) as exc:
+            why = exc.__class__.__name__
+            raise ConfigError(f"residual: norm, u, b and a must be numbers ({why})") from None
+        if u.size == 0:
+            u = u.reshape(0, len(RESIDUAL_INPUTS))
+        return cls(u, b, a, norm)
+
 
 @dataclass(frozen=True)
 class LinearModel:
@@ -69,6 +183,8 @@ class LinearModel:
     """how ``gain``, ``novelty`` and ``gain_rate`` count unknown cells (:data:`UNKNOWN_COUNTS`): the
     whole disc, or only the cells connected to the frontier (``connected``); a file without the field
     is ``disc``"""
+    residual: Residual | None = None
+    """a small network added to the linear score (``None``: the linear rule alone, a version-1 file)"""
 
     def __post_init__(self) -> None:
         from explorl.core.errors import ConfigError
@@ -98,13 +214,16 @@ class LinearModel:
         """Score of every row of a :func:`selector_features` matrix."""
         cols = [SELECTOR_FEATURES.index(w) for w in WEIGHTS]
         out: np.ndarray = -feats[:, SELECTOR_FEATURES.index("path_distance")] + feats[:, cols] @ self.vector
+        if self.residual is not None and len(feats):
+            out = out + self.residual(feats)
         return out
 
     def to_json(self) -> str:
-        body = {
+        score = "-path_distance + sum(weights[f] * f)"
+        body: dict[str, Any] = {
             "format": FORMAT,
-            "version": 1,
-            "score": "-path_distance + sum(weights[f] * f)",
+            "version": 1 if self.residual is None else 2,
+            "score": score if self.residual is None else score + " + sum_k a_k tanh(u_k . z + b_k)",
             "weights": {w: round(self.weights.get(w, 0.0), 6) for w in WEIGHTS},
             "candidates": self.candidates,
             "unknown_counts": self.unknown_counts,
@@ -112,6 +231,8 @@ class LinearModel:
             "decide_every_s": self.decide_every_s,
             "meta": self.meta,
         }
+        if self.residual is not None:
+            body["residual"] = self.residual.to_dict()
         return json.dumps(body, indent=2, sort_keys=False) + "\n"
 
     def save(self, path: str | Path) -> str:
@@ -140,6 +261,7 @@ def load_model(path: str | Path) -> LinearModel:
             decide_every_s=_period(path, d.get("decide_every_s")),
             meta=dict(d.get("meta") or {}),
             unknown_counts=str(d.get("unknown_counts", "disc")),
+            residual=Residual.from_dict(d["residual"]) if d.get("residual") is not None else None,
         )
     except ExplorlError as exc:
         raise ExplorlError(f"{path}: {exc}") from None

@@ -31,16 +31,25 @@ from explorl.core.errors import ConfigError
 from explorl.core.fileio import atomic_write_text
 from explorl.rl.features import UNKNOWN_COUNTS
 from explorl.rl.learned import (
+    RESIDUAL_INPUTS,
     START_WEIGHTS,
     WEIGHT_STEPS,
     WEIGHTS,
     LinearModel,
+    Residual,
     load_model,
     packaged_model_path,
 )
 from explorl.sim.episode import EpisodeConfig
 
 TRAIN_WORLDS = ("bookstore", "house", "maze", "office")
+RESIDUAL_STEPS = {"u": 1.0, "b": 1.0, "a": 3.0}
+"""a step of one standard deviation for the residual's parameters: ``u`` and ``b`` act on
+standardised inputs, ``a`` is metres of path"""
+MAX_HIDDEN = 8
+
+Rule = tuple[dict[str, float], Residual | None]
+"""a rule the search runs: the linear weights and the residual (``None``: none)"""
 
 
 @dataclass(frozen=True)
@@ -72,6 +81,9 @@ class SearchConfig:
     (explore_lite's planner rate) when the map grew; None: blocking goals"""
     perfect_slam: bool = True
     """train with perfect localisation (~1.8x faster episodes; the evaluation runs SLAM on)"""
+    hidden: int = 0
+    """hidden units of a :class:`~explorl.rl.learned.Residual` searched with the weights (0: the
+    linear rule alone); it starts at 0 (the starting rule exactly)"""
     budget_s: float | None = None
     seed: int = 0
     jobs: int = 2
@@ -81,8 +93,15 @@ class SearchConfig:
 
         if self.generations < 1 or self.popsize < 2 or self.worlds_per_generation < 1:
             raise ConfigError("SearchConfig: generations and worlds_per_generation >= 1, popsize >= 2")
+        if not 0 <= self.hidden <= MAX_HIDDEN:
+            raise ConfigError(f"SearchConfig.hidden: 0 to {MAX_HIDDEN} hidden units, got {self.hidden}")
         if self.start.startswith("learned:"):
-            load_model(self.start.removeprefix("learned:"))  # a one-line error naming the file
+            m = load_model(self.start.removeprefix("learned:"))  # a one-line error naming the file
+            if m.residual is not None and m.residual.hidden != self.hidden:
+                raise ConfigError(
+                    f"SearchConfig.start: {self.start!r} has a residual of {m.residual.hidden} hidden "
+                    f"units; give hidden={m.residual.hidden} to go on from it"
+                )
         elif self.start not in ("auto", "learned", *START_WEIGHTS):
             known = ", ".join(START_WEIGHTS)
             raise ConfigError(
@@ -119,6 +138,8 @@ class Generation:
     """the distribution's mean after this generation"""
     seconds: float
     episodes: int
+    residual: dict[str, Any] | None = None
+    """the distribution's mean residual after this generation (``Residual.to_dict``), if searched"""
 
 
 @dataclass
@@ -129,6 +150,7 @@ class SearchResult:
     start_times: dict[str, float] = field(default_factory=dict)
     start_weights: dict[str, float] = field(default_factory=dict)
     """the weights of the rule it started from"""
+    start_residual: Residual | None = None
     generations: list[Generation] = field(default_factory=list)
     seconds: float = 0.0
     episodes: int = 0
@@ -139,25 +161,56 @@ class SearchResult:
         return self.decisions / self.seconds if self.seconds > 0 else 0.0
 
 
-def episode_job(job: tuple[EpisodeConfig, dict[str, float], str, str]) -> tuple[float, bool, float, int]:
-    """One episode of a weight vector (top-level, for the process pool): exploration time, completed,
+def episode_job(
+    job: tuple[EpisodeConfig, dict[str, float], str, str, Residual | None],
+) -> tuple[float, bool, float, int]:
+    """One episode of a rule (top-level, for the process pool): exploration time, completed,
     coverage_free, decisions."""
     from explorl.rl.learned import LearnedSelector
     from explorl.sim.episode import run_episode
 
-    cfg, weights, candidates, counts = job
-    sel = LearnedSelector(LinearModel(weights, candidates, unknown_counts=counts))
+    cfg, weights, candidates, counts, residual = job
+    sel = LearnedSelector(LinearModel(weights, candidates, unknown_counts=counts, residual=residual))
     m = run_episode(cfg, selector=sel).metrics
     return m.exploration_time, m.completed, m.coverage_free, m.decisions
 
 
-def _weights(x: np.ndarray) -> dict[str, float]:
-    steps = np.array([WEIGHT_STEPS[w] for w in WEIGHTS])
-    return {w: float(v) for w, v in zip(WEIGHTS, x * steps, strict=True)}
+def _steps(hidden: int) -> np.ndarray:
+    """The search's unit of every entry of its vector: the weights, then ``u`` (row by row), ``b``, ``a``."""
+    n_in = len(RESIDUAL_INPUTS)
+    return np.concatenate(
+        [
+            [WEIGHT_STEPS[w] for w in WEIGHTS],
+            np.full(hidden * n_in, RESIDUAL_STEPS["u"]),
+            np.full(hidden, RESIDUAL_STEPS["b"]),
+            np.full(hidden, RESIDUAL_STEPS["a"]),
+        ]
+    )
 
 
-def _x(weights: dict[str, float]) -> np.ndarray:
-    return np.array([weights.get(w, 0.0) / WEIGHT_STEPS[w] for w in WEIGHTS])
+def decode(x: np.ndarray, hidden: int) -> Rule:
+    """The rule of a search vector (in units of :func:`_steps`)."""
+    v = np.asarray(x, float) * _steps(hidden)
+    k = len(WEIGHTS)
+    weights = {w: float(val) for w, val in zip(WEIGHTS, v[:k], strict=True)}
+    if hidden == 0:
+        return weights, None
+    n_in = len(RESIDUAL_INPUTS)
+    u = v[k : k + hidden * n_in].reshape(hidden, n_in)
+    b = v[k + hidden * n_in : k + hidden * (n_in + 1)]
+    a = v[k + hidden * (n_in + 1) :]
+    return weights, Residual(u.copy(), b.copy(), a.copy())
+
+
+def encode(rule: Rule, hidden: int) -> np.ndarray:
+    """The search vector of a rule (its residual at 0 when it has none)."""
+    weights, residual = rule
+    v = np.array([weights.get(w, 0.0) for w in WEIGHTS])
+    if hidden:
+        r = residual if residual is not None else Residual.zeros(hidden)
+        v = np.concatenate([v, r.u.ravel(), r.b, r.a])
+    out: np.ndarray = v / _steps(hidden)
+    return out
 
 
 def draw_worlds(cfg: SearchConfig, rng: np.random.Generator) -> list[tuple[str, int]]:
@@ -180,16 +233,15 @@ def draw_worlds(cfg: SearchConfig, rng: np.random.Generator) -> list[tuple[str, 
     return out
 
 
-def start_weights(start: str) -> dict[str, dict[str, float]]:
+def start_rules(start: str) -> dict[str, Rule]:
     """The rules a search may start from, by name: both hand-written rules for ``auto``, the
-    packaged model's weights for ``learned``, else the one named."""
+    packaged model for ``learned``, else the one named (a model's residual with it)."""
     if start == "auto":
-        return dict(START_WEIGHTS)
-    if start == "learned":
-        return {"learned": dict(load_model(packaged_model_path()).weights)}
-    if start.startswith("learned:"):
-        return {start: dict(load_model(start.removeprefix("learned:")).weights)}
-    return {start: START_WEIGHTS[start]}
+        return {k: (dict(w), None) for k, w in START_WEIGHTS.items()}
+    if start == "learned" or start.startswith("learned:"):
+        m = load_model(packaged_model_path() if start == "learned" else start.removeprefix("learned:"))
+        return {start: (dict(m.weights), m.residual)}
+    return {start: (dict(START_WEIGHTS[start]), None)}
 
 
 def episodes_total(cfg: SearchConfig) -> int:
@@ -222,26 +274,27 @@ def search(
     t0 = time.perf_counter()
     result = SearchResult(cfg, LinearModel({}, cfg.candidates, unknown_counts=cfg.unknown_counts), cfg.start)
 
-    def episodes(weight_sets: list[dict[str, float]], worlds: list[tuple[str, int]]) -> np.ndarray:
+    def episodes(rules: list[Rule], worlds: list[tuple[str, int]]) -> np.ndarray:
         jobs = [
-            (replace(base, world=w, seed=s), ws, cfg.candidates, cfg.unknown_counts)
-            for ws in weight_sets
+            (replace(base, world=w, seed=s), ws, cfg.candidates, cfg.unknown_counts, res)
+            for ws, res in rules
             for w, s in worlds
         ]
         res = map_pinned(episode_job, jobs, cfg.jobs, on_episode)
         result.episodes += len(res)
         result.decisions += sum(int(r[3]) for r in res)
-        return np.array([r[0] for r in res], float).reshape(len(weight_sets), len(worlds))
+        return np.array([r[0] for r in res], float).reshape(len(rules), len(worlds))
 
     worlds = draw_worlds(cfg, rng)
-    starts = start_weights(cfg.start)
+    starts = start_rules(cfg.start)
     first = episodes(list(starts.values()), worlds)
     result.start_times = {n: float(t) for n, t in zip(starts, first.mean(axis=1), strict=True)}
     start = min(result.start_times, key=result.start_times.__getitem__)
     result.start = start
-    result.start_weights = dict(starts[start])
+    result.start_weights = dict(starts[start][0])
+    result.start_residual = starts[start][1]
     es = cma.CMAEvolutionStrategy(
-        _x(starts[start]),
+        encode(starts[start], cfg.hidden),
         cfg.sigma0,
         {"popsize": cfg.popsize, "seed": cfg.seed + 1, "verbose": -9, "CMA_diagonal": False},
     )
@@ -251,8 +304,8 @@ def search(
         if g > 0:
             worlds = draw_worlds(cfg, rng)
         xs = es.ask()
-        sets = [_weights(np.asarray(x)) for x in xs] + [_weights(es.mean), starts[start]]
-        t = episodes(sets, worlds)
+        mean = decode(es.mean, cfg.hidden)
+        t = episodes([decode(np.asarray(x), cfg.hidden) for x in xs] + [mean, starts[start]], worlds)
         times = t.mean(axis=1)
         pop = times[: len(xs)]
         # rank on the time relative to the starting rule on each world, so a big world's swings do
@@ -265,27 +318,29 @@ def search(
             float(pop.min()),
             float(times[-2]),
             float(times[-1]),
-            _weights(es.mean),
+            (after := decode(es.mean, cfg.hidden))[0],
             time.perf_counter() - tg,
             result.episodes - n0,
+            after[1].to_dict() if after[1] is not None else None,
         )
         result.generations.append(gen)
-        result.model = _model(cfg, result, gen.weights)
+        result.model = _model(cfg, result, after)
         result.seconds = time.perf_counter() - t0
         atomic_write_text(out / "search.json", json.dumps(_log(result), indent=1) + "\n")
         if on_generation is not None:
             on_generation(gen)
     result.seconds = time.perf_counter() - t0
-    result.model = _model(cfg, result, _weights(es.mean))
+    result.model = _model(cfg, result, decode(es.mean, cfg.hidden))
     return result
 
 
-def _model(cfg: SearchConfig, result: SearchResult, weights: dict[str, float]) -> LinearModel:
+def _model(cfg: SearchConfig, result: SearchResult, rule: Rule) -> LinearModel:
     meta = {
         "trained_by": "explorl train-online --method search",
         "config": _plain(asdict(cfg)),
         "start": result.start,
         "start_weights": result.start_weights,
+        **({"start_residual": result.start_residual.to_dict()} if result.start_residual is not None else {}),
         "start_times_s": result.start_times,
         "generations": len(result.generations),
         "episodes": result.episodes,
@@ -293,11 +348,12 @@ def _model(cfg: SearchConfig, result: SearchResult, weights: dict[str, float]) -
         "seconds": round(result.seconds, 1),
     }
     return LinearModel(
-        weights,
+        rule[0],
         cfg.candidates,
         decide_every_s=cfg.decide_every_s,
         meta=meta,
         unknown_counts=cfg.unknown_counts,
+        residual=rule[1],
     )
 
 
@@ -312,6 +368,7 @@ def _log(result: SearchResult) -> dict[str, Any]:
         "seconds": round(result.seconds, 1),
         "generations": [asdict(g) for g in result.generations],
         "weights": result.model.weights,
+        "residual": result.model.residual.to_dict() if result.model.residual is not None else None,
     }
 
 
