@@ -11,9 +11,10 @@ generation's worlds (``start='auto'``), so it begins at the best heuristic and m
 episodes say so.
 
 Why CMA-ES and not the DQN trainer or MaskablePPO: twelve weights (with ``hidden``, a small residual
-network's parameters too) and an episode-level objective; the per-decision value methods spent 30,000 decisions (75 minutes) to end 20-50 % slower than
-explore_lite (docs/rl.md), while a generation here is ~100 episodes in ~1 minute on 2 cores and its
-ranking is the benchmark's own figure.
+network's parameters too) and an episode-level objective; the per-decision value methods spent
+30,000 decisions (75 minutes) to end 20-50 % slower than explore_lite (docs/rl.md), while a
+generation here is ~100 episodes in ~1 minute on 2 cores and its ranking is the benchmark's own
+figure.
 """
 
 from __future__ import annotations
