@@ -58,6 +58,8 @@ PACKAGED = "learned.json"
 RESIDUAL_INPUTS = ("path_distance", *WEIGHTS, "nearest_distance", "log_candidates")
 """what a residual reads of each candidate: its path distance, the weighed features, and two facts of
 the decision (the nearest candidate's path distance; log(1 + the number of candidates))"""
+_RESIDUAL_COLS = [SELECTOR_FEATURES.index(k) for k in RESIDUAL_INPUTS[:-2]]
+"""the :func:`selector_features` columns of the per-candidate inputs (path distance first)"""
 RESIDUAL_NORM = {
     "path_distance": (7.28, 4.47),
     "size": (2.75, 2.07),
@@ -95,6 +97,8 @@ class Residual:
     a: np.ndarray
     """``[hidden]``, metres of path per unit of a hidden unit"""
     norm: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(RESIDUAL_NORM))
+    _mean: np.ndarray = field(init=False, repr=False)
+    _std: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         from explorl.core.errors import ConfigError
@@ -113,6 +117,9 @@ class Residual:
         for name in ("u", "b", "a"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ConfigError(f"residual: {name}: every entry must be a finite number")
+        # the standardisation as arrays, once (a residual scores every decision of an episode)
+        object.__setattr__(self, "_mean", np.array([self.norm[k][0] for k in RESIDUAL_INPUTS], float))
+        object.__setattr__(self, "_std", np.array([self.norm[k][1] for k in RESIDUAL_INPUTS], float))
 
     @property
     def hidden(self) -> int:
@@ -125,15 +132,11 @@ class Residual:
     def inputs(self, feats: np.ndarray) -> np.ndarray:
         """The standardised inputs ``z`` [n, len(RESIDUAL_INPUTS)] of a :func:`selector_features` matrix."""
         n = len(feats)
-        cols = [SELECTOR_FEATURES.index(k) for k in RESIDUAL_INPUTS[:-2]]
-        d = feats[:, SELECTOR_FEATURES.index("path_distance")]
         raw = np.empty((n, len(RESIDUAL_INPUTS)))
-        raw[:, :-2] = feats[:, cols]
-        raw[:, -2] = d.min() if n else 0.0
+        raw[:, :-2] = feats[:, _RESIDUAL_COLS]
+        raw[:, -2] = feats[:, _RESIDUAL_COLS[0]].min() if n else 0.0  # the nearest path distance
         raw[:, -1] = np.log1p(n)
-        mean = np.array([self.norm[k][0] for k in RESIDUAL_INPUTS], float)
-        std = np.array([self.norm[k][1] for k in RESIDUAL_INPUTS], float)
-        out: np.ndarray = (raw - mean) / std
+        out: np.ndarray = (raw - self._mean) / self._std
         return out
 
     def __call__(self, feats: np.ndarray) -> np.ndarray:

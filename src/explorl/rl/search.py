@@ -312,6 +312,7 @@ def search(
         # rank on the time relative to the starting rule on each world, so a big world's swings do
         # not outweigh the rest (the same ranking as the mean time when every world weighs alike)
         es.tell(xs, (t[: len(xs)] / t[-1]).mean(axis=1).tolist())
+        after = decode(es.mean, cfg.hidden)
         gen = Generation(
             g,
             [w for w, _ in worlds],
@@ -319,7 +320,7 @@ def search(
             float(pop.min()),
             float(times[-2]),
             float(times[-1]),
-            (after := decode(es.mean, cfg.hidden))[0],
+            after[0],
             time.perf_counter() - tg,
             result.episodes - n0,
             after[1].to_dict() if after[1] is not None else None,
