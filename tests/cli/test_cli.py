@@ -326,6 +326,8 @@ def test_train_online_search_writes_a_model_that_explores(tmp_path):
     assert m["selector"] == "learned:model.json" and m["decisions"] >= 1
     r = runner.invoke(app, ["train-online", "--size-range", "big", "--out", str(out)])
     assert r.exit_code == 2 and "--size-range" in r.output
+    r = runner.invoke(app, ["train-online", "--run-every", "0", "--out", str(out)])
+    assert r.exit_code == 2 and "--run-every: a positive period" in r.output
 
 
 def test_experiment_refuses_an_unknown_cnn_model_before_running_anything(tmp_path):

@@ -118,6 +118,9 @@ def test_the_packaged_model_loads_verified_and_is_not_a_heuristic() -> None:
     model = load_model(path)
     assert model.meta["trained_by"].startswith("explorl train-online")
     assert any(abs(v) > 1e-6 for v in model.weights.values())
+    # it runs in the cycle its training command wrote: --run-every if given, else --decide-every
+    cfg = model.meta["config"]
+    assert model.decide_every_s == (cfg.get("run_every_s") or cfg["decide_every_s"])
     with pytest.raises(ExplorlError, match="dqn:MODEL"):
         make_selector("dqn")
 
@@ -126,7 +129,9 @@ def test_search_runs_generations_on_shared_worlds_and_starts_at_the_better_rule(
     pytest.importorskip("cma")
     from explorl.rl.search import SearchConfig, episodes_total, search
 
-    cfg = SearchConfig(generations=2, popsize=2, worlds_per_generation=1, worlds=("maze",), jobs=1)
+    cfg = SearchConfig(
+        generations=2, popsize=2, worlds_per_generation=1, worlds=("maze",), jobs=1, run_every_s=1.5
+    )
     seen = []
     res = search(cfg, tmp_path, on_episode=seen.append)
     assert len(seen) == res.episodes == episodes_total(cfg) == 2 + 2 * 4
@@ -141,6 +146,11 @@ def test_search_runs_generations_on_shared_worlds_and_starts_at_the_better_rule(
     assert len(log["generations"]) == 2 and log["start"] == res.start
     assert res.decisions > 0 and res.decisions_per_second > 0
     assert res.model.meta["episodes"] == res.episodes
+    # trained every 3 s, written to run every 1.5 s, and the file says both
+    assert res.model.decide_every_s == 1.5 and res.model.meta["config"]["decide_every_s"] == 3.0
+    assert res.model.meta["config"]["run_every_s"] == 1.5
+    with pytest.raises(ExplorlError, match="run_every_s"):
+        SearchConfig(run_every_s=0.0)
 
 
 def test_continuation_marks_the_goal_under_way_and_a_kept_goal_is_not_a_new_visit() -> None:

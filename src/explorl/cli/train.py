@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -176,6 +177,10 @@ def train_online_command(
             help="search: re-decide at this period while driving [s], stored in the model; 0 = blocking goals"
         ),
     ] = 3.0,
+    run_every: Annotated[
+        float | None,
+        typer.Option(help="search: the period stored in the written model instead (default: --decide-every)"),
+    ] = None,
     jobs: Annotated[int, typer.Option(help="search: episodes in parallel (0 = one per core)", min=0)] = 2,
     worlds: Annotated[
         str,
@@ -218,6 +223,8 @@ def train_online_command(
                 s_lo, s_hi = (float(x) for x in size_range.split("-"))
             except ValueError:
                 raise ConfigError(f"--size-range: expected LO-HI, e.g. 0.8-1.5, got {size_range!r}") from None
+            if run_every is not None and not (math.isfinite(run_every) and run_every > 0):
+                raise ConfigError(f"--run-every: a positive period [s], got {run_every!r}")
 
             scfg = SearchConfig(
                 generations=generations,
@@ -232,6 +239,7 @@ def train_online_command(
                 perfect_slam=perfect_slam,
                 hidden=hidden,
                 decide_every_s=None if decide_every == 0 else decide_every,
+                run_every_s=run_every,
                 budget_s=budget,
                 seed=seed,
                 jobs=jobs,

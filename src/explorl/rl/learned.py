@@ -178,8 +178,9 @@ class LinearModel:
     """the candidate set it chooses from (and was trained on)"""
     visit_radius_m: float = 1.0
     decide_every_s: float | None = None
-    """the decision cycle it was trained in: re-decide at this period while driving (``None``:
-    blocking goals); an episode uses it unless its own ``decide_every_s`` is given"""
+    """the decision cycle it runs in (the one it was trained in, or ``train-online --run-every``'s):
+    re-decide at this period while driving (``None``: blocking goals); an episode uses it unless its
+    own ``decide_every_s`` is given"""
     meta: dict[str, Any] = field(default_factory=dict)
     """how it was made: data, command, budget, seed, figures (the model card's facts)"""
     unknown_counts: str = "disc"

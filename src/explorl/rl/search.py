@@ -80,6 +80,10 @@ class SearchConfig:
     decide_every_s: float | None = 3.0
     """the decision cycle trained in (and stored in the model): re-decide every 3 s while driving
     (explore_lite's planner rate) when the map grew; None: blocking goals"""
+    run_every_s: float | None = None
+    """the cycle stored in the written model instead of ``decide_every_s`` (a rule trained in one
+    cycle may run faster in another: the packaged model is trained every 3 s and runs every 1.5 s);
+    None: the training cycle"""
     perfect_slam: bool = True
     """train with perfect localisation (~1.8x faster episodes; the evaluation runs SLAM on)"""
     hidden: int = 0
@@ -114,9 +118,10 @@ class SearchConfig:
         if self.unknown_counts not in UNKNOWN_COUNTS:
             known = ", ".join(UNKNOWN_COUNTS)
             raise ConfigError(f"SearchConfig.unknown_counts: {self.unknown_counts!r} is not one of {known}")
-        d = self.decide_every_s
-        if d is not None and not (np.isfinite(d) and d > 0):
-            raise ConfigError(f"SearchConfig.decide_every_s: a positive period [s] or None, got {d!r}")
+        for name in ("decide_every_s", "run_every_s"):
+            d = getattr(self, name)
+            if d is not None and not (np.isfinite(d) and d > 0):
+                raise ConfigError(f"SearchConfig.{name}: a positive period [s] or None, got {d!r}")
         if not self.worlds:
             raise ConfigError("SearchConfig.worlds: give at least one world")
         if self.world_seeds[0] > self.world_seeds[1]:
@@ -352,7 +357,7 @@ def _model(cfg: SearchConfig, result: SearchResult, rule: Rule) -> LinearModel:
     return LinearModel(
         rule[0],
         cfg.candidates,
-        decide_every_s=cfg.decide_every_s,
+        decide_every_s=cfg.decide_every_s if cfg.run_every_s is None else cfg.run_every_s,
         meta=meta,
         unknown_counts=cfg.unknown_counts,
         residual=rule[1],
