@@ -111,7 +111,7 @@ def explore(
         str,
         typer.Option(
             help="decision cycles, comma-separated: own (each selector's: blocking goals, a learned "
-            "model's training cycle), blocking, or a period in seconds (re-decide while driving when "
+            "model's own cycle), blocking, or a period in seconds (re-decide while driving when "
             "the map grew; explore_lite's planner: 3); every selector runs in each (named "
             "'selector [set, cycle]')"
         ),

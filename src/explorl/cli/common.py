@@ -57,7 +57,7 @@ DecideEveryOpt = Annotated[
     typer.Option(
         "--decide-every",
         help="re-decide at this period [s] while driving, when the map grew (default: the "
-        "selector's own: blocking goals, a learned model's training cycle; inf: blocking)",
+        "selector's own: blocking goals, a learned model's own cycle; inf: blocking)",
     ),
 ]
 

@@ -76,7 +76,7 @@ class PolicyConfig:
 
 def redecision_period(configured: float | None, selector: object) -> float | None:
     """The period of re-decisions while driving: ``configured`` when given (0 / None: not given),
-    else the selector's own ``decide_every_s`` (a learned model's training cycle); None, blocking
+    else the selector's own ``decide_every_s`` (a learned model's own cycle); None, blocking
     goals, when neither gives one or the period is infinite."""
     period = configured or getattr(selector, "decide_every_s", None)
     return period if period is not None and math.isfinite(period) else None
