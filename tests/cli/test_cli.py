@@ -330,6 +330,22 @@ def test_train_online_search_writes_a_model_that_explores(tmp_path):
     assert r.exit_code == 2 and "--run-every: a positive period" in r.output
 
 
+def test_train_online_clean_slam_reaches_the_search_as_slam_on_without_noise(tmp_path, monkeypatch):
+    import explorl.cli.train as train_cli
+
+    seen = []
+    monkeypatch.setattr(train_cli, "_train_search", lambda cfg, folder: seen.append(cfg))
+    for flags in ([], ["--slam"], ["--clean-slam"], ["--perfect-slam", "--clean-slam"]):
+        r = runner.invoke(app, ["train-online", *flags, "--out", str(tmp_path)])
+        assert r.exit_code == 0, r.output
+    assert [(c.perfect_slam, c.clean_slam) for c in seen] == [
+        (True, False),
+        (False, False),
+        (False, True),
+        (False, True),
+    ]
+
+
 def test_experiment_refuses_an_unknown_cnn_model_before_running_anything(tmp_path):
     ws = tmp_path / "ws"
     args = ["experiment", "--world", "maze:1", "--selectors", "nearest", "--rounds", "1", "--budget", "5"]

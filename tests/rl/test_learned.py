@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -127,7 +128,7 @@ def test_the_packaged_model_loads_verified_and_is_not_a_heuristic() -> None:
 
 def test_search_runs_generations_on_shared_worlds_and_starts_at_the_better_rule(tmp_path) -> None:
     pytest.importorskip("cma")
-    from explorl.rl.search import SearchConfig, episodes_total, search
+    from explorl.rl.search import SearchConfig, episode_base, episodes_total, search
 
     cfg = SearchConfig(
         generations=2, popsize=2, worlds_per_generation=1, worlds=("maze",), jobs=1, run_every_s=1.5
@@ -151,6 +152,14 @@ def test_search_runs_generations_on_shared_worlds_and_starts_at_the_better_rule(
     assert res.model.meta["config"]["run_every_s"] == 1.5
     with pytest.raises(ExplorlError, match="run_every_s"):
         SearchConfig(run_every_s=0.0)
+    # the three localisations: perfect, SLAM on as evaluated, SLAM on without its noise
+    assert episode_base(cfg).perfect_slam and not episode_base(cfg).odometry.perfect
+    slam = episode_base(replace(cfg, perfect_slam=False))
+    assert not slam.perfect_slam and not slam.odometry.perfect and slam.slam.lost_below > 0
+    clean = episode_base(replace(cfg, perfect_slam=False, clean_slam=True))
+    assert not clean.perfect_slam and clean.odometry.perfect and clean.slam.lost_below == 0
+    with pytest.raises(ExplorlError, match="clean_slam: needs perfect_slam=False"):
+        SearchConfig(clean_slam=True)
 
 
 def test_continuation_marks_the_goal_under_way_and_a_kept_goal_is_not_a_new_visit() -> None:

@@ -164,6 +164,14 @@ def train_online_command(
     perfect_slam: Annotated[
         bool, typer.Option("--perfect-slam/--slam", help="search: train with perfect localisation")
     ] = True,
+    clean_slam: Annotated[
+        bool,
+        typer.Option(
+            "--clean-slam",
+            help="search: train with SLAM on, noise-free odometry and no tracking loss (the SLAM map "
+            "without its noise; implies --slam)",
+        ),
+    ] = False,
     hidden: Annotated[
         int,
         typer.Option(
@@ -236,7 +244,8 @@ def train_online_command(
                 candidates=candidates,
                 unknown_counts=unknown_counts,
                 start=start,
-                perfect_slam=perfect_slam,
+                perfect_slam=perfect_slam and not clean_slam,
+                clean_slam=clean_slam,
                 hidden=hidden,
                 decide_every_s=None if decide_every == 0 else decide_every,
                 run_every_s=run_every,
@@ -248,7 +257,7 @@ def train_online_command(
             return
         if method != "dqn":
             raise ConfigError(f"--method: {method!r} is not search or dqn")
-        from explorl.rl.online import OnlineConfig, save_online_model, train_online
+        from explorl.rl.online import OnlineConfig
 
         cfg = OnlineConfig(
             algo=algo,
@@ -259,25 +268,31 @@ def train_online_command(
             budget_s=1200.0 if budget is None else budget,
             seed=seed,
         )
-        folder = out if out is not None else Path(workspace) / "models" / f"online_{algo}"
-        with sim_progress("training", counts=True) as bar:
-            task = bar.add_task("train", total=steps, status="")
+        _train_dqn(cfg, out if out is not None else Path(workspace) / "models" / f"online_{algo}", resume)
 
-            def on_step(done: int, st: dict[str, float]) -> None:
-                bar.update(
-                    task, completed=done, status=f"eps {st['epsilon']:.2f}  episodes {int(st['episodes'])}"
-                )
 
-            res = train_online(cfg, folder, resume=resume, on_step=on_step)
-        digest = save_online_model(res, folder / "model.pt")
-        tail = res.times[-20:]
-        done = res.completed[-20:]
-        console.print(
-            f"{res.steps} decisions, {res.episodes} episodes in {res.seconds:.0f} s; "
-            f"last {len(tail)} episodes: "
-            f"mean time {sum(tail) / max(len(tail), 1):.0f} s, completed {sum(done)}/{len(done)}"
-        )
-        console.print(f"model {folder / 'model.pt'} (sha256 {digest[:12]}); TensorBoard: {folder / 'tb'}")
+def _train_dqn(cfg: Any, folder: Path, resume: bool) -> None:
+    """--method dqn: train with a progress bar, write OUT/model.pt and say what it made."""
+    from explorl.rl.online import save_online_model, train_online
+
+    with sim_progress("training", counts=True) as bar:
+        task = bar.add_task("train", total=cfg.total_steps, status="")
+
+        def on_step(done: int, st: dict[str, float]) -> None:
+            bar.update(
+                task, completed=done, status=f"eps {st['epsilon']:.2f}  episodes {int(st['episodes'])}"
+            )
+
+        res = train_online(cfg, folder, resume=resume, on_step=on_step)
+    digest = save_online_model(res, folder / "model.pt")
+    tail = res.times[-20:]
+    done = res.completed[-20:]
+    console.print(
+        f"{res.steps} decisions, {res.episodes} episodes in {res.seconds:.0f} s; "
+        f"last {len(tail)} episodes: "
+        f"mean time {sum(tail) / max(len(tail), 1):.0f} s, completed {sum(done)}/{len(done)}"
+    )
+    console.print(f"model {folder / 'model.pt'} (sha256 {digest[:12]}); TensorBoard: {folder / 'tb'}")
 
 
 def _train_search(cfg: Any, folder: Path) -> None:

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from explorl.core.config import OdometryNoiseConfig
 from explorl.core.errors import ConfigError
 from explorl.core.fileio import atomic_write_text
 from explorl.rl.features import UNKNOWN_COUNTS
@@ -86,6 +87,9 @@ class SearchConfig:
     None: the training cycle"""
     perfect_slam: bool = True
     """train with perfect localisation (~1.8x faster episodes; the evaluation runs SLAM on)"""
+    clean_slam: bool = False
+    """train with SLAM on, but noise-free odometry and no tracking loss: the SLAM map's shape (its
+    walls and frontiers) without its noise; needs ``perfect_slam=False``"""
     hidden: int = 0
     """hidden units of a :class:`~explorl.rl.learned.Residual` searched with the weights (0: the
     linear rule alone); it starts at 0 (the starting rule exactly)"""
@@ -122,6 +126,8 @@ class SearchConfig:
             d = getattr(self, name)
             if d is not None and not (np.isfinite(d) and d > 0):
                 raise ConfigError(f"SearchConfig.{name}: a positive period [s] or None, got {d!r}")
+        if self.clean_slam and self.perfect_slam:
+            raise ConfigError("SearchConfig.clean_slam: needs perfect_slam=False (SLAM on, without noise)")
         if not self.worlds:
             raise ConfigError("SearchConfig.worlds: give at least one world")
         if self.world_seeds[0] > self.world_seeds[1]:
@@ -256,6 +262,21 @@ def episodes_total(cfg: SearchConfig) -> int:
     return cfg.worlds_per_generation * (starts + cfg.generations * (cfg.popsize + 2))
 
 
+def episode_base(cfg: SearchConfig) -> EpisodeConfig:
+    """The episode every rule of the search runs (its world and seed set per episode): the search's
+    localisation (perfect, SLAM on, or SLAM without its noise), budget, candidates and cycle."""
+    base = EpisodeConfig(
+        perfect_slam=cfg.perfect_slam,
+        budget_s=cfg.budget_s,
+        candidates=cfg.candidates,
+        decide_every_s=cfg.decide_every_s,
+    )
+    if cfg.clean_slam:
+        never_lost = replace(base.slam, lost_below=0)
+        base = replace(base, slam=never_lost, odometry=OdometryNoiseConfig(perfect=True))
+    return base
+
+
 def search(
     cfg: SearchConfig,
     out: str | Path,
@@ -271,12 +292,7 @@ def search(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(cfg.seed)
-    base = EpisodeConfig(
-        perfect_slam=cfg.perfect_slam,
-        budget_s=cfg.budget_s,
-        candidates=cfg.candidates,
-        decide_every_s=cfg.decide_every_s,
-    )
+    base = episode_base(cfg)
     t0 = time.perf_counter()
     result = SearchResult(cfg, LinearModel({}, cfg.candidates, unknown_counts=cfg.unknown_counts), cfg.start)
 
