@@ -10,6 +10,7 @@ import pytest
 from explorl.core.types import CellState
 from explorl.frontiers import (
     connected_frontiers,
+    frontier_components,
     frontier_mask,
     frontier_points,
     information_gain,
@@ -181,6 +182,33 @@ def test_connected_components_match_a_per_group_scan_on_a_cluttered_map() -> Non
         assert c.size == size
         np.testing.assert_allclose(c.centre, [cx, cy], atol=1e-12)
         np.testing.assert_array_equal(c.members, members)
+
+
+@pytest.mark.parametrize("shape", [(1, 1), (1, 30), (30, 1), (47, 61), (120, 90)])
+def test_frontier_components_are_ndimage_labels_and_frontier_points(shape: tuple[int, int]) -> None:
+    """The compiled pass numbers the 8-connected groups as ``scipy.ndimage.label`` does (in the order
+    the raster scan first meets them), and its points are :func:`frontier_points`, bit for bit."""
+    from scipy import ndimage
+
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    for trial in range(5):
+        p_unknown = 0.3 + 0.1 * trial
+        d = rng.choice(
+            np.array([CellState.UNKNOWN, CellState.FREE, CellState.OCCUPIED]),
+            size=shape,
+            p=[p_unknown, (1 - p_unknown) * 0.7, (1 - p_unknown) * 0.3],
+        )
+        g = GridMap(d.astype(np.int8), 0.1, (-1.3, 2.2, 0.4 * trial))
+        clusters, pts = frontier_components(g, min_cells=1)
+        assert np.array_equal(pts, frontier_points(g))
+        labels, n = ndimage.label(frontier_mask(g), structure=np.ones((3, 3), dtype=bool))
+        assert len(clusters) == n
+        iy, ix = np.nonzero(labels)
+        x, y = g.cell_to_world(ix, iy)
+        for k, c in enumerate(clusters):
+            sel = labels[iy, ix] == k + 1
+            assert c.size == int(sel.sum())
+            assert np.array_equal(c.members, np.column_stack([x[sel], y[sel]]))
 
 
 def test_information_gain_counts_unknown_area_in_a_disc() -> None:

@@ -25,6 +25,7 @@ from explorl.decision.base import Candidate
 from explorl.frontiers.detect import (
     Cluster,
     connected_frontiers,
+    frontier_components,
     frontier_points,
     information_gain,
     mean_shift,
@@ -91,13 +92,18 @@ def find_candidates(
     frontier cells. ``origin_filter``: the original's drop of centroids with |x| + |y| < 0.1 (parity).
     """
     c = config or FrontierConfig()
+    components: list[Cluster] | None = None
     with stage("frontier detection"):
-        pts = frontier_points(grid) if use_grid else np.zeros((0, 2))
+        if clustering == "components":  # the groups and the points in one pass
+            components, pts = frontier_components(grid, c.min_cluster_cells)
+            pts = pts if use_grid else np.zeros((0, 2))
+        else:
+            pts = frontier_points(grid) if use_grid else np.zeros((0, 2))
         if detector_points is not None and len(detector_points):
             pts = np.vstack([pts, detector_points])
     with stage("clustering"):
-        if clustering == "components":
-            clusters = connected_frontiers(grid, c.min_cluster_cells)
+        if components is not None:
+            clusters = components
         elif clustering == "union":
             clusters = mean_shift(pts, c.bandwidth_m) + connected_frontiers(grid, c.min_cluster_cells)
         else:

@@ -3,6 +3,7 @@
 from explorl.frontiers.detect import (
     Cluster,
     connected_frontiers,
+    frontier_components,
     frontier_mask,
     frontier_points,
     information_gain,
@@ -13,6 +14,7 @@ from explorl.frontiers.detect import (
 __all__ = [
     "Cluster",
     "connected_frontiers",
+    "frontier_components",
     "frontier_mask",
     "frontier_points",
     "information_gain",

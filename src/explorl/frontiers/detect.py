@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from scipy import ndimage
 
 from explorl.core.types import CellState
 from explorl.world.gridmap import GridMap
@@ -173,15 +172,66 @@ def _nearest_centre(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
     return out
 
 
-def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
-    """8-connected groups of frontier cells; centre = the group's frontier cell nearest its mean."""
-    mask = frontier_mask(grid)
-    labels, n = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
-    if n == 0:
-        return []
-    iy, ix = np.nonzero(labels)
-    lab = labels[iy, ix] - 1
+@nb.njit(cache=True, nogil=True)
+def _frontier_labels(data: np.ndarray, unknown: int, free: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """The frontier cells (:func:`frontier_mask`) in raster order as (iy, ix, label) and the number of
+    8-connected groups; groups are numbered from 0 in the order the raster scan first meets them, as
+    ``scipy.ndimage.label`` numbers them (from 1). One pass for the mask, one flood fill per group."""
+    h, w = data.shape
+    lab = np.full((h, w), -2, dtype=np.int64)  # -2: no frontier cell, -1: a frontier cell not yet labelled
+    n_cells = 0
+    for y in range(h):
+        for x in range(w):
+            if data[y, x] == unknown and (
+                (y > 0 and data[y - 1, x] == free)
+                or (y < h - 1 and data[y + 1, x] == free)
+                or (x > 0 and data[y, x - 1] == free)
+                or (x < w - 1 and data[y, x + 1] == free)
+            ):
+                lab[y, x] = -1
+                n_cells += 1
+    stack = np.empty(n_cells, dtype=np.int64)
+    n = 0
+    for y in range(h):
+        for x in range(w):
+            if lab[y, x] != -1:
+                continue
+            lab[y, x] = n
+            top = 0
+            stack[top] = y * w + x
+            top += 1
+            while top:
+                top -= 1
+                cy, cx = divmod(stack[top], w)
+                for yy in range(max(cy - 1, 0), min(cy + 2, h)):
+                    for xx in range(max(cx - 1, 0), min(cx + 2, w)):
+                        if lab[yy, xx] == -1:
+                            lab[yy, xx] = n
+                            stack[top] = yy * w + xx
+                            top += 1
+            n += 1
+    iy = np.empty(n_cells, dtype=np.int64)
+    ix = np.empty(n_cells, dtype=np.int64)
+    out = np.empty(n_cells, dtype=np.int64)
+    k = 0
+    for y in range(h):
+        for x in range(w):
+            if lab[y, x] >= 0:
+                iy[k] = y
+                ix[k] = x
+                out[k] = lab[y, x]
+                k += 1
+    return iy, ix, out, n
+
+
+def frontier_components(grid: GridMap, min_cells: int = 1) -> tuple[list[Cluster], np.ndarray]:
+    """:func:`connected_frontiers` and :func:`frontier_points` from one compiled pass over the map:
+    (the groups of at least ``min_cells`` cells, every frontier cell's centre [N, 2] in raster order)."""
+    iy, ix, lab, n = _frontier_labels(grid.data, int(CellState.UNKNOWN), int(CellState.FREE))
     x, y = grid.cell_to_world(ix, iy)
+    xy = np.column_stack([x, y])
+    if n == 0:
+        return [], xy
     sizes = np.bincount(lab, minlength=n)
     mx = np.bincount(lab, weights=x, minlength=n) / sizes
     my = np.bincount(lab, weights=y, minlength=n) / sizes
@@ -194,8 +244,13 @@ def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
     for k in np.nonzero(sizes >= min_cells)[0]:
         sel = order[bounds[k] : bounds[k + 1]]
         j = sel[np.argmin(d2[sel])]
-        out.append(Cluster(np.array([x[j], y[j]]), int(sizes[k]), np.column_stack([x[sel], y[sel]])))
-    return out
+        out.append(Cluster(xy[j].copy(), int(sizes[k]), xy[sel]))
+    return out, xy
+
+
+def connected_frontiers(grid: GridMap, min_cells: int = 1) -> list[Cluster]:
+    """8-connected groups of frontier cells; centre = the group's frontier cell nearest its mean."""
+    return frontier_components(grid, min_cells)[0]
 
 
 @functools.lru_cache(maxsize=64)
