@@ -173,7 +173,9 @@ def _nearest_centre(points: np.ndarray, centres: np.ndarray) -> np.ndarray:
 
 
 @nb.njit(cache=True, nogil=True)
-def _frontier_labels(data: np.ndarray, unknown: int, free: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+def _frontier_labels(
+    data: np.ndarray, unknown: int, free: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """The frontier cells (:func:`frontier_mask`) in raster order as (iy, ix, label) and the number of
     8-connected groups; groups are numbered from 0 in the order the raster scan first meets them, as
     ``scipy.ndimage.label`` numbers them (from 1). One pass for the mask, one flood fill per group."""
