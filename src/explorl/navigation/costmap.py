@@ -54,12 +54,13 @@ class Costmap:
 
 
 @nb.njit(cache=True, nogil=True)
-def _near_distance(obstacle: np.ndarray, cap: int, resolution: float) -> np.ndarray:
-    """Distance [m] from each cell centre to the nearest ``obstacle`` cell centre where it is at most
-    ``cap`` cells, inf farther: each obstacle cell stamps the disc of radius ``cap`` around it. The same
-    values as scipy's exact EDT times ``resolution`` below the cap, in time proportional to the
-    obstacles rather than the map (the EDT's several whole-map passes were most of a costmap's cost;
-    :func:`~explorl.world.gridmap.distance_below` bounds the EDT's memory, not its time)."""
+def _near_squares(obstacle: np.ndarray, cap: int) -> np.ndarray:
+    """Squared distance [cells^2] from each cell centre to the nearest ``obstacle`` cell centre where
+    it is at most ``cap`` cells, ``cap * cap + 1`` farther: each obstacle cell stamps the disc of radius
+    ``cap`` around it (the same values as scipy's exact EDT, squared, below the cap), in time
+    proportional to the obstacles rather than the map (the EDT's several whole-map passes were most
+    of a costmap's cost; :func:`~explorl.world.gridmap.distance_below` bounds the EDT's memory, not
+    its time)."""
     h, w = obstacle.shape
     cap2 = cap * cap
     d2 = np.full((h, w), cap2 + 1, dtype=np.int32)
@@ -72,12 +73,46 @@ def _near_distance(obstacle: np.ndarray, cap: int, resolution: float) -> np.ndar
                     q = dx * dx + dy * dy
                     if q < d2[y + dy, x + dx]:
                         d2[y + dy, x + dx] = q
-    out = np.empty((h, w), dtype=np.float64)
+    return d2
+
+
+@nb.njit(cache=True, nogil=True)
+def _square_distances(cap: int, resolution: float) -> np.ndarray:
+    """The distance [m] of every squared distance 0..``cap * cap`` [cells^2], inf for ``cap * cap + 1``."""
+    cap2 = cap * cap
+    out = np.empty(cap2 + 2, dtype=np.float64)
+    for q in range(cap2 + 1):
+        out[q] = math.sqrt(q) * resolution
+    out[cap2 + 1] = np.inf
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _look_up(d2: np.ndarray, dist_of: np.ndarray, cost_of: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distance [m] and cost of every cell from its squared distance, by table."""
+    h, w = d2.shape
+    dist = np.empty((h, w), dtype=np.float64)
+    cost = np.empty((h, w), dtype=np.uint8)
     for y in range(h):
         for x in range(w):
             q = d2[y, x]
-            out[y, x] = math.sqrt(q) * resolution if q <= cap2 else np.inf
-    return out
+            dist[y, x] = dist_of[q]
+            cost[y, x] = cost_of[q]
+    return dist, cost
+
+
+def _cost_of_distance(dist: np.ndarray, c: CostmapConfig) -> np.ndarray:
+    """costmap_2d's cost of each distance [m] to the nearest obstacle cell: lethal on it (0), inscribed
+    within the robot radius and padding, then the exponential decay to 0 beyond the inflation."""
+    inscribed = c.robot_radius_m + c.footprint_padding_m
+    cost = np.zeros(dist.shape, dtype=np.uint8)
+    band = (dist > inscribed) & (dist <= c.robot_radius_m + c.inflation_radius_m)
+    cost[band] = np.clip(252.0 * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed)), 1, 252).astype(
+        np.uint8
+    )
+    cost[dist <= inscribed] = INSCRIBED
+    cost[dist == 0.0] = LETHAL  # an obstacle cell, the only one at distance 0
+    return cost
 
 
 def reach_cells(config: CostmapConfig, resolution: float) -> int:
@@ -100,15 +135,11 @@ def build_costmap(
         ok = grid.in_bounds(ix, iy)
         obstacle = obstacle.copy()
         obstacle[iy[ok], ix[ok]] = True
-    inscribed = c.robot_radius_m + c.footprint_padding_m
-    dist = _near_distance(obstacle, reach_cells(c, grid.resolution), grid.resolution)
-    cost = np.zeros(grid.data.shape, dtype=np.uint8)
-    band = (dist > inscribed) & (dist <= c.robot_radius_m + c.inflation_radius_m)
-    cost[band] = np.clip(252.0 * np.exp(-c.cost_scaling_factor * (dist[band] - inscribed)), 1, 252).astype(
-        np.uint8
-    )
-    cost[dist <= inscribed] = INSCRIBED
-    cost[obstacle] = LETHAL
+    # every cell's distance and cost follow from its squared distance in cells, so both come from
+    # tables over the few squares within the reach (the same values as computing them cell by cell)
+    cap = reach_cells(c, grid.resolution)
+    dist_of = _square_distances(cap, grid.resolution)
+    dist, cost = _look_up(_near_squares(obstacle, cap), dist_of, _cost_of_distance(dist_of, c))
     return Costmap(grid, cost, grid.data == CellState.UNKNOWN, dist)
 
 
