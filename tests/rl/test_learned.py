@@ -45,6 +45,37 @@ CANDS = [
 ]
 
 
+def test_turn_features_equal_their_whole_array_definitions() -> None:
+    """``heading_change`` and ``arrival_turn`` find the path's first point 1 m from its start and its
+    last point 0.5 m from its goal in a compiled scan: the same points, so the same figures bit for
+    bit, as the whole-array ``np.hypot`` tests (random walks, with paths shorter than both radii)."""
+    import math
+
+    from explorl.core.types import wrap_angle
+    from explorl.rl.features import ARRIVAL_TOLERANCE_RAD, arrival_turn, heading_change
+
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        n = int(rng.integers(2, 60))
+        steps = rng.normal(0.0, 0.05 if trial % 3 == 0 else 0.15, (n - 1, 2))
+        p = np.vstack([[0.3, -0.2], 0.3 + np.cumsum(steps, axis=0)])
+        c = Candidate(p[-1] + rng.normal(0, 0.5, 2), p[-1].copy(), 1.0, 0.5, 10, p, 1.0)
+        ctx = DecisionContext(0.0, Pose2(0.3, -0.2, float(rng.uniform(-3, 3))), [c], GRID)
+        far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
+        d = p[far[0] if len(far) else -1] - p[0]
+        want = abs(wrap_angle(math.atan2(float(d[1]), float(d[0])) - ctx.pose.yaw)) if np.any(d) else 0.0
+        assert heading_change(ctx, c) == want
+        look = c.centroid - p[-1]
+        back = np.nonzero(np.hypot(p[:, 0] - p[-1, 0], p[:, 1] - p[-1, 1]) >= 0.5)[0]
+        e = p[-1] - p[back[-1] if len(back) else 0]
+        if float(np.hypot(*look)) < 0.1 or not np.any(e):
+            want = 0.0
+        else:
+            turn = abs(wrap_angle(math.atan2(look[1], look[0]) - math.atan2(e[1], e[0])))
+            want = max(0.0, turn - ARRIVAL_TOLERANCE_RAD)
+        assert arrival_turn(c) == want
+
+
 def test_features_in_physical_units() -> None:
     f = candidate_features(_ctx(CANDS), goals=[np.array([2.2, 0.1])])
     col = {n: f[:, i] for i, n in enumerate(FEATURES)}

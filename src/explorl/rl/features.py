@@ -274,12 +274,32 @@ def arrival_turn(c: Candidate) -> float:
     look = np.asarray(c.centroid, float) - p[-1] if len(p) else np.zeros(2)
     if len(p) < 2 or float(np.hypot(*look)) < 0.1:
         return 0.0
-    back = np.nonzero(np.hypot(p[:, 0] - p[-1, 0], p[:, 1] - p[-1, 1]) >= 0.5)[0]
-    d = p[-1] - p[back[-1] if len(back) else 0]
+    back = _last_beyond(p, 0.5)  # the last point at least 0.5 m from the goal
+    d = p[-1] - p[max(back, 0)]
     if not np.any(d):
         return 0.0
     turn = abs(wrap_angle(math.atan2(float(look[1]), float(look[0])) - math.atan2(float(d[1]), float(d[0]))))
     return max(0.0, turn - ARRIVAL_TOLERANCE_RAD)
+
+
+@nb.njit(cache=True, nogil=True)
+def _first_beyond(p: np.ndarray, r: float) -> int:
+    """The index of the first point of ``p`` [M, 2] at least ``r`` from ``p[0]`` (the last point when
+    none is): the first index of ``np.hypot(p - p[0]) >= r``, without the whole array."""
+    for k in range(p.shape[0]):
+        if math.hypot(p[k, 0] - p[0, 0], p[k, 1] - p[0, 1]) >= r:
+            return k
+    return p.shape[0] - 1
+
+
+@nb.njit(cache=True, nogil=True)
+def _last_beyond(p: np.ndarray, r: float) -> int:
+    """The index of the last point of ``p`` [M, 2] at least ``r`` from ``p[-1]``, -1 when none is."""
+    m = p.shape[0] - 1
+    for k in range(m, -1, -1):
+        if math.hypot(p[k, 0] - p[m, 0], p[k, 1] - p[m, 1]) >= r:
+            return k
+    return -1
 
 
 def heading_change(ctx: DecisionContext, c: Candidate) -> float:
@@ -288,8 +308,8 @@ def heading_change(ctx: DecisionContext, c: Candidate) -> float:
     if len(p) < 2:
         d = c.centroid - np.array([ctx.pose.x, ctx.pose.y])
     else:
-        far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
-        d = p[far[0] if len(far) else -1] - p[0]
+        far = _first_beyond(p, 1.0)  # the first point at least 1 m from the start
+        d = p[far] - p[0]
     if not np.any(d):
         return 0.0
     return abs(wrap_angle(math.atan2(float(d[1]), float(d[0])) - ctx.pose.yaw))
