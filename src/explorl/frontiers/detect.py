@@ -180,7 +180,7 @@ def _frontier_labels(
     8-connected groups; groups are numbered from 0 in the order the raster scan first meets them, as
     ``scipy.ndimage.label`` numbers them (from 1). One pass for the mask, one flood fill per group."""
     h, w = data.shape
-    lab = np.full((h, w), -2, dtype=np.int64)  # -2: no frontier cell, -1: a frontier cell not yet labelled
+    lab = np.full((h, w), -2, dtype=np.int32)  # -2: no frontier cell, -1: a frontier cell not yet labelled
     n_cells = 0
     for y in range(h):
         for x in range(w):
