@@ -55,6 +55,7 @@ def test_turn_features_equal_their_whole_array_definitions() -> None:
     from explorl.rl.features import ARRIVAL_TOLERANCE_RAD, arrival_turn, heading_change
 
     rng = np.random.default_rng(5)
+    short = [0, 0]  # paths with no point 1 m from the start / 0.5 m from the goal
     for trial in range(300):
         n = int(rng.integers(2, 60))
         steps = rng.normal(0.0, 0.05 if trial % 3 == 0 else 0.15, (n - 1, 2))
@@ -63,17 +64,20 @@ def test_turn_features_equal_their_whole_array_definitions() -> None:
         ctx = DecisionContext(0.0, Pose2(0.3, -0.2, float(rng.uniform(-3, 3))), [c], GRID)
         far = np.nonzero(np.hypot(p[:, 0] - p[0, 0], p[:, 1] - p[0, 1]) >= 1.0)[0]
         d = p[far[0] if len(far) else -1] - p[0]
+        short[0] += not len(far)
         want = abs(wrap_angle(math.atan2(float(d[1]), float(d[0])) - ctx.pose.yaw)) if np.any(d) else 0.0
         assert heading_change(ctx, c) == want
         look = c.centroid - p[-1]
         back = np.nonzero(np.hypot(p[:, 0] - p[-1, 0], p[:, 1] - p[-1, 1]) >= 0.5)[0]
         e = p[-1] - p[back[-1] if len(back) else 0]
+        short[1] += not len(back)
         if float(np.hypot(*look)) < 0.1 or not np.any(e):
             want = 0.0
         else:
             turn = abs(wrap_angle(math.atan2(look[1], look[0]) - math.atan2(e[1], e[0])))
             want = max(0.0, turn - ARRIVAL_TOLERANCE_RAD)
         assert arrival_turn(c) == want
+    assert 10 < short[0] < 290 and 10 < short[1] < 290  # both branches of both scans were taken
 
 
 def test_features_in_physical_units() -> None:
