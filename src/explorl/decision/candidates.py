@@ -24,7 +24,6 @@ from explorl.core.types import Pose2
 from explorl.decision.base import Candidate
 from explorl.frontiers.detect import (
     Cluster,
-    connected_frontiers,
     frontier_components,
     frontier_points,
     information_gain,
@@ -94,7 +93,7 @@ def find_candidates(
     c = config or FrontierConfig()
     components: list[Cluster] | None = None
     with stage("frontier detection"):
-        if clustering == "components":  # the groups and the points in one pass
+        if clustering in ("components", "union"):  # the groups and the points in one pass
             components, pts = frontier_components(grid, c.min_cluster_cells)
             pts = pts if use_grid else np.zeros((0, 2))
         else:
@@ -102,10 +101,10 @@ def find_candidates(
         if detector_points is not None and len(detector_points):
             pts = np.vstack([pts, detector_points])
     with stage("clustering"):
-        if components is not None:
+        if clustering == "components" and components is not None:
             clusters = components
-        elif clustering == "union":
-            clusters = mean_shift(pts, c.bandwidth_m) + connected_frontiers(grid, c.min_cluster_cells)
+        elif clustering == "union" and components is not None:
+            clusters = mean_shift(pts, c.bandwidth_m) + components
         else:
             clusters = mean_shift(pts, c.bandwidth_m)
     dropped = {"small": 0, "near_robot": 0, "cost": 0, "gain": 0, "unreachable": 0, "blacklisted": 0}

@@ -10,6 +10,7 @@ Unknown cells keep their unknown flag: the planner may cross them, as navfn does
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -115,6 +116,15 @@ def _cost_of_distance(dist: np.ndarray, c: CostmapConfig) -> np.ndarray:
     return cost
 
 
+@functools.lru_cache(maxsize=16)
+def _tables(c: CostmapConfig, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The distance and cost tables of a configuration and resolution, built once (read-only)."""
+    dist_of = _square_distances(reach_cells(c, resolution), resolution)
+    cost_of = _cost_of_distance(dist_of, c)
+    dist_of.flags.writeable = cost_of.flags.writeable = False
+    return dist_of, cost_of
+
+
 def reach_cells(config: CostmapConfig, resolution: float) -> int:
     """How far an obstacle cell's influence reaches [cells]: a cell's cost and clearance depend only on
     the cells within this many of it (Chebyshev), so a costmap built on a window is exact in the window
@@ -138,8 +148,8 @@ def build_costmap(
     # every cell's distance and cost follow from its squared distance in cells, so both come from
     # tables over the few squares within the reach (the same values as computing them cell by cell)
     cap = reach_cells(c, grid.resolution)
-    dist_of = _square_distances(cap, grid.resolution)
-    dist, cost = _look_up(_near_squares(obstacle, cap), dist_of, _cost_of_distance(dist_of, c))
+    dist_of, cost_of = _tables(c, grid.resolution)
+    dist, cost = _look_up(_near_squares(obstacle, cap), dist_of, cost_of)
     return Costmap(grid, cost, grid.data == CellState.UNKNOWN, dist)
 
 
